@@ -214,6 +214,27 @@ def schedule_json(points: list[SchedulePoint], rocket: str) -> dict:
     }
 
 
+def c_float_literal(x: float) -> str:
+    """``x`` as a C float literal: ``NAN`` unless finite, always with a point or exponent.
+
+    The digits are the shortest that read back to the float nearest ``x`` (so the compiler
+    rounds once, not twice); zero of either sign is ``0.0f``; beyond the float range,
+    ``INFINITY`` with its sign.
+    """
+    if not math.isfinite(x):
+        return "NAN"
+    if x == 0.0:
+        return "0.0f"
+    with np.errstate(over="ignore"):
+        f = np.float32(x)
+    if not np.isfinite(f):
+        return "INFINITY" if x > 0.0 else "-INFINITY"
+    if 1e-4 <= abs(f) < 1e7:
+        return np.format_float_positional(f, unique=True, trim="0") + "f"
+    mantissa, exp = np.format_float_scientific(f, unique=True, trim="0", exp_digits=2).split("e")
+    return f"{mantissa}e{exp}f"
+
+
 def c_header(points: list[SchedulePoint], rocket: str, prefix: str = "RH_SCHED") -> str:
     """A C header: one float array per column, indexed by breakpoint (time order)."""
     columns, rows = schedule_tables(points)
@@ -231,7 +252,7 @@ def c_header(points: list[SchedulePoint], rocket: str, prefix: str = "RH_SCHED")
     ]
     for col in columns:
         name = re.sub(r"[^A-Za-z0-9_]", "_", col).upper()
-        vals = ", ".join("NAN" if not math.isfinite(r[col]) else f"{r[col]:.9g}f" for r in rows)
+        vals = ", ".join(c_float_literal(r[col]) for r in rows)
         lines.append(f"static const float {prefix}_{name}[{prefix}_N] = {{{vals}}};")
     lines += ["", f"#endif /* {guard} */", ""]
     return "\n".join(lines)
