@@ -82,8 +82,12 @@ def format_report(r: dict) -> str:
         "",
         "derivatives (body FRD, moments about the CG, reference S and d):",
     ]
+    control = r.get("control") or []
     for key, value in r["derivatives"].items():
+        if control and key in _CONTROL_KEYS:
+            continue  # printed per set below
         lines.append(f"  {key:<14} {value:12.5f} {DERIVATIVE_UNITS.get(key, '')}")
+    lines += _control_lines(control)
     for key in ("higher_order", "hinge"):
         block = r.get(key)
         if isinstance(block, dict) and block:
@@ -94,6 +98,23 @@ def format_report(r: dict) -> str:
         lines.append("warnings:")
         lines += [f"  - {w}" for w in r["warnings"]]
     return "\n".join(lines)
+
+
+_CONTROL_KEYS = ("CN_delta_e", "Cm_delta_e", "CY_delta_r", "Cn_delta_r", "Cl_delta_a")
+
+
+def _control_lines(control: list[dict]) -> list[str]:
+    """Each movable set's control derivatives alone (per rad of de, da, dr on that set)."""
+    if not control:
+        return []
+    lines = ["control derivatives of each movable set alone (arm = (X_cp - X_cg)/d):"]
+    for c in control:
+        lines.append(
+            f"  {c['set']} ({c['control']}, tau {c['tau']:.3f}, arm {c['arm_cal']:+.3f} cal)"
+        )
+        for key in _CONTROL_KEYS:
+            lines.append(f"    {key:<12} {c[key]:12.5f} {DERIVATIVE_UNITS[key]}")
+    return lines
 
 
 def _fmt(v: object) -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dynamics.aero.controls import (
     all_moving_hinge_arm,
-    control_derivatives,
+    fin_set_control_derivatives,
     flap_hinge_coefficients,
 )
 from dynamics.aero.derivatives import aero_derivatives
@@ -41,14 +41,40 @@ def _hinge_info(airframe: Airframe) -> list[dict]:
     return out
 
 
+def _control_by_set(airframe: Airframe, mach: float, x_cg: float) -> list[dict]:
+    """Control derivatives of each movable fin set alone (de, da, dr drive one set)."""
+    out = []
+    for i, fin in enumerate(airframe.fins):
+        if not fin.movable:
+            continue
+        geom = fin_geometry(fin)
+        ctrl = fin_set_control_derivatives(airframe, i, mach, x_cg)
+        item = {
+            "set": fin.name,
+            "control": fin.control,
+            "tau": geom.tau,
+            "x_cp_m": geom.x_cp,
+            "arm_cal": (geom.x_cp - x_cg) / airframe.diameter,
+        }
+        item.update({k: getattr(ctrl, k) for k in _CONTROL})
+        out.append(item)
+    return out
+
+
 def analyze_airframe(airframe: Airframe, mach: float, x_cg: float, alpha_rad: float = 0.0) -> dict:
-    """Components, totals, derivatives (per rad), higher-order terms, hinge data, fit, warnings."""
+    """Components, totals, derivatives (per rad), higher-order terms, hinge data, fit, warnings.
+
+    ``control`` lists the control derivatives of each movable fin set alone (the sets are
+    never summed: the control laws and ``linearize`` drive one set with de, da, dr); the
+    flat control keys in ``derivatives`` are the first movable set's, as ``linearize``'s
+    default ``--fins``.
+    """
     der = aero_derivatives(airframe, mach, x_cg)
     derivs = {k: getattr(der, k) for k in _STATIC + _DYNAMIC}
     derivs["Cl_0"] = der.Cl_0
-    if any(f.movable for f in airframe.fins):
-        ctrl = control_derivatives(airframe, mach, x_cg)
-        derivs.update({k: getattr(ctrl, k) for k in _CONTROL})
+    control = _control_by_set(airframe, mach, x_cg)
+    if control:
+        derivs.update({k: control[0][k] for k in _CONTROL})
     fit_hi = min(0.8, airframe.aero.mach_lo - 0.05)
     return {
         "mach": mach,
@@ -62,6 +88,7 @@ def analyze_airframe(airframe: Airframe, mach: float, x_cg: float, alpha_rad: fl
         "x_cg_m": x_cg,
         "static_margin_cal": der.static_margin,
         "derivatives": derivs,
+        "control": control,
         "higher_order": {
             "alpha": alpha_derivatives(airframe, mach, x_cg, alpha_rad),
             "beta": beta_derivatives(airframe, mach, x_cg, alpha_rad),
