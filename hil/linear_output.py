@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dynamics.linear.margins import margins
+from dynamics.linear.margins import closed_loop_poles, design_loop_gains, margins
 from dynamics.linear.modes import Mode
 from dynamics.linear.schedule import SchedulePoint, table_row
 from dynamics.linear.statespace import STATE_NAMES, STATE_UNITS, LinearModel
 from dynamics.linear.subsystems import split
-from dynamics.linear.transfer import TransferFunction
+from dynamics.linear.transfer import TransferFunction, negligible_channels
 from hil.errors import UserError
 
 
@@ -45,11 +45,50 @@ def mode_dict(m: Mode) -> dict:
         "approx_wn_rad_s": _num(m.approx_wn_rad_s),
         "approx_zeta": _num(m.approx_zeta),
         "approx_tau_s": _num(m.approx_tau_s),
+        "approx_eigenvalue": None if m.approx_eigenvalue is None else _complex(m.approx_eigenvalue),
+        "subsystem_eigenvalue": (
+            None if m.subsystem_eigenvalue is None else _complex(m.subsystem_eigenvalue)
+        ),
     }
 
 
-def tf_dict(tf: TransferFunction, loop_gain: float | None = None) -> dict:
-    """A transfer function as JSON (zeros and poles as [re, im] pairs)."""
+def _margins_dict(tf: TransferFunction, mg, rule: str) -> dict:
+    cl = closed_loop_poles(tf, mg.loop_gain)
+    return {
+        "loop_gain": mg.loop_gain,
+        "loop_gain_rule": rule,
+        "gain_margin": _num(mg.gain_margin),
+        "gain_margin_db": _num(mg.gain_margin_db),
+        "phase_crossover_rad_s": _num(mg.phase_crossover_rad_s),
+        "phase_margin_deg": _num(mg.phase_margin_deg),
+        "gain_crossover_rad_s": _num(mg.gain_crossover_rad_s),
+        "open_loop_unstable_poles": mg.open_loop_unstable_poles,
+        "closed_loop_stable": mg.closed_loop_stable,
+        "closed_loop_rhp_poles": [_complex(p) for p in cl if p.real >= 0.0 and p.imag >= 0.0],
+    }
+
+
+def tf_dict(
+    tf: TransferFunction,
+    loop_gain: float | None = None,
+    rule: str = "",
+    negligible: bool = False,
+) -> dict:
+    """A transfer function as JSON (zeros and poles as [re, im] pairs).
+
+    ``negligible``: the channel is round-off (``negligible_channels``): gain 0, no zeros.
+    """
+    if negligible:
+        out = {
+            "zeros": [],
+            "poles": [_complex(p) for p in tf.poles],
+            "gain": 0.0,
+            "num": [0.0],
+            "den": [float(c) for c in tf.den],
+            "dc_gain": 0.0,
+            "negligible": True,
+        }
+        return out
     out = {
         "zeros": [_complex(z) for z in tf.zeros],
         "poles": [_complex(p) for p in tf.poles],
@@ -57,20 +96,22 @@ def tf_dict(tf: TransferFunction, loop_gain: float | None = None) -> dict:
         "num": [float(c) for c in tf.num],
         "den": [float(c) for c in tf.den],
         "dc_gain": _num(tf.dc_gain()),
+        "negligible": False,
     }
     if loop_gain is not None and tf.gain != 0.0:
-        mg = margins(tf, loop_gain)
-        out["margins"] = {
-            "loop_gain": mg.loop_gain,
-            "gain_margin": _num(mg.gain_margin),
-            "gain_margin_db": _num(mg.gain_margin_db),
-            "phase_crossover_rad_s": _num(mg.phase_crossover_rad_s),
-            "phase_margin_deg": _num(mg.phase_margin_deg),
-            "gain_crossover_rad_s": _num(mg.gain_crossover_rad_s),
-            "open_loop_unstable_poles": mg.open_loop_unstable_poles,
-            "closed_loop_stable": mg.closed_loop_stable,
-        }
+        out["margins"] = _margins_dict(tf, margins(tf, loop_gain), rule)
     return out
+
+
+def loop_gains(
+    tfs: dict[str, TransferFunction], found: list[Mode], loop_gain: float | None
+) -> dict[str, tuple[float, str]]:
+    """(k, rule) of each loop with margins: every live channel at ``loop_gain`` when given,
+    else the rate and attitude loops at their design gains (``design_loop_gains``)."""
+    dead = negligible_channels(tfs)
+    if loop_gain is not None:
+        return {k: (loop_gain, "--loop-gain") for k, tf in tfs.items() if k not in dead}
+    return {k: (g.k, g.rule) for k, g in design_loop_gains(tfs, found).items() if k not in dead}
 
 
 def model_report(
@@ -78,15 +119,24 @@ def model_report(
     modes: list[Mode],
     tfs: dict[str, TransferFunction],
     analytic: LinearModel | None = None,
-    loop_gain: float = 1.0,
+    loop_gain: float | None = None,
+    user_condition: bool = False,
 ) -> dict:
-    """Everything ``linearize --json`` prints."""
+    """Everything ``linearize --json`` prints.
+
+    ``loop_gain`` None: margins of the rate and attitude loops at their design gains;
+    a number: margins of every channel at that gain. ``user_condition``: the condition
+    was given (--mach), so its time is only where the mass properties were taken.
+    """
     c = lin.condition
     parts = split(lin)
+    dead = negligible_channels(tfs)
+    gains = loop_gains(tfs, modes, loop_gain)
     out = {
         "method": lin.method,
         "fin_set": lin.fin_set or None,
         "condition": {
+            "source": "user" if user_condition else "trajectory",
             "t_s": c.t,
             "altitude_m": c.altitude,
             "airspeed_mps": c.airspeed,
@@ -110,7 +160,9 @@ def model_report(
             "decoupled": parts.decoupled,
         },
         "modes": [mode_dict(m) for m in modes],
-        "transfer_functions": {k: tf_dict(tf, loop_gain) for k, tf in tfs.items()},
+        "transfer_functions": {
+            k: tf_dict(tf, *gains.get(k, (None, "")), negligible=k in dead) for k, tf in tfs.items()
+        },
     }
     if analytic is not None:
         out["analytic"] = {
@@ -122,46 +174,108 @@ def model_report(
     return out
 
 
-def _fmt_c(z: list[float]) -> str:
+CLEAN = 1e-9  # a figure below this fraction of its scale is round-off: printed as 0
+
+
+def _clean(x: float, scale: float) -> float:
+    """``x``, or 0.0 below ``CLEAN`` * ``scale``; never -0."""
+    return 0.0 if abs(x) <= CLEAN * scale else x + 0.0
+
+
+def _g(x: float | None, digits: int = 4, scale: float | None = None) -> str:
+    """``x`` to ``digits`` significant figures, clean zeros, "inf" for None."""
+    if x is None:
+        return "inf"
+    v = _clean(x, abs(x) if scale is None else scale)
+    text = f"{v:.{digits}g}"
+    return "0" if text in ("-0", "0") else text
+
+
+def _fmt_c(z: list[float], scale: float = 0.0) -> str:
     re_, im = z
-    return f"{re_:.4g}" if im == 0.0 else f"{re_:.4g}{im:+.4g}j"
+    scale = max(scale, math.hypot(re_, im))
+    re_, im = _clean(re_, scale), _clean(im, scale)
+    if im == 0.0:
+        return _g(re_, scale=0.0)
+    text = f"{re_:.4g}{im:+.4g}j" if re_ != 0.0 else f"{im:.4g}j"
+    return text.replace("-0+", "0+").replace("-0-", "0-")
+
+
+def _radius(tf: dict) -> float:
+    return max([math.hypot(*x) for x in tf["poles"] + tf["zeros"]] + [1e-12])
+
+
+def _mode_line(m: dict) -> str:
+    lam = m["eigenvalue"]
+    approx = []
+    if m.get("subsystem_eigenvalue") is not None:
+        approx.append(f"subsystem {_fmt_c(m['subsystem_eigenvalue'])}")
+    if m["approx_wn_rad_s"] is not None:
+        closed = f"closed form wn {m['approx_wn_rad_s']:.3f}"
+        if m["approx_zeta"] is not None:
+            closed += f", zeta {m['approx_zeta']:.3f}"
+        approx.append(closed)
+    elif m["approx_tau_s"] is not None:
+        approx.append(f"closed form tau {m['approx_tau_s']:.4f} s")
+    elif m.get("approx_eigenvalue") is not None:
+        what = "g sin(gamma)/V" if m["name"] in ("pitch drift", "spiral") else "closed form"
+        approx.append(f"{what} {_fmt_c(m['approx_eigenvalue'])}")
+    tail = f"  (approx.: {'; '.join(approx)})" if approx else ""
+    tau = "inf" if m["tau_s"] is None else _g(m["tau_s"])
+    return (
+        f"    {m['name']:<26} {_fmt_c(lam):>18}  wn {m['wn_rad_s']:8.3f} rad/s"
+        f"  zeta {_clean(m['zeta'], 1.0):6.3f}  tau {tau} s{tail}"
+    )
 
 
 def format_report(rep: dict) -> str:
     """The human-readable summary of a ``model_report``."""
     c = rep["condition"]
+    if c.get("source") == "user":
+        where = f"at the given condition (mass, CG and thrust of t {c['t_s']:.3f} s)"
+    else:
+        where = f"at t {c['t_s']:.3f} s of the trajectory"
+    cp = rep["coupling"]
     lines = [
-        f"linear model ({rep['method']}) at t {c['t_s']:.3f} s: altitude {c['altitude_m']:.1f} m, "
+        f"linear model ({rep['method']}) {where}: altitude {c['altitude_m']:.1f} m, "
         f"{c['airspeed_mps']:.1f} m/s, Mach {c['mach']:.3f}, qbar {c['qbar_pa']:.0f} Pa, "
-        f"pitch {c['pitch_deg']:.1f} deg, thrust {c['thrust_n']:.1f} N",
+        f"pitch {c['pitch_deg']:.1f} deg, thrust {_g(c['thrust_n'], 4, 1e-6)} N",
         f"  states  {' '.join(rep['state_names'])}",
         f"  inputs  {' '.join(rep['input_names']) or '(none: no movable fins)'}"
         + (f"  (fin set {rep['fin_set']})" if rep["fin_set"] else ""),
-        f"  coupling long/lat {rep['coupling']['longitudinal_lateral']:.2e}",
-        "  modes",
+        f"  coupling long/lat {cp['longitudinal_lateral']:.2e}; largest relative shift of a "
+        f"rigid-body eigenvalue from the planes' coupling {cp['eigenvalue_shift']:.2e}, "
+        f"from the altitude feedback {cp['position_feedback']:.2e}",
+        "  modes (eigenvalues of A above, named from their eigenvectors; approximations "
+        "beside: the subsystem without altitude feedback, closed forms)",
     ]
-    for m in rep["modes"]:
-        approx = ""
-        if m["approx_wn_rad_s"] is not None:
-            approx = f"  (approx wn {m['approx_wn_rad_s']:.3f}"
-            approx += f", zeta {m['approx_zeta']:.3f})" if m["approx_zeta"] is not None else ")"
-        elif m["approx_tau_s"] is not None:
-            approx = f"  (approx tau {m['approx_tau_s']:.4f} s)"
-        tau = "inf" if m["tau_s"] is None else f"{m['tau_s']:.4g}"
-        lines.append(
-            f"    {m['name']:<26} {_fmt_c(m['eigenvalue']):>18}  wn {m['wn_rad_s']:8.3f} rad/s"
-            f"  zeta {m['zeta']:6.3f}  tau {tau} s{approx}"
-        )
-    lines.append("  transfer functions (gain * prod(s - z) / prod(s - p))")
+    lines += [_mode_line(m) for m in rep["modes"]]
+    lines.append("  transfer functions (gain * prod(s - z) / prod(s - p)), on their subsystems")
     for key, tf in rep["transfer_functions"].items():
-        z = ", ".join(_fmt_c(x) for x in tf["zeros"]) or "-"
-        p = ", ".join(_fmt_c(x) for x in tf["poles"]) or "-"
-        dc = "inf" if tf["dc_gain"] is None else f"{tf['dc_gain']:.4g}"
-        lines.append(f"    {key:<16} K {tf['gain']:.4g}  dc {dc}  zeros [{z}]  poles [{p}]")
+        if tf.get("negligible"):
+            lines.append(f"    {key:<16} 0 (no path from the input to this output)")
+            continue
+        r = _radius(tf)
+        z = ", ".join(_fmt_c(x, r) for x in tf["zeros"]) or "-"
+        p = ", ".join(_fmt_c(x, r) for x in tf["poles"]) or "-"
+        dc = (
+            _g(tf["dc_gain"], scale=abs(tf["gain"]) * CLEAN) if tf["dc_gain"] is not None else "inf"
+        )
+        lines.append(f"    {key:<16} K {_g(tf['gain'])}  dc {dc}  zeros [{z}]  poles [{p}]")
     loops = {k: tf["margins"] for k, tf in rep["transfer_functions"].items() if "margins" in tf}
     if loops:
-        k = next(iter(loops.values()))["loop_gain"]
-        lines.append(f"  margins of the loop delta = -{k:g} y (smallest over all crossovers)")
+        rules = {m["loop_gain_rule"] for m in loops.values()}
+        if rules == {"--loop-gain"}:
+            k = next(iter(loops.values()))["loop_gain"]
+            lines.append(
+                f"  margins of every channel at k = {k:g} (--loop-gain), loop delta = -k y "
+                "(smallest over all crossovers)"
+            )
+        else:
+            lines.append(
+                "  margins of the rate and attitude loops delta = -k y, each at the gain k that "
+                "puts its gain crossover at the stated frequency (--loop-gain K for one k)"
+            )
     for key, m in loops.items():
         gm = "inf" if m["gain_margin_db"] is None else f"{m['gain_margin_db']:.1f} dB"
         if m["phase_crossover_rad_s"] is not None:
@@ -169,9 +283,13 @@ def format_report(rep: dict) -> str:
         pm = "inf" if m["phase_margin_deg"] is None else f"{m['phase_margin_deg']:.1f} deg"
         if m["gain_crossover_rad_s"] is not None:
             pm += f" at {m['gain_crossover_rad_s']:.3g} rad/s"
-        closed = "stable" if m["closed_loop_stable"] else "UNSTABLE"
+        closed = "stable"
+        if not m["closed_loop_stable"]:
+            rhp = ", ".join(_fmt_c(x) for x in m["closed_loop_rhp_poles"])
+            closed = f"UNSTABLE (poles {rhp})"
+        rule = "" if m["loop_gain_rule"] == "--loop-gain" else f", {m['loop_gain_rule']}"
         lines.append(
-            f"    {key:<16} GM {gm}  PM {pm}  closed loop {closed}"
+            f"    {key:<9} k {m['loop_gain']:.4g}{rule}: GM {gm}  PM {pm}  closed loop {closed}"
             f"  ({m['open_loop_unstable_poles']} open-loop RHP poles)"
         )
     if "analytic" in rep:

@@ -27,11 +27,16 @@ def test_linearize_json_contract(capsys):
         assert set(m) >= {"name", "eigenvalue", "wn_rad_s", "zeta", "tau_s"}
     tf = rep["transfer_functions"]["q/de"]
     assert set(tf) >= {"zeros", "poles", "gain"}
-    # the reported poles are eigenvalues of the reported A's rigid-body block (the
-    # position states, integrators with a weak density feedback, are left out)
+    # the reported poles are eigenvalues of the reported A's rigid-body block (transfer
+    # functions are computed on their subsystems, without the altitude feedback)
     eig = np.linalg.eigvals(a[:9, :9])
     for re_, im in tf["poles"]:
         assert np.min(np.abs(eig - complex(re_, im))) < 1e-6 * np.max(np.abs(eig))
+    # every reported mode is an eigenvalue of the reported (full) A
+    full = np.linalg.eigvals(a)
+    for m in rep["modes"]:
+        lam = complex(*m["eigenvalue"])
+        assert np.min(np.abs(full - lam)) <= 1e-9 * max(abs(lam), 1e-6), m["name"]
 
 
 def test_linearize_user_condition_and_plots(tmp_path, capsys):

@@ -61,10 +61,10 @@ def test_modes_are_eigenvalues_of_the_model_and_decoupled_in_vertical_flight():
     lin = numerical_model(model, user_reference(model, 0.6, 800.0), control_inputs(rocket.airframe))
     parts = split(lin)
     assert parts.coupling < 1e-6 and parts.decoupled
-    eig = np.linalg.eigvals(lin.A[:9, :9])
-    radius = np.max(np.abs(eig))
+    # every mode is an eigenvalue of the full 12-state A (position states included)
+    eig = np.linalg.eigvals(lin.A)
     for m in modes(lin):
-        assert np.min(np.abs(eig - m.eigenvalue)) < 1e-6 * radius
+        assert np.min(np.abs(eig - m.eigenvalue)) <= 1e-9 * max(abs(m.eigenvalue), 1e-6)
     # vertical flight: gravity turns the pitch attitude (dw' = -g dphi_y), so the pitch
     # drift is a slow real mode; the speed mode is the drag relaxation X_u < 0
     names = {m.name for m in modes(lin)}
@@ -90,3 +90,43 @@ def test_mode_figures_of_a_hand_eigenvalue():
     assert half == pytest.approx(math.log(2.0)) and double is None
     wn, zeta, tau, half, double = figures(complex(0.5, 0.0))
     assert zeta == -1.0 and tau == pytest.approx(-2.0) and double == pytest.approx(2 * math.log(2))
+
+
+def _coasting_mach_07():
+    rocket, model, _ = plant()
+    ref = user_reference(model, 0.7, 1000.0)  # vertical, mass properties at burnout
+    return numerical_model(model, ref, control_inputs(rocket.airframe))
+
+
+def test_slow_modes_are_those_of_the_full_model_with_the_altitude_feedback():
+    lin = _coasting_mach_07()
+    full = np.linalg.eigvals(lin.A)
+    rigid = np.linalg.eigvals(lin.A[:9, :9])
+    found = modes(lin)
+    for m in found:
+        assert np.min(np.abs(full - m.eigenvalue)) <= 1e-9 * max(abs(m.eigenvalue), 1e-6)
+    speed = find_mode(found, "speed")
+    # the speed mode is the real eigenvector on du (and dd): the largest-magnitude negative
+    # real eigenvalue below the roll mode; without the altitude feedback it is elsewhere
+    assert speed.eigenvalue.imag == 0.0 and speed.eigenvalue.real < 0.0
+    nearest_rigid = rigid[np.argmin(np.abs(rigid - speed.eigenvalue))]
+    shift = abs(nearest_rigid - speed.eigenvalue) / abs(speed.eigenvalue)
+    assert shift > 1e-2  # density falls with height: a few percent on the drag relaxation
+    # the subsystem figure stays beside it, as an approximation
+    assert speed.subsystem_eigenvalue == pytest.approx(nearest_rigid, rel=1e-9)
+    # the coupling figure sees what the slow modes feel (not the 1e-6 of a matrix norm)
+    assert split(lin).position_feedback >= shift * (1.0 - 1e-9)
+    # the altitude mode itself is reported, named from its eigenvector
+    alt = find_mode(found, "altitude")
+    assert alt is not None and np.min(np.abs(rigid - alt.eigenvalue)) > 1e-3
+
+
+def test_repeated_short_period_and_weathercock_split_by_plane():
+    # an axisymmetric rocket in vertical flight: the pitch and yaw short periods are one
+    # double eigenvalue; each must be named once, one per plane
+    found = modes(_coasting_mach_07())
+    sp = [m for m in found if m.name == "short period"]
+    wc = [m for m in found if m.name == "weathercock"]
+    assert len(sp) == 1 and len(wc) == 1
+    assert sp[0].subsystem == "longitudinal" and wc[0].subsystem == "lateral"
+    assert sp[0].eigenvalue == pytest.approx(wc[0].eigenvalue, rel=1e-9)

@@ -118,25 +118,35 @@ def _roots(f, w: np.ndarray, values: np.ndarray, ok) -> list[float]:
     return out
 
 
-def margins(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> Margins:
-    """Gain and phase margins of the loop k G(s) (module docstring)."""
+def _wrapped(ph: np.ndarray) -> np.ndarray:
+    return (ph + 180.0 + 180.0) % 360.0 - 180.0  # phase + 180 wrapped to [-180, 180)
+
+
+def crossovers(
+    tf: TransferFunction, k: float = 1.0, points: int = 4000
+) -> tuple[list[float], list[float]]:
+    """(every gain crossover |k G| = 1, every phase crossover angle k G = -180 mod 360),
+    in rad/s, ascending."""
     lo, hi = loop_frequency_range(tf, k)
     w = np.logspace(math.log10(lo), math.log10(hi), points)
 
     def log_mag(x: float) -> float:
         return float(np.log(_magnitude_at(tf, x, k)))
 
-    def wrapped(ph: np.ndarray) -> np.ndarray:
-        return (ph + 180.0 + 180.0) % 360.0 - 180.0  # phase + 180 wrapped to [-180, 180)
-
     gains = _roots(log_mag, w, np.log(magnitude(tf, w, k)), lambda i: True)
-    ph_w = wrapped(phase_deg(tf, w, k))
+    ph_w = _wrapped(phase_deg(tf, w, k))
 
     def phase_f(x: float) -> float:
-        return float(wrapped(phase_deg(tf, np.array([x]), k))[0])
+        return float(_wrapped(phase_deg(tf, np.array([x]), k))[0])
 
     # a sign change of the wrapped phase is a crossover only where it is small (not a wrap)
     phases = _roots(phase_f, w, ph_w, lambda i: abs(ph_w[i]) < 90.0 and abs(ph_w[i + 1]) < 90.0)
+    return gains, phases
+
+
+def margins(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> Margins:
+    """Gain and phase margins of the loop k G(s) (module docstring)."""
+    gains, phases = crossovers(tf, k, points)
     gm = gm_db = w180 = None
     if phases:
         cand = [(1.0 / _magnitude_at(tf, x, k), x) for x in phases]
@@ -144,11 +154,50 @@ def margins(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> Margins
         gm_db = 20.0 * math.log10(gm)
     pm = wc = None
     if gains:
-        cand = [(float(wrapped(phase_deg(tf, np.array([x]), k))[0]), x) for x in gains]
+        cand = [(float(_wrapped(phase_deg(tf, np.array([x]), k))[0]), x) for x in gains]
         pm, wc = min(cand, key=lambda c: c[0])
     unstable = sum(1 for p in tf.poles if p.real > 0.0)
     stable = bool(np.all(closed_loop_poles(tf, k).real < 0.0))
     return Margins(k, gm, gm_db, w180, pm, wc, unstable, stable)
+
+
+def feedback_sign(tf: TransferFunction) -> float:
+    """The sign of k for which delta = -k y is negative feedback where a loop is closed.
+
+    At the frequency of the channel's fastest pole, a left-half-plane root looks like s or
+    like a positive constant either way; only the gain and the real right-half-plane roots
+    beyond that frequency (the canards' non-minimum-phase zero of alpha/de, say) flip the
+    sign. Low-frequency roots (a pitch-drift pole) do not count: a loop is not closed there.
+    """
+    w_fast = max([abs(p) for p in tf.poles] + [1e-9])
+    sign = 1.0 if tf.gain >= 0.0 else -1.0
+    for r in (*tf.zeros, *tf.poles):
+        if abs(r.imag) <= 1e-12 * max(abs(r), 1.0) and r.real > 0.0 and abs(r) > w_fast:
+            sign = -sign
+    return sign
+
+
+def locus_gains(tf: TransferFunction, k_max: float, max_step: float, limit: int = 6000):
+    """Gains 0 .. ``k_max`` (sign included) refined until no closed-loop pole moves more
+    than ``max_step`` between neighbours (or ``limit`` gains): smooth break-aways."""
+    g = list(np.concatenate([[0.0], np.logspace(-5, 0, 200) * k_max]))
+    poles = [closed_loop_poles(tf, float(x)) for x in g]
+    for _ in range(12):
+        out_g, out_p, added = [g[0]], [poles[0]], 0
+        for i in range(1, len(g)):
+            a, b = poles[i - 1], poles[i]
+            jump = max(np.min(np.abs(b[:, None] - a[None, :]), axis=1), default=0.0)
+            if jump > max_step and len(g) + added < limit:
+                mid = 0.5 * (g[i - 1] + g[i])
+                out_g.append(mid)
+                out_p.append(closed_loop_poles(tf, float(mid)))
+                added += 1
+            out_g.append(g[i])
+            out_p.append(b)
+        g, poles = out_g, out_p
+        if not added:
+            break
+    return np.array(g)
 
 
 def closed_loop_poles(tf: TransferFunction, k: float) -> np.ndarray:
@@ -176,3 +225,56 @@ def root_locus(tf: TransferFunction, gains: np.ndarray) -> np.ndarray:
         rows.append(r)
         prev = r
     return np.array(rows)
+
+
+# the loops a designer closes first: rates (inner) and attitudes (outer), by plane
+RATE_LOOPS = {"q/de": "short period", "r/dr": "weathercock", "p/da": "roll"}
+ATTITUDE_LOOPS = {"theta/de": "q/de", "psi/dr": "r/dr", "phi/da": "p/da"}
+RATE_BANDWIDTH = 2.0  # rate-loop crossover at this multiple of its plane's fast-mode wn
+OUTER_SEPARATION = 3.0  # attitude-loop crossover this many times below the rate loop's
+
+
+@dataclass(frozen=True)
+class DesignGain:
+    """A loop gain and the rule it came from."""
+
+    k: float
+    crossover_rad_s: float
+    rule: str
+
+
+def design_gain(tf: TransferFunction, w_c: float) -> float:
+    """The gain k (sign: negative feedback at high frequency) with |k G(j w_c)| = 1."""
+    sign = 1.0 if tf.gain >= 0.0 else -1.0
+    return sign / _magnitude_at(tf, w_c, 1.0)
+
+
+def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, DesignGain]:
+    """Gains for the rate and attitude loops, each placing the loop's gain crossover at a
+    stated frequency: a rate loop at ``RATE_BANDWIDTH`` times the natural frequency of its
+    plane's fast mode (short period for q/de, weathercock for r/dr, the roll pole for
+    p/da: above a lightly damped resonance, so that it crosses 0 dB once there), an
+    attitude loop ``OUTER_SEPARATION`` times lower. ``found`` is the list of modes."""
+    wn = {}
+    for m in found:
+        base = m.name.split(" (")[0]
+        if base in RATE_LOOPS.values() and m.wn_rad_s > 0.0:
+            wn[base] = max(wn.get(base, 0.0), m.wn_rad_s)
+    out = {}
+    for key, mode in RATE_LOOPS.items():
+        if key in tfs and tfs[key].gain != 0.0 and mode in wn:
+            w_c = RATE_BANDWIDTH * wn[mode]
+            out[key] = DesignGain(
+                design_gain(tfs[key], w_c),
+                w_c,
+                f"crossover {w_c:.3g} rad/s = {RATE_BANDWIDTH:g} x the {mode} wn",
+            )
+    for key, inner in ATTITUDE_LOOPS.items():
+        if key in tfs and tfs[key].gain != 0.0 and inner in out:
+            w_c = out[inner].crossover_rad_s / OUTER_SEPARATION
+            out[key] = DesignGain(
+                design_gain(tfs[key], w_c),
+                w_c,
+                f"crossover {w_c:.3g} rad/s = 1/{OUTER_SEPARATION:g} of the {inner} loop's",
+            )
+    return out

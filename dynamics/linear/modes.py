@@ -1,19 +1,27 @@
-"""Natural modes from the eigenvalues of the linear model, with the 10.8 approximations.
+"""Natural modes: the eigenvalues of the reported 12-state A, named from their eigenvectors.
 
-Every figure comes from an eigenvalue (errata 14): natural frequency |lambda|, damping
-ratio -Re(lambda) / |lambda|, time constant -1 / Re(lambda) (negative when the mode
-diverges), time to half (stable) or to double (unstable) amplitude ln 2 / |Re(lambda)|.
-Beside them, the closed-form approximations of errata 24 from the same model's entries:
+Every mode is an eigenvalue of the full A, position states included (errata 14; the
+altitude feeds back through density, which moves the slow speed and pitch-drift modes):
+natural frequency |lambda|, damping ratio -Re(lambda) / |lambda|, time constant
+-1 / Re(lambda) (negative when the mode diverges), time to half (stable) or to double
+(unstable) amplitude ln 2 / |Re(lambda)|. Each is named from the dominant states of its
+eigenvector (velocities over V0, rates over |lambda| and altitude times |lambda| / V0 make
+every entry an angle); a repeated eigenvalue (for an axisymmetric rocket the short period
+and the weathercock) has its eigenspace split into vectors that each live on as few states
+as possible. The north and east position integrators (eigenvalue 0, pure position) are
+left out. Beside each mode, labelled as approximations: the eigenvalue of the subsystem
+it belongs to (the 4- or 5-state block when the planes are decoupled, else the 9-state
+rigid-body block; no altitude feedback), and the closed forms of errata 24 from the same
+model's entries:
 
     short period   wn ~ sqrt(-u0 M_w),  zeta ~ -(M_q + Z_w) / (2 wn)
     weathercock    wn ~ sqrt(u0 N_v),   zeta ~ -(N_r + Y_v) / (2 wn)
     roll           tau ~ -1 / L_p
-    spiral         lambda ~ 0 (axisymmetric: L_v ~ 0)
+    pitch drift    lambda ~ g sin(gamma) / V (gravity turns the flight path)
+    spiral         lambda ~ g sin(gamma) / V, its yaw-plane twin (0 in level flight,
+                   where errata 24's axisymmetric L_v ~ 0 gives lambda ~ 0)
 
-When the longitudinal and lateral subsystems are decoupled (``subsystems``), each is
-analysed on its own (for an axisymmetric rocket the short-period and weathercock modes
-have equal eigenvalues, and only the split separates them); otherwise the 9-state
-rigid-body block is, and modes are named by the subsystem their eigenvector lives in.
+See docs/equations.md for the equations and errata cited here.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from dynamics.linear.statespace import (
     LATERAL,
@@ -29,6 +38,7 @@ from dynamics.linear.statespace import (
     PHI_X,
     PHI_Y,
     PHI_Z,
+    D,
     LinearModel,
     P,
     Q,
@@ -57,6 +67,8 @@ class Mode:
     approx_wn_rad_s: float | None = None
     approx_zeta: float | None = None
     approx_tau_s: float | None = None
+    approx_eigenvalue: complex | None = None  # closed form given as an eigenvalue (spiral)
+    subsystem_eigenvalue: complex | None = None  # of the block without altitude feedback
 
     @property
     def oscillatory(self) -> bool:
@@ -74,26 +86,34 @@ def figures(lam: complex) -> tuple[float, float, float | None, float | None, flo
     return wn, zeta, tau, (t if lam.real < 0.0 else None), (t if lam.real > 0.0 else None)
 
 
-def _approximations(lin: LinearModel) -> dict[str, tuple[float | None, float | None, float | None]]:
+_Approx = tuple[float | None, float | None, float | None, complex | None]
+
+
+def _approximations(lin: LinearModel) -> dict[str, _Approx]:
     a = lin.A
     u0 = lin.condition.airspeed
-    out: dict[str, tuple[float | None, float | None, float | None]] = {}
+    out: dict[str, _Approx] = {}
     for name, k, c in (
         ("short period", -u0 * a[Q, W], a[Q, Q] + a[W, W]),
         ("weathercock", u0 * a[R, V], a[R, R] + a[V, V]),
     ):
         if k > 0.0:
             wn = math.sqrt(k)
-            out[name] = (wn, -c / (2.0 * wn), None)
+            out[name] = (wn, -c / (2.0 * wn), None, None)
     if a[P, P] < 0.0:
-        out["roll"] = (None, None, -1.0 / a[P, P])
-    out["spiral"] = (0.0, None, None)
+        out["roll"] = (None, None, -1.0 / a[P, P], None)
+    c = lin.condition
+    drift = complex(c.gravity * math.sin(c.pitch - c.alpha) / max(u0, 1.0), 0.0)
+    out["pitch drift"] = (None, None, None, drift)
+    out["spiral"] = (None, None, None, drift)
     return out
 
 
-# scaled eigenvector groups: velocities over V0 and rates over |lambda| are angles
-_LONG_GROUPS = {"speed": (U,), "heave": (W,), "pitch": (Q, PHI_Y)}
+# scaled eigenvector groups: velocities over V0 and rates over |lambda| are angles; the
+# altitude goes with the speed (in climb d' = -u: the speed and altitude modes share them)
+_LONG_GROUPS = {"speed": (U, D), "heave": (W,), "pitch": (Q, PHI_Y)}
 _LAT_GROUPS = {"sideslip": (V,), "roll": (P, PHI_X), "yaw": (R, PHI_Z)}
+_LONG_STATES = (*LONGITUDINAL, D)
 
 
 def _weights(vec: np.ndarray, states: tuple[int, ...], lam: complex, v0: float) -> dict[int, float]:
@@ -104,21 +124,65 @@ def _weights(vec: np.ndarray, states: tuple[int, ...], lam: complex, v0: float) 
             x /= v0
         elif i in (P, Q, R):
             x /= max(abs(lam), ZERO)
+        elif i > PHI_Z:  # position: metres times |lambda| / V0
+            x *= max(abs(lam), ZERO) / v0
         out[i] = x * x
+    return out
+
+
+def _scale(v0: float) -> np.ndarray:
+    return np.array([1.0 / v0] * 3 + [1.0] * 6 + [1.0 / v0] * 3)
+
+
+def _separate_repeated(eigs: np.ndarray, vecs: np.ndarray, v0: float) -> np.ndarray:
+    """Eigenvectors with each repeated eigenvalue's eigenspace split state by state.
+
+    For a cluster of equal eigenvalues any basis of the eigenspace is as good to the
+    solver, which may mix, say, the pitch-plane and yaw-plane short periods. Within the
+    cluster (scaled coordinates) the basis that diagonalises diag(1, 2, ..., n) holds
+    vectors living on as few states as possible: one per plane when they are decoupled.
+    """
+    n = len(eigs)
+    out = vecs.copy()
+    radius = max(float(np.max(np.abs(eigs))), 1.0)
+    tol = 1e-9 * radius
+    scale = _scale(v0)[:n]
+    done = np.zeros(n, dtype=bool)
+    for k in range(n):
+        if done[k]:
+            continue
+        members = [j for j in range(n) if not done[j] and abs(eigs[j] - eigs[k]) <= tol]
+        done[members] = True
+        if len(members) < 2:
+            continue
+        basis = vecs[:, members] * scale[:, None]
+        u, sv, _ = np.linalg.svd(basis, full_matrices=False)
+        rank = int(np.sum(sv > 1e-8 * sv[0]))
+        q = u[:, :rank]
+        m = q.conj().T @ np.diag(np.arange(1.0, n + 1.0)) @ q
+        _, c = np.linalg.eigh(m)
+        new = (q @ c) / scale[:, None]
+        for i, j in enumerate(members):
+            out[:, j] = new[:, min(i, rank - 1)]
     return out
 
 
 def _classify(
     eigs: np.ndarray, vecs: np.ndarray, states: tuple[int, ...], v0: float
 ) -> list[tuple[str, str, complex]]:
-    """(name, subsystem, eigenvalue) for the eigenvalues of a block over ``states``."""
+    """(name, subsystem, eigenvalue) for the eigenvalues of a block over ``states``.
+
+    Eigenvectors that live on the north and east positions alone are skipped.
+    """
     items = []
     for k, lam in enumerate(eigs):
         if lam.imag < 0.0:
             continue
         w = _weights(vecs[:, k], states, complex(lam), v0)
-        long_w = sum(x for i, x in w.items() if i in LONGITUDINAL)
+        long_w = sum(x for i, x in w.items() if i in _LONG_STATES)
         lat_w = sum(x for i, x in w.items() if i in LATERAL)
+        if long_w + lat_w <= 1e-12 * sum(w.values()):
+            continue
         sub = "longitudinal" if long_w >= lat_w else "lateral"
         groups = _LONG_GROUPS if sub == "longitudinal" else _LAT_GROUPS
         dom = max(groups, key=lambda g: sum(w.get(i, 0.0) for i in groups[g]))
@@ -135,11 +199,12 @@ def _classify(
             named.append((osc_names[min(j, 1)], sub, lam))
         fast_free = not osc  # an overdamped short period / weathercock shows as two reals
         overdamped = 0
-        rolled = spiral = False
+        rolled = spiral = speed = False
         for lam, _, dom in real:
             if sub == "longitudinal":
                 if dom == "speed":
-                    name = "speed"
+                    name = "altitude" if speed else "speed"
+                    speed = True
                 elif fast_free and overdamped < 2 and abs(lam) > ZERO:
                     name = "short period (overdamped)"
                     overdamped += 1
@@ -158,24 +223,46 @@ def _classify(
     return named
 
 
-def modes(lin: LinearModel) -> list[Mode]:
-    """The modes of ``lin`` (rigid-body states; the position integrators are left out)."""
-    v0 = max(lin.condition.airspeed, 1.0)
+def _subsystem_eigenvalues(lin: LinearModel) -> dict[str, np.ndarray]:
+    """Eigenvalues of the blocks without altitude feedback, by subsystem."""
     parts = split(lin)
     if parts.decoupled:
-        named = []
-        for sub in (parts.longitudinal, parts.lateral):
-            eigs, vecs = np.linalg.eig(sub.A)
-            named += _classify(eigs, vecs, sub.states, v0)
-    else:
-        eigs, vecs = np.linalg.eig(lin.A[:9, :9])
-        named = _classify(eigs, vecs, tuple(range(9)), v0)
+        return {
+            "longitudinal": np.linalg.eigvals(parts.longitudinal.A),
+            "lateral": np.linalg.eigvals(parts.lateral.A),
+        }
+    rigid = np.linalg.eigvals(lin.A[:9, :9])
+    return {"longitudinal": rigid, "lateral": rigid}
+
+
+def _match(named: list[tuple[str, str, complex]], sub_eigs: dict[str, np.ndarray]) -> list:
+    """The subsystem eigenvalue nearest each mode, one to one within a subsystem."""
+    out: list[complex | None] = [None] * len(named)
+    for sub, pool in sub_eigs.items():
+        rows = [i for i, it in enumerate(named) if it[1] == sub]
+        cand = [complex(z) for z in pool if z.imag >= 0.0]
+        if not rows or not cand:
+            continue
+        cost = np.array([[abs(named[i][2] - z) for z in cand] for i in rows])
+        r, c = linear_sum_assignment(cost)
+        for ri, ci in zip(r, c, strict=True):
+            out[rows[ri]] = cand[ci]
+    return out
+
+
+def modes(lin: LinearModel) -> list[Mode]:
+    """The modes of ``lin``: eigenvalues of its full A, named from their eigenvectors."""
+    v0 = max(lin.condition.airspeed, 1.0)
+    eigs, vecs = np.linalg.eig(lin.A)
+    vecs = _separate_repeated(eigs, vecs, v0)
+    named = _classify(eigs, vecs, tuple(range(lin.A.shape[0])), v0)
+    sub_lams = _match(named, _subsystem_eigenvalues(lin))
     approx = _approximations(lin)
     out = []
-    for name, sub, lam in named:
+    for (name, sub, lam), sub_lam in zip(named, sub_lams, strict=True):
         wn, zeta, tau, half, double = figures(lam)
-        aw, az, at = approx.get(name.split(" (")[0], (None, None, None))
-        out.append(Mode(name, sub, lam, wn, zeta, tau, half, double, aw, az, at))
+        aw, az, at, ae = approx.get(name.split(" (")[0], (None, None, None, None))
+        out.append(Mode(name, sub, lam, wn, zeta, tau, half, double, aw, az, at, ae, sub_lam))
     out.sort(key=lambda m: (m.subsystem, -m.wn_rad_s))
     return out
 

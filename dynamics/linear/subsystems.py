@@ -5,7 +5,11 @@ the gyroscopic (I_x - I_y) p0 terms couple them (errata 26). ``coupling`` says h
 from exact: with the states scaled to angles (velocities / V0), it is
 sqrt(|A_LT| |A_TL|) / max(|A_LL|, |A_TT|) (2-norms): zero when either off-diagonal block
 is zero (the system is then block-triangular and the subsystem eigenvalues are exact),
-and of the order of the relative eigenvalue shift the coupling causes.
+and of the order of the relative eigenvalue shift the coupling causes. The shifts are
+measured per eigenvalue, relative to its own size, so that a slow mode's shift is not
+hidden behind the fast modes: ``eigenvalue_shift`` what the planes' coupling does to the
+rigid-body eigenvalues, ``position_feedback`` what the position states (altitude through
+density and gravity) do to them; the speed and pitch-drift modes feel the latter.
 """
 
 from __future__ import annotations
@@ -13,10 +17,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from dynamics.linear.statespace import LATERAL, LONGITUDINAL, POSITION, LinearModel
 
 COUPLING_SMALL = 0.05  # below this the subsystems are used on their own
+SHIFT_FLOOR = 1e-6  # 1/s: eigenvalues smaller than this are compared absolutely
 
 
 @dataclass(frozen=True)
@@ -34,10 +40,11 @@ class Split:
     """The three subsystems and the coupling measures.
 
     ``coupling``: longitudinal/lateral coupling (module docstring). ``eigenvalue_shift``:
-    largest distance of an eigenvalue of the 9-state rigid-body block from the nearest
-    subsystem eigenvalue, over the spectral radius. ``position_feedback``: how much the
-    position states feed back into the others (density and gravity with height), as the
-    scaled norm of A[:9, 9:] over that of A[:9, :9] per metre of the reference speed.
+    largest relative distance |lambda_9 - lambda_sub| / |lambda_9| between the eigenvalues
+    of the 9-state rigid-body block and those of the two subsystems, matched one to one.
+    ``position_feedback``: the same between the full 12-state A and the 9-state block
+    (what removing the position feedback does to each rigid-body mode; the slow speed and
+    pitch-drift modes move by percent where the fast ones do not move at all).
     """
 
     longitudinal: Subsystem
@@ -63,6 +70,17 @@ def _scaled(lin: LinearModel) -> np.ndarray:
     return lin.A * scale[np.newaxis, :] / scale[:, np.newaxis]
 
 
+def relative_shift(approx: np.ndarray, exact: np.ndarray) -> float:
+    """Largest |a - e| / max(|e|, SHIFT_FLOOR) over a one-to-one matching of ``approx``
+    to the nearest of ``exact`` (``exact`` may hold more eigenvalues than ``approx``)."""
+    if len(approx) == 0 or len(exact) == 0:
+        return 0.0
+    cost = np.abs(np.asarray(approx)[:, None] - np.asarray(exact)[None, :])
+    r, c = linear_sum_assignment(cost)
+    rel = cost[r, c] / np.maximum(np.abs(np.asarray(exact)[c]), SHIFT_FLOOR)
+    return float(np.max(rel))
+
+
 def split(lin: LinearModel) -> Split:
     """Split ``lin`` into subsystems and measure their coupling."""
     a = _scaled(lin)
@@ -75,10 +93,9 @@ def split(lin: LinearModel) -> Split:
     long_s = subsystem(lin, "longitudinal", LONGITUDINAL)
     lat_s = subsystem(lin, "lateral", LATERAL)
     sub_eig = np.concatenate([np.linalg.eigvals(long_s.A), np.linalg.eigvals(lat_s.A)])
-    full_eig = np.linalg.eigvals(lin.A[:9, :9])
-    radius = max(float(np.max(np.abs(full_eig))), 1e-300)
-    shift = max(float(np.min(np.abs(sub_eig - z))) for z in full_eig) / radius
-    feedback = float(np.linalg.norm(a[:9, 9:], 2) / max(np.linalg.norm(a[:9, :9], 2), 1e-300))
+    rigid_eig = np.linalg.eigvals(lin.A[:9, :9])
+    shift = relative_shift(sub_eig, rigid_eig)
+    feedback = relative_shift(rigid_eig, np.linalg.eigvals(lin.A))
     return Split(
         long_s,
         lat_s,

@@ -243,3 +243,36 @@ def channel_transfer_functions(lin: LinearModel) -> dict[str, TransferFunction]:
             tf = transfer_function(lin, output, input_name, decoupled)
             out[tf.key] = tf
     return out
+
+
+NEGLIGIBLE = 1e-9  # a channel below this fraction of its input's largest is round-off
+
+
+def negligible_channels(tfs: dict[str, TransferFunction]) -> set[str]:
+    """Keys of the channels whose response is round-off (or exactly zero).
+
+    |G(jw)| is taken on one log grid spanning three decades beyond every pole and zero
+    of all channels; a channel whose largest |G| is below ``NEGLIGIBLE`` times that of
+    the largest channel with the same input (psi/da and beta/da of an axisymmetric
+    rocket, about 1e-18 of phi/da) has no path from its input in this model.
+    """
+    mags = [abs(x) for tf in tfs.values() for x in (*tf.poles, *tf.zeros) if abs(x) > 1e-9]
+    lo, hi = (min(mags) * 1e-3, max(mags) * 1e3) if mags else (1e-3, 1e3)
+    jw = 1j * np.logspace(np.log10(lo), np.log10(hi), 61)
+    size = {}
+    for key, tf in tfs.items():
+        if tf.gain == 0.0:
+            size[key] = 0.0
+            continue
+        mag = np.full(jw.shape, abs(tf.gain))
+        for z in tf.zeros:
+            mag = mag * np.abs(jw - z)
+        for p in tf.poles:
+            mag = mag / np.maximum(np.abs(jw - p), 1e-300)
+        size[key] = float(np.max(mag))
+    out = set()
+    for key, tf in tfs.items():
+        peers = [size[k] for k, t in tfs.items() if t.input == tf.input]
+        if size[key] <= NEGLIGIBLE * max(peers, default=0.0) or size[key] == 0.0:
+            out.add(key)
+    return out

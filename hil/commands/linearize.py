@@ -41,9 +41,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--loop-gain",
         type=float,
-        default=1.0,
+        default=None,
         metavar="K",
-        help="loop gain for the margins (default 1)",
+        help="margins of every channel at this loop gain (default: the rate and attitude "
+        "loops, each at a gain that puts its crossover at a stated frequency)",
     )
     p.add_argument("--analytic", action="store_true", help="report the analytic model")
     p.add_argument("--json", action="store_true", help="print the model as one JSON object")
@@ -79,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     from dynamics.linear.transfer import channel_transfer_functions
     from dynamics.linear.trim import ConditionError, reference_at_time, user_reference
     from hil.config import load_rocket
-    from hil.linear_output import format_report, model_report
+    from hil.linear_output import format_report, loop_gains, model_report
 
     if args.mach is not None and args.altitude is None:
         raise UserError("--mach needs --altitude H (m above the pad)")
@@ -103,11 +104,12 @@ def run(args: argparse.Namespace) -> int:
     lin, other = (ana, num) if args.analytic else (num, ana)
     found = modes(lin)
     tfs = channel_transfer_functions(lin)
-    rep = model_report(lin, found, tfs, other, args.loop_gain)
+    rep = model_report(lin, found, tfs, other, args.loop_gain, user_condition=args.t is None)
     if args.plot:
         from hil.linear_plots import plot_all
 
-        plot_all(found, tfs, args.plot, rocket.airframe.name, args.loop_gain)
+        gains = loop_gains(tfs, found, args.loop_gain)
+        plot_all(found, tfs, args.plot, rocket.airframe.name, gains)
     if args.json:
         json.dump(rep, sys.stdout, indent=1, allow_nan=False)
         print()
