@@ -205,11 +205,11 @@ def _radius(tf: dict) -> float:
     return max([math.hypot(*x) for x in tf["poles"] + tf["zeros"]] + [1e-12])
 
 
-def _mode_line(m: dict) -> str:
+def _mode_line(m: dict, radius: float) -> str:
     lam = m["eigenvalue"]
     approx = []
     if m.get("subsystem_eigenvalue") is not None:
-        approx.append(f"subsystem {_fmt_c(m['subsystem_eigenvalue'])}")
+        approx.append(f"subsystem {_fmt_c(m['subsystem_eigenvalue'], radius)}")
     if m["approx_wn_rad_s"] is not None:
         closed = f"closed form wn {m['approx_wn_rad_s']:.3f}"
         if m["approx_zeta"] is not None:
@@ -223,7 +223,7 @@ def _mode_line(m: dict) -> str:
     tail = f"  (approx.: {'; '.join(approx)})" if approx else ""
     tau = "inf" if m["tau_s"] is None else _g(m["tau_s"])
     return (
-        f"    {m['name']:<26} {_fmt_c(lam):>18}  wn {m['wn_rad_s']:8.3f} rad/s"
+        f"    {m['name']:<26} {_fmt_c(lam, radius):>18}  wn {m['wn_rad_s']:8.3f} rad/s"
         f"  zeta {_clean(m['zeta'], 1.0):6.3f}  tau {tau} s{tail}"
     )
 
@@ -249,7 +249,8 @@ def format_report(rep: dict) -> str:
         "  modes (eigenvalues of A above, named from their eigenvectors; approximations "
         "beside: the subsystem without altitude feedback, closed forms)",
     ]
-    lines += [_mode_line(m) for m in rep["modes"]]
+    radius = max([math.hypot(*m["eigenvalue"]) for m in rep["modes"]] + [1.0])
+    lines += [_mode_line(m, radius) for m in rep["modes"]]
     lines.append("  transfer functions (gain * prod(s - z) / prod(s - p)), on their subsystems")
     for key, tf in rep["transfer_functions"].items():
         if tf.get("negligible"):
