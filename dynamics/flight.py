@@ -5,6 +5,8 @@ body-axis inertial velocity (u, v, w), unit quaternion body -> NED (q0..q3), bod
 (p, q, r). Translational: m (dV/dt + w x V) = F_aero + F_thrust + m g (eqs 11-13 with
 errata 1); rotational in tensor form I dw/dt + w x (I w) = M (errata 2), quasi-rigid
 (errata 9: neither the I-dot w term nor jet damping); position dr/dt = R V (errata 3).
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

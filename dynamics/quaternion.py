@@ -1,4 +1,7 @@
-"""Unit quaternions (scalar first, body -> NED) and the 3-2-1 Euler angles derived from them."""
+"""Unit quaternions (scalar first, body -> NED) and the 3-2-1 Euler angles derived from them.
+
+Equation and errata numbers: docs/equations.md.
+"""
 
 from __future__ import annotations
 

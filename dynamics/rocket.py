@@ -2,6 +2,8 @@
 
 Stations (``x``) are metres from the nose tip, positive aft. Every length is SI.
 These types are built and validated by ``hil.config``; ``dynamics`` only reads them.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

@@ -3,6 +3,8 @@
 Radius profiles of every nose shape and of transitions, cross-section area A(x), volume,
 planform and wetted areas by Gauss-Legendre quadrature, and the Barrowman body terms
 K_B (eq 21), K_M (eq 23) and X_B (eq 24), used directly for every shape (errata 4).
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

@@ -5,6 +5,8 @@ phi_k = roll_offset + 2 pi k / N from body +y toward body +z, its normal is
 n_k = (0, -sin phi_k, cos phi_k), and a positive deflection makes the fin's normal force
 act along +n_k (toward positive roll). The mix is aileron delta_k = da, elevator
 delta_k = -de cos phi_k, rudder delta_k = -dr sin phi_k.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

@@ -5,6 +5,8 @@ the conventions page's table (errata 5, 6, 17, 19): for a stable rocket C_Z_alph
 C_Y_beta < 0, C_m_alpha < 0, C_n_beta > 0, C_Z_q < 0, C_Y_r > 0, C_m_q = C_n_r < 0,
 C_l_p < 0. Rate derivatives C_Z_q, C_Y_r, C_m_q, C_n_r are the fin sets' (section 7.1),
 plus the body term (67) on C_m_q and C_n_r when ``body_pitch_damping`` > 0.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

@@ -43,6 +43,8 @@ Validity: Mach 0 to 3 (the precomputed table clamps beyond); shape factors of th
 non-conical noses are approximate (the von Karman ogive lowest, as the minimum wave
 drag shape for a given length and base). Interference and excrescence drag, and fin
 wave drag of square and rounded fins beyond their edge drag, are not modelled.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

@@ -6,6 +6,8 @@ Diederich's form (errata 7a, the default) or the text's eq (32) with a global 1/
 correction; between ``mach_lo`` and ``mach_hi`` a cubic Hermite blend of the two values
 and slopes frozen at the ends (errata 10), so that neither formula is evaluated out of
 range and the slope is C1 in Mach.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

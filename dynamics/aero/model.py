@@ -7,6 +7,8 @@ from the crossflow along its normal n_k (including the flow induced at its CP by
 about the CG and by the roll rate over its span), its deflection and cant, the smooth
 fin-stall saturation, and slope K_T(B) (C_N_alpha)_1 at the current Mach. Summed over
 N >= 3 fins this reproduces the N/2 projection of eq (35).
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

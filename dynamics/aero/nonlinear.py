@@ -6,6 +6,8 @@ through the same expressions the model evaluates: sin-alpha retention on the bod
 saturation, vortex lift (eqs 107-108), and the fin slope's Mach dependence of whichever
 form is in use (eqs 47-48, 100-105 for "global-beta", Diederich's otherwise, and the
 transonic blend inside mach_lo..mach_hi, errata 10).
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

@@ -5,6 +5,8 @@ Conditions, each with a code: ``alpha`` / ``beta`` above 10 deg, ``slender`` (L/
 the blend mach_lo..mach_hi, errata 10) and ``mach-high`` (Mach above ``MACH_MAX`` = 3:
 beyond it linear supersonic fin theory with the finite-span term of errata 10 is no longer
 trusted, and hypersonic effects the model lacks appear).
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

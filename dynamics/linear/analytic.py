@@ -29,6 +29,8 @@ which, for a level reference, reproduce (113)-(115) with the corrected gravity a
 kinematic terms of errata 11 and 23. The variation of density, speed of sound and gravity
 with height enters through the drag and gravity (the dd column); the lift derivatives'
 variation with Mach multiplies alpha0 and is left out.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

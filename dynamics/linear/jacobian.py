@@ -10,6 +10,8 @@ The attitude perturbation is the body-axis rotation vector dphi with
 q = q_ref * [sqrt(1 - |dphi|^2 / 4), dphi / 2] (errata 13). Its rate, taken relative to
 the reference attitude moving at the reference rates w0, is
 dphi' = 2 vec(q_ref^-1 * q') - vec(w0 * dq), which is dw - w0 x dphi to first order.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

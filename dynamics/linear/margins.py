@@ -11,6 +11,8 @@ pitch-drift or spiral pole): the Nyquist criterion then wants encirclements, so 
 open-loop unstable pole count and the stability of the closed loop (its poles) are
 reported beside them.
 Implemented on numpy/scipy (python-control is not a dependency).
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

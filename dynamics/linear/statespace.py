@@ -5,6 +5,8 @@ body axes (q = q_ref * [1, dphi/2], errata 13): dphi_x is roll, dphi_y pitch and
 yaw about the body axes, so the model has no Euler singularity and holds in vertical
 flight. For a reference near level flight they equal the Euler perturbations
 (d phi, d theta, d psi).
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

@@ -10,6 +10,8 @@ measured per eigenvalue, relative to its own size, so that a slow mode's shift i
 hidden behind the fast modes: ``eigenvalue_shift`` what the planes' coupling does to the
 rigid-body eigenvalues, ``position_feedback`` what the position states (altitude through
 density and gravity) do to them; the speed and pitch-drift modes feel the latter.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations

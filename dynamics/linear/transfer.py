@@ -15,6 +15,8 @@ q, h with de or TVC pitch; lateral for phi, p, psi, beta, r with da, dr or TVC y
 9-state rigid-body block for cross channels or when the subsystems are coupled), plus
 the height state for h. Pole-zero pairs closer than a relative ``CANCEL`` (uncontrollable
 or unobservable modes, such as the roll angle seen from p) are cancelled.
+
+Equation and errata numbers: docs/equations.md.
 """
 
 from __future__ import annotations
