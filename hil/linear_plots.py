@@ -118,7 +118,7 @@ def plot_bode(
         if mg.gain_crossover_rad_s is not None:
             notes.append(
                 f"PM {mg.phase_margin_deg:.1f} deg at {mg.gain_crossover_rad_s:.3g} rad/s"
-                f" (smallest of {len(gains)} gain crossovers)"
+                + (f" (smallest of {len(gains)} gain crossovers)" if len(gains) > 1 else "")
             )
         if mg.phase_crossover_rad_s is not None:
             notes.append(f"GM {mg.gain_margin_db:.1f} dB at {mg.phase_crossover_rad_s:.3g} rad/s")
