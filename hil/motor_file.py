@@ -10,6 +10,7 @@ what was expected.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,9 +43,20 @@ def _number(text: str) -> float | None:
     return value if value == value and abs(value) != float("inf") else None
 
 
+MAX_TIME_S = 300.0  # s: the longest burn of a solid or hybrid motor we fly is ~100 s
+MAX_THRUST_N = 2e6  # N: above the largest sounding-rocket boosters
+MAX_POINTS = 10_000
+
+
 def _check_point(file: str, key: str, t: float, f: float, prev_t: float | None, text: str) -> None:
     if t < 0.0:
         raise ConfigError(file, key, "negative time", text, "a time >= 0 s")
+    if t > MAX_TIME_S:
+        raise ConfigError(file, key, "time out of range", text, f"0 <= time <= {MAX_TIME_S:g} s")
+    if f > MAX_THRUST_N:
+        raise ConfigError(
+            file, key, "thrust out of range", text, f"0 <= thrust <= {MAX_THRUST_N:g} N"
+        )
     if prev_t is not None and t <= prev_t:
         raise ConfigError(
             file, key, "time not increasing", text, f"a time greater than {prev_t:g} s"
@@ -57,6 +69,8 @@ def thrust_table(points: object, file: str, key: str) -> tuple[tuple[float, floa
     """Validate a TOML ``thrust = [[t, N], ...]`` table into a tuple of (t, F) pairs."""
     if not isinstance(points, list | tuple) or not points:
         raise ConfigError(file, key, "empty or missing thrust curve", points, "[[t, N], ...]")
+    if len(points) > MAX_POINTS:
+        raise ConfigError(file, key, f"too many points ({len(points)})", None, f"<= {MAX_POINTS}")
     out: list[tuple[float, float]] = []
     prev: float | None = None
     for i, row in enumerate(points):
@@ -70,7 +84,12 @@ def thrust_table(points: object, file: str, key: str) -> tuple[tuple[float, floa
             or not all(isinstance(v, int | float) for v in (t, f))
         ):
             raise ConfigError(file, k, "non-numeric value", row, "numbers [time s, thrust N]")
-        t, f = float(t), float(f)
+        try:
+            t, f = float(t), float(f)
+        except OverflowError:
+            t, f = math.inf, math.inf
+        if not (math.isfinite(t) and math.isfinite(f)):
+            raise ConfigError(file, k, "must be finite", row, "numbers [time s, thrust N]")
         _check_point(file, k, t, f, prev, repr(list(row)))
         out.append((t, f))
         prev = t
@@ -81,6 +100,27 @@ def thrust_table(points: object, file: str, key: str) -> tuple[tuple[float, floa
     if len(out) < 2:
         raise ConfigError(file, key, "empty thrust curve", points, "at least two points")
     return tuple(out)
+
+
+_HEADER_FIELDS = (
+    "a motor header of 7 fields: name diameter_mm length_mm delays propellant_kg total_kg "
+    "manufacturer, then 'time thrust' lines"
+)
+
+
+def _first_header(file: str, lineno: int, fields: list[str], line: str) -> dict:
+    """The first header, whose text is not echoed: until it parses, the file may be
+    anything the user pointed at by mistake (and its contents are none of our business)."""
+    try:
+        return _header(file, lineno, fields, line)
+    except ConfigError as exc:
+        raise ConfigError(
+            file,
+            f"line {lineno}",
+            f"not a RASP .eng motor file: {exc.problem}",
+            None,
+            _HEADER_FIELDS,
+        ) from None
 
 
 def _header(file: str, lineno: int, fields: list[str], line: str) -> dict:
@@ -158,12 +198,23 @@ def parse_eng(text: str, file: str = "<eng>") -> list[EngMotor]:
         first = _number(fields[0])
         if first is None:  # a header: the first field of a data line is a number
             finish()
-            head = _header(file, lineno, fields, line)
+            if head is None and not motors:
+                head = _first_header(file, lineno, fields, line)
+            else:
+                head = _header(file, lineno, fields, line)
             points = []
             continue
         key = f"line {lineno}"
         if head is None:
-            raise ConfigError(file, key, "data before any motor header", line, "a header line")
+            raise ConfigError(
+                file,
+                key,
+                "not a RASP .eng motor file (data before any motor header)",
+                None,
+                _HEADER_FIELDS,
+            )
+        if len(points) >= MAX_POINTS:
+            raise ConfigError(file, key, "too many points", None, f"<= {MAX_POINTS} per motor")
         if len(fields) != 2:
             raise ConfigError(
                 file, key, f"wrong field count ({len(fields)} fields)", line, "'time thrust'"
@@ -182,11 +233,13 @@ def parse_eng(text: str, file: str = "<eng>") -> list[EngMotor]:
 
 def load_eng(path: str | Path, name: str | None = None) -> EngMotor:
     """The motor ``name`` (default: the first) from the ``.eng`` file at ``path``."""
+    from hil.config.reader import read_text_file
+
     file = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise ConfigError(file, "motor", f"cannot read the file ({exc.strerror})") from None
+        text = read_text_file(path, "a RASP .eng motor file")
+    except ConfigError as exc:
+        raise ConfigError(file, "motor", f"cannot read the file: {exc.problem}") from None
     motors = parse_eng(text, file)
     if name is None:
         return motors[0]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+MAX_VALUE_CHARS = 120
+
 
 class UserError(Exception):
     """Bad usage, bad input or an unusable environment; the message says what and where."""
@@ -20,7 +22,13 @@ class ConfigError(UserError):
         self.expected = expected
         parts = [f"{self.file}: {key}: {problem}"]
         if value is not None:
-            parts.append(f"got {value!r}")
+            try:
+                text = repr(value)
+            except RecursionError:
+                text = "<a deeply nested value>"
+            if len(text) > MAX_VALUE_CHARS:  # one line, even for a huge value
+                text = text[: MAX_VALUE_CHARS - 4] + " ..."
+            parts.append(f"got {text}")
         if expected:
             parts.append(f"expected {expected}")
         super().__init__("; ".join(parts))

@@ -88,8 +88,11 @@ def test_error_missing_final_zero():
 def test_error_empty_curve_and_bad_header_number():
     msg = _err(HEAD)
     assert "line 1: empty curve for motor 'X1'" in msg
+    # the first header's text is not echoed: until a header parses, the file may be
+    # anything (a path mistyped to /etc/passwd); the problem names the field instead
     msg = _err("X1 18mm 70 0 0.01 0.02 Acme\n0.1 1\n0.2 0\n")
-    assert "line 1: non-numeric diameter mm" in msg and "'18mm'" in msg
+    assert "line 1: not a RASP .eng motor file: non-numeric diameter mm" in msg
+    assert "18mm" not in msg
     msg = _err("; nothing\n")
     assert "no motor in the file" in msg
 

@@ -28,12 +28,12 @@ def can_config(t: Table, airframe: Airframe) -> CanConfig | None:
                 node_id=st.get("node_id", int, lo=1, hi=127),
                 actuator_id=st.get("actuator_id", int, lo=0, hi=255),
                 sign=st.get("sign", int, 1, choices=None),
-                trim_deg=st.get("trim_deg", float, ds.trim_deg),
-                scale=st.get("scale", float, ds.scale, positive=True),
-                min_deg=st.get("min_deg", float, -fin.max_deflection_deg),
-                max_deg=st.get("max_deg", float, fin.max_deflection_deg),
+                trim_deg=st.get("trim_deg", float, ds.trim_deg, lo=-45.0, hi=45.0, unit="deg"),
+                scale=st.get("scale", float, ds.scale, positive=True, lo=0.01, hi=100.0),
+                min_deg=st.get("min_deg", float, -fin.max_deflection_deg, lo=-90.0, hi=90.0),
+                max_deg=st.get("max_deg", float, fin.max_deflection_deg, lo=-90.0, hi=90.0),
                 max_deflection_deg=st.get(
-                    "max_deflection_deg", float, fin.max_deflection_deg, positive=True
+                    "max_deflection_deg", float, fin.max_deflection_deg, positive=True, hi=90.0
                 ),
             )
         )
@@ -46,21 +46,29 @@ def can_config(t: Table, airframe: Airframe) -> CanConfig | None:
     cfg = CanConfig(
         interface=t.get("interface", str, d.interface),
         channel=t.get("channel", str, d.channel),
-        bitrate=t.get("bitrate", int, d.bitrate, positive=True),
+        bitrate=t.get("bitrate", int, d.bitrate, lo=10_000, hi=8_000_000),
         node_id=t.get("node_id", int, d.node_id),
         mode=t.get("mode", str, d.mode),
-        command_rate_hz=t.get("command_rate_hz", float, d.command_rate_hz),
+        command_rate_hz=t.get("command_rate_hz", float, d.command_rate_hz, lo=0.1, hi=1000.0),
         command_type=t.get("command_type", str, d.command_type),
-        feedback_timeout_s=t.get("feedback_timeout_s", float, d.feedback_timeout_s),
+        feedback_timeout_s=t.get(
+            "feedback_timeout_s", float, d.feedback_timeout_s, lo=1e-3, hi=60.0
+        ),
         on_fault=t.get("on_fault", str, d.on_fault),
         servos=tuple(servos),
         priority=t.get("priority", int, d.priority),
-        ramp_rate_deg_s=t.get("ramp_rate_deg_s", float, d.ramp_rate_deg_s),
-        tracking_error_deg=t.get("tracking_error_deg", float, d.tracking_error_deg),
-        tracking_timeout_s=t.get("tracking_timeout_s", float, d.tracking_timeout_s),
-        noise_deg=t.get("noise_deg", float, d.noise_deg),
-        node_offline_s=t.get("node_offline_s", float, d.node_offline_s),
-        node_status_rate_hz=t.get("node_status_rate_hz", float, d.node_status_rate_hz),
+        ramp_rate_deg_s=t.get("ramp_rate_deg_s", float, d.ramp_rate_deg_s, lo=0.01, hi=1e5),
+        tracking_error_deg=t.get(
+            "tracking_error_deg", float, d.tracking_error_deg, lo=0.01, hi=90.0
+        ),
+        tracking_timeout_s=t.get(
+            "tracking_timeout_s", float, d.tracking_timeout_s, lo=1e-3, hi=60.0
+        ),
+        noise_deg=t.get("noise_deg", float, d.noise_deg, lo=0.0, hi=10.0),
+        node_offline_s=t.get("node_offline_s", float, d.node_offline_s, lo=1e-3, hi=60.0),
+        node_status_rate_hz=t.get(
+            "node_status_rate_hz", float, d.node_status_rate_hz, lo=0.01, hi=1000.0
+        ),
         options=opts,
     )
     t.finish()

@@ -12,6 +12,19 @@ from dynamics.rocket import Airframe
 from dynamics.wind import TURBULENCE_W20, WindModel
 from hil.config.reader import Table
 
+WIND_MAX = 100.0  # m/s: the strongest jet-stream cores; nobody launches in more
+_WIND_COLUMNS = (
+    ("height (m AGL)", 0.0, 100_000.0),
+    ("speed (m/s)", 0.0, WIND_MAX),
+    ("from (deg)", -360.0, 360.0),
+)
+_SCHEDULE_COLUMNS = (
+    ("t (s)", 0.0, 1800.0),
+    ("de (deg)", -90.0, 90.0),
+    ("da (deg)", -90.0, 90.0),
+    ("dr (deg)", -90.0, 90.0),
+)
+
 
 @dataclass(frozen=True)
 class ControlSpec:
@@ -32,7 +45,7 @@ class Environment:
 def launch_site(t: Table, body_length: float) -> LaunchSite:
     buttons = None
     if t.has("rail_buttons"):
-        buttons = t.numbers("rail_buttons", length=2)
+        buttons = t.numbers("rail_buttons", length=2, lo=-100.0, hi=100.0, unit="m")
         if not all(0.0 <= b <= body_length for b in buttons) or buttons[0] >= buttons[1]:
             raise t.error(
                 "rail_buttons",
@@ -41,7 +54,7 @@ def launch_site(t: Table, body_length: float) -> LaunchSite:
                 f"[fore, aft] within 0..{body_length:g} m",
             )
     site = LaunchSite(
-        rail_length=t.get("rail_length", float, 3.0, positive=True, unit="m"),
+        rail_length=t.get("rail_length", float, 3.0, positive=True, hi=100.0, unit="m"),
         elevation_deg=t.get("elevation_deg", float, 85.0, lo=10.0, hi=90.0, unit="deg"),
         azimuth_deg=t.get("azimuth_deg", float, 0.0, lo=-360.0, hi=360.0, unit="deg"),
         latitude=t.get("latitude", float, 32.99, lo=-89.0, hi=89.0, unit="deg"),
@@ -57,13 +70,13 @@ def launch_site(t: Table, body_length: float) -> LaunchSite:
 def _chute(t: Table, name: str, default_trigger: str) -> Parachute:
     chute = Parachute(
         name=name,
-        cd_area=t.get("cd_area", float, positive=True, unit="m^2"),
-        open_time=t.get("open_time", float, 1.0, nonneg=True, unit="s"),
+        cd_area=t.get("cd_area", float, positive=True, lo=1e-4, hi=1000.0, unit="m^2"),
+        open_time=t.get("open_time", float, 1.0, nonneg=True, hi=30.0, unit="s"),
         trigger=t.get(
             "trigger", str, default_trigger, choices=("apogee", "burnout", "altitude", "command")
         ),
-        delay=t.get("delay", float, 0.0, nonneg=True, unit="s"),
-        altitude=t.get("altitude", float, 0.0, nonneg=True, unit="m above the pad"),
+        delay=t.get("delay", float, 0.0, nonneg=True, hi=600.0, unit="s"),
+        altitude=t.get("altitude", float, 0.0, nonneg=True, hi=100_000.0, unit="m above the pad"),
     )
     if chute.trigger == "altitude" and not t.has("altitude"):
         raise t.error("altitude", 'missing: trigger = "altitude" needs it', None, "m")
@@ -82,15 +95,23 @@ def servo(t: Table) -> ServoParams:
     d = ServoParams()
     params = ServoParams(
         order=t.get("order", int, d.order, lo=1, hi=2),
-        time_constant_s=t.get("time_constant_s", float, d.time_constant_s, positive=True),
-        natural_freq_hz=t.get("natural_freq_hz", float, d.natural_freq_hz, positive=True),
-        damping=t.get("damping", float, d.damping, positive=True),
-        rate_limit_dps=t.get("rate_limit_dps", float, d.rate_limit_dps, positive=True),
+        time_constant_s=t.get(
+            "time_constant_s", float, d.time_constant_s, lo=1e-4, hi=10.0, unit="s"
+        ),
+        natural_freq_hz=t.get(
+            "natural_freq_hz", float, d.natural_freq_hz, lo=0.1, hi=1000.0, unit="Hz"
+        ),
+        damping=t.get("damping", float, d.damping, lo=0.01, hi=10.0),
+        rate_limit_dps=t.get(
+            "rate_limit_dps", float, d.rate_limit_dps, lo=1.0, hi=1e5, unit="deg/s"
+        ),
         min_deg=t.get("min_deg", float, d.min_deg, lo=-60.0, hi=0.0),
         max_deg=t.get("max_deg", float, d.max_deg, lo=0.0, hi=60.0),
         deadband_deg=t.get("deadband_deg", float, d.deadband_deg, nonneg=True, hi=5.0),
         backlash_deg=t.get("backlash_deg", float, d.backlash_deg, nonneg=True, hi=5.0),
-        stall_torque_nm=t.get("stall_torque_nm", float, d.stall_torque_nm, nonneg=True),
+        stall_torque_nm=t.get(
+            "stall_torque_nm", float, d.stall_torque_nm, nonneg=True, hi=1000.0, unit="N m"
+        ),
     )
     t.finish()
     return params
@@ -110,10 +131,10 @@ def control(t: Table, airframe: Airframe) -> ControlSpec:
             )
         if fins not in movable:
             raise t.error("fins", "not a movable fin set", fins, "one of " + ", ".join(movable))
-    gain = t.get("roll_gain", float, 0.02, nonneg=True, unit="rad per rad/s")
+    gain = t.get("roll_gain", float, 0.02, nonneg=True, hi=10.0, unit="rad per rad/s")
     rows = ()
     if law == "schedule" or t.has("schedule"):
-        raw = t.rows("schedule", 4)
+        raw = t.rows("schedule", 4, columns=_SCHEDULE_COLUMNS)
         rows = tuple((r[0], *(math.radians(x) for x in r[1:])) for r in raw)
         if any(b[0] <= a[0] for a, b in zip(rows, rows[1:], strict=False)):
             raise t.error(
@@ -139,17 +160,19 @@ def wind(t: Table) -> WindModel:
             )
         w20 = TURBULENCE_W20[turb]
     else:
-        w20 = t.get("turbulence", float, nonneg=True, unit="m/s (W20)")
+        w20 = t.get("turbulence", float, nonneg=True, hi=50.0, unit="m/s (W20)")
     table = ()
     if profile == "table":
-        table = t.rows("table", 3)
+        table = t.rows("table", 3, columns=_WIND_COLUMNS)
     try:
         model = WindModel(
             profile=profile,
-            speed=t.get("speed", float, 0.0, nonneg=True, unit="m/s"),
-            direction_deg=t.get("direction_deg", float, 0.0, unit="deg (blowing from)"),
-            ref_height=t.get("ref_height", float, 10.0, positive=True, unit="m"),
-            roughness=t.get("roughness", float, 0.03, positive=True, unit="m"),
+            speed=t.get("speed", float, 0.0, nonneg=True, hi=WIND_MAX, unit="m/s"),
+            direction_deg=t.get(
+                "direction_deg", float, 0.0, lo=-360.0, hi=360.0, unit="deg (blowing from)"
+            ),
+            ref_height=t.get("ref_height", float, 10.0, lo=0.1, hi=1000.0, unit="m"),
+            roughness=t.get("roughness", float, 0.03, lo=1e-5, hi=10.0, unit="m"),
             exponent=t.get("exponent", float, 1.0 / 7.0, positive=True, hi=1.0),
             table=table,
             turbulence_w20=w20,
@@ -163,7 +186,7 @@ def wind(t: Table) -> WindModel:
 def environment(t: Table) -> Environment:
     env = Environment(
         temperature_offset=t.get("temperature_offset", float, 0.0, lo=-60.0, hi=60.0, unit="K"),
-        seed=t.get("seed", int, 1, lo=0),
+        seed=t.get("seed", int, 1, lo=0, hi=2**63 - 1),
     )
     t.finish()
     return env

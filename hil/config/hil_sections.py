@@ -76,6 +76,67 @@ class HilSpec:
     options: HilOptions = field(default_factory=HilOptions)
 
 
+# Physical ranges of the [sensors.*] and [hil] keys (inclusive; the sensor models' own
+# checks add "> 0" where a zero is meaningless). A key not listed takes +-1e6.
+SENSOR_RANGES = {
+    "rate_hz": (0.1, 10_000.0),
+    "latency_s": (0.0, 1.0),
+    "jitter_s": (0.0, 0.1),
+    # imu
+    "lever_arm_m": (-10.0, 10.0),
+    "accel_range_g": (1.0, 1000.0),
+    "gyro_range_dps": (10.0, 50_000.0),
+    "accel_lsb": (1e-9, 10.0),
+    "gyro_lsb": (1e-9, 1.0),
+    "accel_noise_density": (0.0, 10.0),
+    "gyro_noise_density": (0.0, 1.0),
+    "accel_bias": (-100.0, 100.0),
+    "gyro_bias": (-10.0, 10.0),
+    "accel_bias_rw": (0.0, 10.0),
+    "gyro_bias_rw": (0.0, 1.0),
+    "accel_scale": (-0.5, 0.5),
+    "gyro_scale": (-0.5, 0.5),
+    "accel_misalignment": (-0.5, 0.5),
+    "gyro_misalignment": (-0.5, 0.5),
+    "vib_accel_rms": (0.0, 1000.0),
+    "vib_gyro_rms": (0.0, 100.0),
+    "vib_bandwidth_hz": (0.1, 10_000.0),
+    # baro, pitot
+    "noise_pa": (0.0, 10_000.0),
+    "offset_pa": (-10_000.0, 10_000.0),
+    "drift_pa_per_sqrt_s": (0.0, 1000.0),
+    "static_error_coeff": (-2.0, 2.0),
+    "temperature_c": (-80.0, 150.0),
+    "temperature_noise_c": (0.0, 10.0),
+    "range_pa": (0.0, 1e7),
+    # mag
+    "noise_gauss": (0.0, 10.0),
+    "hard_iron_gauss": (-10.0, 10.0),
+    "soft_iron": (-10.0, 10.0),
+    "field_ned_gauss": (-10.0, 10.0),
+    # gps
+    "eph_m": (0.0, 1000.0),
+    "epv_m": (0.0, 1000.0),
+    "satellites": (0, 64),
+    "pos_white_h_m": (0.0, 1000.0),
+    "pos_white_v_m": (0.0, 1000.0),
+    "pos_rw_m_per_sqrt_s": (0.0, 100.0),
+    "vel_noise_h_mps": (0.0, 100.0),
+    "vel_noise_v_mps": (0.0, 100.0),
+    "max_accel_g": (0.1, 1000.0),
+    "max_speed_mps": (1.0, 100_000.0),
+    "reacquire_s": (0.0, 3600.0),
+    "lost_accuracy_m": (0.01, 100_000.0),
+}
+HIL_RANGES = {
+    "rate_hz": (10.0, 5000.0),  # the same limits as run --rate
+    "sensor_rate_hz": (1.0, 5000.0),
+    "peer_hold_s": (0.0, 60.0),
+    "lockstep_timeout_s": (0.01, 3600.0),
+    "system_time_every": (1, 1_000_000),
+}
+
+
 def _channel(t: Table, key: str, default: int = -1) -> int:
     return t.get(key, int, default, lo=-1, hi=N_CHANNELS - 1)
 
@@ -118,7 +179,14 @@ def _surface(t: Table, airframe: Airframe) -> SurfaceMap:
         signs = t.numbers("signs", signs, length=n)
         if any(s not in (-1.0, 1.0) for s in signs):
             raise t.error("signs", "signs are +1 or -1", list(signs))
-        trims = t.numbers("trims_deg", trims, length=n)
+        trims = t.numbers(
+            "trims_deg",
+            trims,
+            length=n,
+            lo=-fin.max_deflection_deg,
+            hi=fin.max_deflection_deg,
+            unit="deg",
+        )
     spec = SurfaceMap(
         fins=name,
         mix=mix,
@@ -193,14 +261,16 @@ def hil_spec(top: Table, airframe: Airframe) -> HilSpec:
     ev_t.finish()
     st = top.table("sensors")
     sensors = SensorSpec(
-        imu=from_table(ImuConfig, st.table("imu")),
-        baro=from_table(BaroConfig, st.table("baro")),
-        mag=from_table(MagConfig, st.table("mag")),
-        gps=from_table(GpsConfig, st.table("gps")),
-        pitot=from_table(PitotConfig, st.table("pitot")) if st.has("pitot") else None,
+        imu=from_table(ImuConfig, st.table("imu"), SENSOR_RANGES),
+        baro=from_table(BaroConfig, st.table("baro"), SENSOR_RANGES),
+        mag=from_table(MagConfig, st.table("mag"), SENSOR_RANGES),
+        gps=from_table(GpsConfig, st.table("gps"), SENSOR_RANGES),
+        pitot=from_table(PitotConfig, st.table("pitot"), SENSOR_RANGES)
+        if st.has("pitot")
+        else None,
         decimal_year=st.get("decimal_year", float, 2026.9, lo=2025.0, hi=2030.0),
     )
     st.finish()
     ht = top.table("hil")
-    options = from_table(HilOptions, ht)
+    options = from_table(HilOptions, ht, HIL_RANGES)
     return HilSpec(surfaces=surfaces, tvc=tvc, events=events, sensors=sensors, options=options)

@@ -26,7 +26,7 @@ from hil.config import flight_sections as fs
 from hil.config import hil_sections as hs
 from hil.config.can_section import can_config
 from hil.config.reader import Table, load_toml
-from hil.errors import ConfigError
+from hil.errors import ConfigError, UserError
 from links.can.config import CanConfig
 
 
@@ -67,7 +67,7 @@ def load_rocket(path: str | Path) -> RocketFile:
     top = Table(data, path)
     rocket = top.table("rocket", required=True)
     name = rocket.get("name", str, path.stem)
-    diameter = rocket.get("diameter", float, positive=True, unit="m")
+    diameter = rocket.get("diameter", float, lo=0.005, hi=2.0, unit="m")
     rocket.finish()
     body = _body(top.tables("body", required=True), diameter, top)
     length = body[-1].x_aft
@@ -113,7 +113,7 @@ def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection
         kind = t.get("kind", str, choices=("nose", "tube", "transition"))
         if (kind == "nose") != (i == 0):
             raise t.error("kind", "the first section must be the nose, and only the first", kind)
-        length = t.get("length", float, positive=True, unit="m")
+        length = t.get("length", float, positive=True, lo=0.001, hi=20.0, unit="m")
         param = 0.0
         shape = "cone"
         if kind == "nose":
@@ -125,9 +125,9 @@ def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection
             elif shape == "haack":
                 param = t.get("haack_c", float, 1.0 / 3.0, lo=0.0, hi=2.0 / 3.0)
             d_fore = 0.0
-            d_aft = t.get("diameter", float, diameter, positive=True, unit="m")
+            d_aft = t.get("diameter", float, diameter, positive=True, lo=0.001, unit="m")
         elif kind == "tube":
-            d_fore = d_aft = t.get("diameter", float, d_prev, positive=True, unit="m")
+            d_fore = d_aft = t.get("diameter", float, d_prev, positive=True, lo=0.001, unit="m")
             if abs(d_fore - d_prev) > 1e-9:
                 raise t.error(
                     "diameter",
@@ -138,7 +138,7 @@ def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection
                 )
         else:
             d_fore = d_prev
-            d_aft = t.get("aft_diameter", float, positive=True, unit="m")
+            d_aft = t.get("aft_diameter", float, positive=True, lo=0.001, unit="m")
         if d_aft > diameter + 1e-9:
             raise t.error(
                 "diameter" if kind != "transition" else "aft_diameter",
@@ -170,16 +170,16 @@ def _radius_at(body: tuple[BodySection, ...], x: float) -> float:
 def _fins(t: Table, body: tuple[BodySection, ...]) -> FinSet:
     name = t.get("name", str)
     count = t.get("count", int, lo=1, hi=12)
-    root = t.get("root_chord", float, positive=True, unit="m")
-    tip = t.get("tip_chord", float, nonneg=True, unit="m")
-    span = t.get("span", float, positive=True, unit="m")
+    root = t.get("root_chord", float, positive=True, lo=0.001, hi=5.0, unit="m")
+    tip = t.get("tip_chord", float, nonneg=True, hi=5.0, unit="m")
+    span = t.get("span", float, positive=True, lo=0.001, hi=5.0, unit="m")
     if t.has("sweep_length") and t.has("sweep_deg"):
         raise t.error("sweep_deg", "give sweep_length or sweep_deg, not both")
     if t.has("sweep_deg"):
         sweep_deg = t.get("sweep_deg", float, lo=-89.0, hi=89.0, unit="deg")
         sweep = span * math.tan(math.radians(sweep_deg))
     else:
-        sweep = t.get("sweep_length", float, 0.0, unit="m")
+        sweep = t.get("sweep_length", float, 0.0, lo=-5.0, hi=5.0, unit="m")
     # A fin with no area: a tip leading edge so far forward of the root that the trailing
     # edge at the tip lies ahead of the root leading edge is a self-crossing planform.
     if sweep + tip < 0.0 and sweep < -root:
@@ -189,11 +189,11 @@ def _fins(t: Table, body: tuple[BodySection, ...]) -> FinSet:
             sweep,
             "tip trailing edge aft of the root leading edge",
         )
-    thickness = t.get("thickness", float, 0.003, positive=True, unit="m")
+    thickness = t.get("thickness", float, 0.003, positive=True, lo=1e-4, hi=0.2, unit="m")
     if thickness >= root:
         raise t.error("thickness", "thicker than the root chord", thickness, f"< {root} m")
     profile = t.get("profile", str, "square", choices=FIN_PROFILES)
-    position = t.get("position", float, unit="m (root leading-edge station)")
+    position = t.get("position", float, lo=-100.0, hi=100.0, unit="m (root leading-edge station)")
     length = body[-1].x_aft
     if position < 0.0 or position + root > length + 1e-9:
         raise t.error(
@@ -221,7 +221,7 @@ def _fins(t: Table, body: tuple[BodySection, ...]) -> FinSet:
         position=position,
         body_radius=r_te,  # r_t: body radius at the fin trailing-edge station (5.1)
         profile=profile,
-        roll_offset_deg=t.get("roll_offset_deg", float, 0.0, unit="deg"),
+        roll_offset_deg=t.get("roll_offset_deg", float, 0.0, lo=-360.0, hi=360.0, unit="deg"),
         cant_deg=t.get("cant_deg", float, 0.0, lo=-15.0, hi=15.0, unit="deg"),
         dihedral_deg=t.get("dihedral_deg", float, 0.0, lo=-45.0, hi=45.0, unit="deg"),
         control=control,
@@ -246,16 +246,19 @@ def _aero(t: Table) -> AeroOptions:
     drag = t.get("drag", str, "buildup", choices=("buildup", "table"))
     if t.has("cd_table") or drag == "table":
         drag = "table"
-        cd_table = t.rows("cd_table", 2)
+        cd_table = t.rows("cd_table", 2, columns=(("mach", 0.0, 10.0), ("cd", 0.0, 10.0)))
         for i, (m, cd) in enumerate(cd_table):
-            if m < 0 or cd <= 0 or (i and m <= cd_table[i - 1][0]):
+            if cd <= 0 or (i and m <= cd_table[i - 1][0]):
                 raise t.error(
-                    f"cd_table[{i}]", "bad row", [m, cd], "[mach >= 0, cd > 0] with mach increasing"
+                    f"cd_table[{i}]",
+                    "bad row",
+                    [m, cd],
+                    "[mach 0..10, 0 < cd <= 10] with mach increasing",
                 )
     opts = AeroOptions(
         drag=drag,
         cd_table=cd_table,
-        roughness=t.get("roughness", float, 60e-6, nonneg=True, unit="m"),
+        roughness=t.get("roughness", float, 60e-6, nonneg=True, hi=0.01, unit="m"),
         fin_slope=t.get("fin_slope", str, "diederich", choices=("diederich", "global-beta")),
         roll_damping_slope=t.get(
             "roll_damping_slope", str, "finite-span", choices=("finite-span", "2d")
@@ -270,21 +273,27 @@ def _aero(t: Table) -> AeroOptions:
     return opts
 
 
+INERTIA_MIN = 1e-9  # kg m^2: a 1 g, 2 mm-radius rod has 2e-9 about its axis
+INERTIA_MAX = 1e7  # kg m^2: a 100 t, 40 m sounding rocket has about 1.3e7 transverse
+_INERTIA_COLUMNS = tuple((f"column {i} (kg m^2)", -INERTIA_MAX, INERTIA_MAX) for i in range(3))
+
+
 def _inertia(t: Table, name: str):
     raw = t.raw(name)
     if isinstance(raw, list) and len(raw) == 3 and all(isinstance(r, list) for r in raw):
-        rows = t.rows(name, 3)
-        m = rows
+        m = t.rows(name, 3, columns=_INERTIA_COLUMNS)
         for i in range(3):
             for j in range(3):
                 if abs(m[i][j] - m[j][i]) > 1e-9 * max(1.0, abs(m[i][j])):
                     raise t.error(name, "inertia tensor is not symmetric", raw)
     else:
-        ixx, iyy, izz = t.numbers(name, length=3)
+        ixx, iyy, izz = t.numbers(name, length=3, lo=-INERTIA_MAX, hi=INERTIA_MAX, unit="kg m^2")
         m = ((ixx, 0.0, 0.0), (0.0, iyy, 0.0), (0.0, 0.0, izz))
     ixx, iyy, izz = m[0][0], m[1][1], m[2][2]
-    if min(ixx, iyy, izz) <= 0:
-        raise t.error(name, "moments of inertia must be positive", raw, "kg m^2 > 0")
+    if min(ixx, iyy, izz) < INERTIA_MIN:
+        raise t.error(
+            name, "moments of inertia must be positive", raw, f"kg m^2 >= {INERTIA_MIN:g}"
+        )
     if ixx + iyy < izz or iyy + izz < ixx or izz + ixx < iyy:
         raise t.error(
             name,
@@ -296,13 +305,28 @@ def _inertia(t: Table, name: str):
 
 
 def _structure(t: Table, length: float) -> StructureMass:
-    mass = t.get("dry_mass", float, positive=True, unit="kg")
-    cg = t.get("dry_cg", float, unit="m (station)")
+    mass = t.get("dry_mass", float, positive=True, lo=0.001, hi=1e5, unit="kg")
+    cg = t.get("dry_cg", float, lo=-100.0, hi=100.0, unit="m (station)")
     if not 0.0 < cg < length:
         raise t.error("dry_cg", "the CG is outside the body", cg, f"a station in 0..{length:g} m")
     inertia = _inertia(t, "dry_inertia")
     t.finish()
     return StructureMass(mass=mass, cg=cg, inertia=inertia)
+
+
+def _check_impulse(t: Table, points, where: str) -> None:
+    """A thrust curve must push: a positive total impulse, inside the physical ranges."""
+    impulse = sum(
+        0.5 * (f0 + f1) * (t1 - t0) for (t0, f0), (t1, f1) in zip(points, points[1:], strict=False)
+    )
+    if not impulse > 0.0:
+        raise ConfigError(
+            t.file,
+            where,
+            "the thrust curve has no impulse (thrust 0 at every point)",
+            None,
+            "a curve with some thrust > 0 N",
+        )
 
 
 def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
@@ -313,25 +337,42 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
     eng = None
     if t.has("thrust_curve"):
         rel = t.get("thrust_curve", str)
-        eng = load_eng(rocket_path.parent / rel, t.get("motor_name", str, None))
+        motor_name = t.get("motor_name", str, None)
+        try:
+            eng = load_eng(rocket_path.parent / rel, motor_name)
+        except UserError as exc:
+            raise t.error("thrust_curve", str(exc)) from None
         points = eng.points
+        where = f"{t.key('thrust_curve')} ({rel})"
     else:
         points = thrust_table(t.raw("thrust"), str(rocket_path), t.key("thrust"))
+        where = t.key("thrust")
+    _check_impulse(t, points, where)
 
-    def from_eng(key: str, attr: str, unit: str) -> float:
+    def from_eng(key: str, attr: str, lo: float, hi: float, unit: str) -> float:
         default = getattr(eng, attr) if eng is not None else None
         if default is None and not t.has(key):
             raise t.error(key, "missing required key (no .eng file to take it from)", None, unit)
-        return t.get(key, float, default, positive=True, unit=unit)
+        value = t.get(key, float, default, positive=True, lo=lo, hi=hi, unit=unit)
+        if not t.has(key) and not lo <= value <= hi:  # taken from the .eng header
+            raise t.error(
+                key,
+                f"the motor file's value is out of range (give {t.key(key)} to override)",
+                value,
+                f"{unit}, {lo:g} <= {key} <= {hi:g}",
+            )
+        return value
 
-    prop = from_eng("propellant_mass", "propellant_kg", "kg")
+    prop = from_eng("propellant_mass", "propellant_kg", 1e-4, 1e5, "kg")
     dry_default = eng.dry_kg if eng is not None and eng.dry_kg > 0 else None
     if dry_default is None and not t.has("dry_mass"):
         raise t.error("dry_mass", "missing required key", None, "motor casing mass in kg")
-    dry = t.get("dry_mass", float, dry_default, positive=True, unit="kg")
-    mlen = from_eng("length", "length_m", "m")
-    mdia = from_eng("diameter", "diameter_m", "m")
-    position = t.get("position", float, length - mlen / 2.0, unit="m (motor centre station)")
+    dry = t.get("dry_mass", float, dry_default, positive=True, lo=1e-4, hi=1e5, unit="kg")
+    mlen = from_eng("length", "length_m", 0.01, 20.0, "m")
+    mdia = from_eng("diameter", "diameter_m", 0.005, 2.0, "m")
+    position = t.get(
+        "position", float, length - mlen / 2.0, lo=-100.0, hi=100.0, unit="m (motor centre station)"
+    )
     if position - mlen / 2.0 < -1e-9 or position + mlen / 2.0 > length + 1e-9:
         raise t.error(
             "position",
@@ -339,7 +380,9 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
             position,
             f"a centre station in {mlen / 2:g}..{length - mlen / 2:g} m",
         )
-    nozzle = t.get("nozzle_position", float, position + mlen / 2.0, unit="m (station)")
+    nozzle = t.get(
+        "nozzle_position", float, position + mlen / 2.0, lo=-100.0, hi=100.0, unit="m (station)"
+    )
     if not position <= nozzle <= length + 1e-9:
         raise t.error(
             "nozzle_position",
@@ -347,7 +390,7 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
             nozzle,
             f"a station in {position:g}..{length:g} m",
         )
-    delay = t.get("ignition_delay", float, 0.0, nonneg=True, unit="s")
+    delay = t.get("ignition_delay", float, 0.0, nonneg=True, hi=60.0, unit="s")
     t.finish()
     name = eng.name if eng is not None else "table"
     return MotorSpec(
