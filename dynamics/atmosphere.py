@@ -123,6 +123,11 @@ class Atmosphere:
         mu = SUTHERLAND_BETA * t_kin * math.sqrt(t_kin) / (t_kin + SUTHERLAND_S)
         return t_kin, p, rho, a, mu
 
+    def at_clamped(self, h_msl: float) -> tuple[float, float, float, float, float]:
+        """``at`` with the altitude held inside the model: a flight above 86 km meets the
+        air of 86 km (density 7e-6 kg/m^3, aerodynamically nothing) rather than an error."""
+        return self.at(min(max(h_msl, H_MIN), H_MAX))
+
     def pressure_altitude(self, p: float) -> float:
         """Geometric altitude (m) at which the standard pressure equals ``p`` (Pa)."""
         if not _pressure(H_MAX) <= p <= _pressure(H_MIN):

@@ -139,7 +139,7 @@ class FlightModel:
         diag.thrust = thrust
         rm = dcm(q0, q1, q2, q3)
         h = self.site.altitude - d
-        temp, pres, rho, a_snd, mu = self.atmosphere.at(h)
+        temp, pres, rho, a_snd, mu = self.atmosphere.at_clamped(h)
         g = (
             self.gravity.at(h)
             if self.options.uniform_gravity is None

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 from dynamics.aero.derivatives import aero_derivatives
 from dynamics.flight import DESCENT, LANDED, RAIL
-from dynamics.simulation import Sample, Simulation
+from dynamics.simulation import Event, Sample, Simulation
 
 Controller = Callable[[float, list[float]], tuple[float, ...]]
 
@@ -87,6 +87,10 @@ def _rail_exit_step(sim: Simulation) -> float:
     return h * (1.0 + 1e-6) + 1e-9
 
 
+MAX_ROWS = 100_000  # rows kept by ``fly``: beyond this the kept rows are thinned by 2
+MAX_STEPS = 2_000_000  # steps of one flight: far above any flight's ~20,000
+
+
 def fly(
     sim: Simulation,
     until: str = "ground",
@@ -96,16 +100,34 @@ def fly(
     max_time: float = 1800.0,
     progress: Callable[[Simulation], None] | None = None,
     record: bool = True,
+    on_step: Callable[[Sample], None] | None = None,
+    max_rows: int = MAX_ROWS,
 ) -> list[Sample]:
-    """Fly until ``apogee`` or ``ground`` (or ``max_time``); return the logged samples."""
+    """Fly until ``apogee`` or ``ground`` (or ``max_time``); return the logged samples.
+
+    Bounded: at most ``max_time`` s of flight and ``MAX_STEPS`` steps; a rocket resting on
+    the rail after burnout ends the flight ("rail_stuck" event). The rows kept are every
+    step's up to ``max_rows``; a longer flight keeps every 2nd, 4th... step (the last
+    always), so memory stays bounded. ``on_step`` sees every step's sample (for figures
+    that must not depend on the thinning, e.g. ``FlightStats.update``).
+    """
     rows: list[Sample] = []
+    stride = 1
     marks = breakpoints(sim)
     k = 0
+    n_steps = 0
     rail_dt = rail_dt if rail_dt is not None else dt / 10.0
     next_progress = 0.0
     bound = StepBound(sim)
+    burnout = sim.model.motor.burnout_time
     while sim.phase != LANDED and sim.t < max_time:
         if until == "apogee" and sim.record.t_apogee is not None:
+            break
+        if sim.phase == RAIL and sim.t > burnout and sim.s[3] <= 0.0:
+            sim.events.append(Event(sim.t, "rail_stuck", "at rest on the rail after burnout"))
+            break
+        if n_steps >= MAX_STEPS:
+            sim.events.append(Event(sim.t, "step_limit", f"{MAX_STEPS} steps"))
             break
         if sim.phase == RAIL:
             h = min(rail_dt, _rail_exit_step(sim))
@@ -124,9 +146,19 @@ def fly(
                 h = t_event - sim.t
         commands = controller(sim.t, sim.s) if controller is not None else None
         sim.step(h, commands)
-        if record and sim.last is not None:
-            rows.append(sim.last)
+        n_steps += 1
+        last = sim.last
+        if last is not None:
+            if on_step is not None:
+                on_step(last)
+            if record and n_steps % stride == 0:
+                rows.append(last)
+                if len(rows) >= max_rows:
+                    rows = rows[1::2]
+                    stride *= 2
         if progress is not None and sim.t >= next_progress:
             progress(sim)
             next_progress = sim.t + 5.0
+    if record and stride > 1 and sim.last is not None and rows and rows[-1] is not sim.last:
+        rows.append(sim.last)
     return rows

@@ -6,8 +6,10 @@ import math
 from collections.abc import Iterable
 
 from dynamics.aero.validity import ValidityTracker
+from dynamics.atmosphere import H_MAX
 from dynamics.flight import FREE
 from dynamics.simulation import Sample, Simulation
+from dynamics.stability import stability_check
 
 ALPHA_MIN_AIRSPEED = 20.0  # m/s: below this (near a vertical apogee) alpha is not meaningful
 
@@ -28,6 +30,10 @@ class FlightStats:
         self.validity = ValidityTracker(sim.model.airframe)
         self.warnings: list[dict] = []
         self._t_prev: float | None = None
+        model = sim.model
+        self.stability = stability_check(model.airframe, model.mass, model.aero)
+        self.max_h_msl = -math.inf
+        self._h_site = model.site.altitude
 
     def update(self, row: Sample, margin: bool = True) -> None:
         s = row.s
@@ -40,6 +46,9 @@ class FlightStats:
             a = math.sqrt(row.fx * row.fx + row.fy * row.fy + row.fz * row.fz) / row.mass
             if a > self.max_accel:
                 self.max_accel = a
+        h_msl = self._h_site - s[2]
+        if h_msl > self.max_h_msl:
+            self.max_h_msl = h_msl
         rec = self.sim.record
         dt = 0.0 if self._t_prev is None else row.t - self._t_prev
         self._t_prev = row.t
@@ -64,6 +73,7 @@ class FlightStats:
         sim, rec = self.sim, self.sim.record
         min_sm = self.min_sm if not math.isinf(self.min_sm) else self.first_sm
         landed = rec.t_landing is not None
+        negative = self.stability.negative or (min_sm is not None and min_sm < 0.0)
         return {
             "rocket": sim.model.airframe.name,
             "apogee_m": rec.apogee_m,
@@ -83,7 +93,26 @@ class FlightStats:
             "events": [{"t_s": e.t, "event": e.name, "detail": e.detail} for e in sim.events],
             "validity_warnings": list(self.warnings),
             "outside_envelope": self.validity.summary(),
+            "static_margin_negative": negative,
+            "static_margin_preflight_cal": self.stability.margin_cal,
+            "warnings": self.flight_warnings(min_sm),
         }
+
+    def flight_warnings(self, min_sm: float | None) -> list[str]:
+        """What the user must not miss: instability, no fins, a flight cut short."""
+        out = self.stability.warnings()
+        if min_sm is not None and min_sm < 0.0 and not self.stability.negative:
+            out.append(f"the static margin went negative in flight (min {min_sm:.2f} cal)")
+        if self.max_h_msl > H_MAX:
+            out.append(
+                f"the flight left the standard atmosphere ({self.max_h_msl / 1000:.0f} km "
+                f"MSL > {H_MAX / 1000:.0f} km): the air above is held at its {H_MAX / 1000:.0f}"
+                " km value"
+            )
+        for e in self.sim.events:
+            if e.name in ("rail_stuck", "step_limit"):
+                out.append(f"the flight ended at {e.t:.1f} s: {e.name} ({e.detail})")
+        return out
 
 
 def summarize(sim: Simulation, rows: Iterable[Sample]) -> dict:

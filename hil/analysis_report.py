@@ -31,6 +31,7 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
     from dynamics.aero.drag import zero_lift_drag
     from dynamics.atmosphere import Atmosphere
     from dynamics.mass import MassModel
+    from dynamics.stability import StabilityCheck
 
     mass, x_cg, inertia = MassModel(rocket.structure, rocket.motor).at(t)
     out = analyze_airframe(rocket.airframe, mach, x_cg, alpha)
@@ -57,6 +58,11 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
     }
     result.update(out)
     result["x_cg_m"] = x_cg
+    fins = bool(rocket.airframe.fins)
+    check = StabilityCheck(out["static_margin_cal"], t, x_cg, out["x_cp_m"], fins, mach)
+    # stability first: the warning a user must not miss
+    result["warnings"] = check.warnings() + list(result["warnings"])
+    result["static_margin_negative"] = check.negative
     return result
 
 

@@ -50,10 +50,10 @@ class SensorSuite:
         self.max_thrust = sim.model.motor.peak_thrust or 1.0
 
     def _pressure(self, h: float) -> float:
-        return self._atm.at(h)[1]
+        return self._atm.at_clamped(h)[1]
 
     def _temperature(self, h: float) -> float:
-        return self._atm.at(h)[0]
+        return self._atm.at_clamped(h)[0]
 
     def poll(self, t: float) -> SensorFrame:
         """Sample every sensor that is due at loop time ``t`` from the simulation's state."""

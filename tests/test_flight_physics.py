@@ -12,7 +12,8 @@ from tests.flight_helpers import rocket_from_text, simulation
 from tests.rocket_text import VALID, replace
 
 # A motor that never lights within these tests: constant mass properties.
-LATE = replace(VALID, "nozzle_position = 1.7", "nozzle_position = 1.7\nignition_delay = 1000.0")
+# a motor that never fires within these tests (25 s at most): ignition at the 60 s limit
+LATE = replace(VALID, "nozzle_position = 1.7", "nozzle_position = 1.7\nignition_delay = 60.0")
 # Full, non-axisymmetric inertia tensor with products of inertia (symmetric, physical).
 TUMBLER = replace(
     LATE,

@@ -67,10 +67,20 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--alpha {args.alpha}: expected degrees in -90..90")
     if args.time < 0:
         raise UserError(f"--time {args.time}: expected a time >= 0 s")
+    if not -5000.0 <= args.altitude <= 86000.0:
+        raise UserError(
+            f"--altitude {args.altitude}: expected m in -5000..86000 (the standard atmosphere)"
+        )
     rocket = load_rocket(args.config)
     results = [
         analysis(rocket, m, args.altitude, args.time, math.radians(args.alpha)) for m in machs
     ]
+    from hil.commands.fly import warn
+
+    seen: list[str] = []
+    for r in results:
+        seen += [w for w in r["warnings"] if w not in seen]
+    warn(seen, "analyze")
     if args.plot:
         from hil.plots import plot_mach_sweep
 

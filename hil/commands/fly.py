@@ -50,7 +50,7 @@ def parse_wind(text: str, model):
 
 def run(args: argparse.Namespace) -> int:
     from dynamics.offline import fly
-    from dynamics.summary import summarize
+    from dynamics.summary import FlightStats
     from dynamics.wind import TURBULENCE_W20
     from hil.config import load_rocket
     from hil.flight_setup import build_controller, build_simulation
@@ -79,9 +79,18 @@ def run(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
-    rows = fly(sim, until=args.until, dt=args.dt, controller=controller, progress=progress)
-    summary = summarize(sim, rows)
+    stats = FlightStats(sim)
+    rows = fly(
+        sim,
+        until=args.until,
+        dt=args.dt,
+        controller=controller,
+        progress=progress,
+        on_step=stats.update,
+    )
+    summary = stats.result()
     summary["wall_time_s"] = time.perf_counter() - wall0
+    warn(summary["warnings"], "fly")
     if args.csv:
         write_csv(args.csv, rows, sim)
     if args.plot:
@@ -94,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0
+
+
+def warn(warnings: list[str], command: str) -> None:
+    """Each warning as a loud line on stderr (the JSON `warnings` list holds them too)."""
+    for w in warnings:
+        print(f"rocket-hil {command}: WARNING: {w}", file=sys.stderr, flush=True)
 
 
 def format_summary(s: dict) -> str:
@@ -116,6 +131,8 @@ def format_summary(s: dict) -> str:
     ]
     for e in s.get("events", []):
         lines.append(f"    {e['t_s']:9.3f} s  {e['event']} {e['detail']}")
+    for w in s.get("warnings", []):
+        lines.append(f"  WARNING: {w}")
     for w in s.get("validity_warnings", []):
         lines.append(f"  warning at {w['t_s']:.2f} s: {w['warning']}")
     outside = (s.get("outside_envelope") or {}).get("time_outside_s")

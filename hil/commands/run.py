@@ -81,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from links.mavlink.urls import parse_url
 
     rocket = load_rocket(args.config)
+    preflight_warnings(rocket)
     url = parse_url(args.fc)
     if getattr(args, "gcs", None):
         parse_url(args.gcs, "ground-station link (--gcs)")
@@ -141,6 +142,16 @@ def run(args: argparse.Namespace) -> int:
         print(format_summary(summary))
         print(f"logs: {summary['run_dir']}")
     return {"completed": 0, "interrupted": 130, "terminated": 143}.get(summary["ended"], 1)
+
+
+def preflight_warnings(rocket) -> None:
+    """Say on stderr, before any waiting, that the rocket is unstable or has no fins."""
+    from dynamics.mass import MassModel
+    from dynamics.stability import stability_check
+    from hil.commands.fly import warn
+
+    check = stability_check(rocket.airframe, MassModel(rocket.structure, rocket.motor))
+    warn(check.warnings(), "run")
 
 
 def open_can_servos(rocket, args, log, seed: int):

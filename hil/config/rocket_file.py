@@ -26,7 +26,7 @@ from hil.config import flight_sections as fs
 from hil.config import hil_sections as hs
 from hil.config.can_section import can_config
 from hil.config.reader import Table, load_toml
-from hil.errors import ConfigError, UserError
+from hil.errors import ConfigError
 from links.can.config import CanConfig
 
 
@@ -78,6 +78,7 @@ def load_rocket(path: str | Path) -> RocketFile:
     structure = _structure(top.table("mass", required=True), length)
     motor = _motor(top.table("motor", required=True), path, length)
     launch = fs.launch_site(top.table("launch"), length)
+    _check_lift_off(top, structure, motor, launch)
     recovery = fs.recovery(top.table("recovery"))
     servo = fs.servo(top.table("servo"))
     control = fs.control(top.table("control"), airframe)
@@ -246,14 +247,14 @@ def _aero(t: Table) -> AeroOptions:
     drag = t.get("drag", str, "buildup", choices=("buildup", "table"))
     if t.has("cd_table") or drag == "table":
         drag = "table"
-        cd_table = t.rows("cd_table", 2, columns=(("mach", 0.0, 10.0), ("cd", 0.0, 10.0)))
+        cd_table = t.rows("cd_table", 2, columns=(("mach", 0.0, 10.0), ("cd", 0.0, 100.0)))
         for i, (m, cd) in enumerate(cd_table):
             if cd <= 0 or (i and m <= cd_table[i - 1][0]):
                 raise t.error(
                     f"cd_table[{i}]",
                     "bad row",
                     [m, cd],
-                    "[mach 0..10, 0 < cd <= 10] with mach increasing",
+                    "[mach 0..10, 0 < cd <= 100] with mach increasing",
                 )
     opts = AeroOptions(
         drag=drag,
@@ -314,6 +315,33 @@ def _structure(t: Table, length: float) -> StructureMass:
     return StructureMass(mass=mass, cg=cg, inertia=inertia)
 
 
+G0 = 9.80665
+
+
+def _check_lift_off(top: Table, structure: StructureMass, motor: MotorSpec, site) -> None:
+    """Refuse a rocket whose thrust never exceeds its weight along the rail: it would sit
+    on the pad for the whole flight time."""
+    from dynamics.mass import MassModel
+
+    mass = MassModel(structure, motor)
+    m = mass.motor
+    along = math.sin(math.radians(site.elevation_deg))
+    pts = sorted(set(m.breakpoints))
+    times = pts + [0.5 * (a + b) for a, b in zip(pts, pts[1:], strict=False)]
+    best = max(times, key=lambda t: m.thrust(t) - mass.mass(t) * G0 * along)
+    thrust, weight = m.thrust(best), mass.mass(best) * G0 * along
+    if thrust <= weight:
+        raise top.error(
+            "motor",
+            "the rocket cannot leave the rail: its thrust is below its weight at every "
+            f"instant (best {thrust:.4g} N against {weight:.4g} N along the rail at "
+            f"t = {best:.3g} s)",
+            None,
+            "a motor whose thrust exceeds the lift-off weight (typically 5 times it), or a "
+            "lighter rocket",
+        )
+
+
 def _check_impulse(t: Table, points, where: str) -> None:
     """A thrust curve must push: a positive total impulse, inside the physical ranges."""
     impulse = sum(
@@ -340,7 +368,14 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
         motor_name = t.get("motor_name", str, None)
         try:
             eng = load_eng(rocket_path.parent / rel, motor_name)
-        except UserError as exc:
+        except ConfigError as exc:
+            if exc.key == "motor" and exc.problem.startswith("cannot read"):
+                raise t.error(
+                    "thrust_curve",
+                    f"{exc.problem.replace('the file', 'the motor file ' + exc.file)}",
+                    rel,
+                    "a RASP .eng file (its path relative to the rocket file)",
+                ) from None
             raise t.error("thrust_curve", str(exc)) from None
         points = eng.points
         where = f"{t.key('thrust_curve')} ({rel})"
