@@ -1,0 +1,336 @@
+"""Hostile rocket files: every bad number or file is one line naming the file and the key.
+
+One test per failure class found by mutating the shipped files: unreadable encodings,
+deep nesting, numbers outside a physical range (also in lists and tables), motors that
+cannot fly, files that are not motor files, typos; and the warnings a user must not miss
+(negative static margin, no fins).
+"""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from dynamics.atmosphere import H_MAX, Atmosphere
+from dynamics.offline import fly
+from dynamics.summary import FlightStats, summarize
+from hil.config import load_rocket
+from hil.configs_path import configs_dir
+from hil.errors import ConfigError
+from hil.flight_setup import build_simulation
+from tests.rocket_text import VALID, replace
+
+THRUST = "thrust = [[0.0, 0.0], [0.1, 500.0], [2.0, 450.0], [2.2, 0.0]]"
+
+
+def write(tmp_path, text, name="r.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def refused(tmp_path, text, key, *fragments, name="r.toml"):
+    """The file is refused with a ConfigError on ``key``: one line, naming the file."""
+    p = write(tmp_path, text, name)
+    with pytest.raises(ConfigError) as info:
+        load_rocket(p)
+    err = info.value
+    msg = str(err)
+    assert err.key == key, msg
+    assert str(p) in msg and "\n" not in msg, msg
+    for frag in fragments:
+        assert frag in msg, msg
+    return msg
+
+
+def shipped(tmp_path, name):
+    """A shipped rocket file's text, with its motors beside it in tmp_path."""
+    shutil.copytree(configs_dir() / "motors", tmp_path / "motors", dirs_exist_ok=True)
+    return (configs_dir() / name).read_text()
+
+
+def cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "hil", *map(str, args)], capture_output=True, text=True, timeout=120
+    )
+
+
+# -- files -------------------------------------------------------------------------------
+
+
+def test_utf16_and_non_utf8_files_are_refused(tmp_path):
+    p = tmp_path / "r.toml"
+    p.write_bytes(VALID.encode("utf-16"))
+    with pytest.raises(ConfigError, match="UTF-16 text, not UTF-8"):
+        load_rocket(p)
+    p.write_bytes(VALID.replace('"T"', '"T\xe9"').encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"not UTF-8 text \(byte 0xe9"):
+        load_rocket(p)
+
+
+def test_deep_nesting_is_refused(tmp_path):
+    text = VALID + "\nx = " + "[" * 5000 + "]" * 5000 + "\n"
+    refused(tmp_path, text, "(file)", "nested too deeply")
+
+
+def test_motor_path_to_a_device_is_refused_at_once(tmp_path):
+    # /dev/zero used to be read until the memory ran out
+    msg = refused(
+        tmp_path, replace(VALID, THRUST, 'thrust_curve = "/dev/zero"'), "motor.thrust_curve"
+    )
+    assert "not a regular file" in msg and "'/dev/zero'" in msg
+
+
+def test_motor_path_to_another_file_does_not_echo_it(tmp_path):
+    secret = "root:x:0:0:root:/root:/bin/bash\n"
+    (tmp_path / "passwd").write_text(secret)
+    msg = refused(tmp_path, replace(VALID, THRUST, 'thrust_curve = "passwd"'), "motor.thrust_curve")
+    assert "not a RASP .eng motor file" in msg and "passwd" in msg
+    assert "root:x" not in msg and "/bin/bash" not in msg
+
+
+def test_missing_motor_file_names_the_rocket_file_and_key(tmp_path):
+    msg = refused(
+        tmp_path,
+        replace(VALID, THRUST, 'thrust_curve = "motors/none.eng"'),
+        "motor.thrust_curve",
+        "cannot read the motor file",
+        "no such file",
+        "'motors/none.eng'",
+    )
+    assert msg.startswith(str(tmp_path / "r.toml") + ": motor.thrust_curve:")
+
+
+def test_oversized_motor_file_is_refused(tmp_path):
+    with (tmp_path / "big.eng").open("wb") as fh:
+        fh.truncate(10_000_001)  # sparse: no 10 MB written
+    refused(
+        tmp_path,
+        replace(VALID, THRUST, 'thrust_curve = "big.eng"'),
+        "motor.thrust_curve",
+        "too large",
+    )
+
+
+# -- typos ---------------------------------------------------------------------------
+
+
+def test_typo_in_a_required_key_names_the_unknown_key(tmp_path):
+    refused(
+        tmp_path,
+        replace(VALID, "diameter = 0.1", "diamter = 0.1"),
+        "rocket.diameter",
+        "missing required key",
+        "'rocket.diamter'",
+        "did you mean 'diameter'",
+    )
+
+
+def test_typo_in_a_required_table_names_the_unknown_table(tmp_path):
+    refused(
+        tmp_path,
+        replace(VALID, "[mass]", "[mas]"),
+        "mass",
+        "missing required key",
+        "'mas'",
+        "did you mean 'mass'",
+    )
+
+
+def test_unknown_optional_key_suggests_the_nearest_name(tmp_path):
+    refused(
+        tmp_path,
+        replace(VALID, "thickness = 0.004", "thickness = 0.004\nthicknes = 0.004"),
+        "fins[0].thicknes",
+        "did you mean 'thickness'",
+    )
+
+
+# -- numbers outside a physical range -------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "old, new, key, expected",
+    [
+        ("diameter = 0.1", "diameter = 1e308", "rocket.diameter", "diameter <= 2"),
+        ("diameter = 0.1", "diameter = 1e-300", "rocket.diameter", "0.005 <= diameter"),
+        ("dry_mass = 5.0", "dry_mass = 1e30", "mass.dry_mass", "dry_mass <= 100000"),
+        ("propellant_mass = 0.5", "propellant_mass = 1e6", "motor.propellant_mass", "<= 100000"),
+        (
+            "propellant_mass = 0.5",
+            "propellant_mass = 0.0",
+            "motor.propellant_mass",
+            "must be positive",
+        ),
+        (
+            "nozzle_position = 1.7",
+            "nozzle_position = 1.7\nignition_delay = 1e12",
+            "motor.ignition_delay",
+            "ignition_delay <= 60",
+        ),
+        ("length = 1.2", "length = 1e300", "body[1].length", "length <= 20"),
+        ("span = 0.1", "span = inf", "fins[0].span", "must be finite"),
+        ("dry_mass = 5.0", "dry_mass = 123456789012345678901234567890", "mass.dry_mass", ""),
+    ],
+)
+def test_scalar_out_of_range(tmp_path, old, new, key, expected):
+    refused(tmp_path, replace(VALID, old, new), key, expected)
+
+
+def test_nan_in_inertia(tmp_path):
+    refused(
+        tmp_path,
+        replace(VALID, "[0.01, 1.5, 1.5]", "[nan, 1.5, 1.5]"),
+        "mass.dry_inertia[0]",
+        "must be finite",
+    )
+
+
+def test_nan_in_cd_table(tmp_path):
+    text = replace(VALID, "[mass]", "[aero]\ncd_table = [[0.0, 0.5], [1.0, nan]]\n\n[mass]")
+    refused(tmp_path, text, "aero.cd_table[1]", "cd", "must be finite")
+
+
+def test_nan_and_huge_speed_in_wind_table(tmp_path):
+    wind = '\n[wind]\nprofile = "table"\ntable = [[0.0, 2.0, 270.0], [500.0, {}, 270.0]]\n'
+    refused(tmp_path, VALID + wind.format("nan"), "wind.table[1]", "speed", "must be finite")
+    refused(tmp_path, VALID + wind.format("1e6"), "wind.table[1]", "speed", "<= 100")
+
+
+def test_huge_wind_speed(tmp_path):
+    refused(tmp_path, VALID + "\n[wind]\nspeed = 1e6\n", "wind.speed", "speed <= 100")
+
+
+def test_zero_thrust_motor_is_refused(tmp_path):
+    zero = "thrust = [[0.0, 0.0], [1.0, 0.0]]"
+    refused(tmp_path, replace(VALID, THRUST, zero), "motor.thrust", "no impulse")
+    proc = cli("analyze", write(tmp_path, replace(VALID, THRUST, zero)))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "no impulse" in proc.stderr
+
+
+def test_motor_file_without_propellant_is_refused(tmp_path):
+    (tmp_path / "m.eng").write_text("X1 54 500 0 0.0 1.1 test\n0.0 0.0\n0.1 500\n2.0 0.0\n")
+    text = replace(VALID, THRUST, 'thrust_curve = "m.eng"')
+    text = replace(text, "propellant_mass = 0.5\n", "")
+    refused(tmp_path, text, "motor.propellant_mass", "motor file's value is out of range")
+
+
+def test_rocket_that_cannot_leave_the_rail(tmp_path):
+    # 500 N peak thrust against a 100 t rocket: 981 kN along a vertical rail
+    text = replace(VALID, "dry_mass = 5.0", "dry_mass = 100000.0")
+    refused(tmp_path, text, "motor", "cannot leave the rail", "below its weight")
+
+
+def test_nan_trim_is_refused(tmp_path):
+    text = shipped(tmp_path, "canard-controlled.toml")
+    text = replace(text, "trims_deg = [0.0, 0.0, 0.0, 0.0]", "trims_deg = [nan, 0.0, 0.0, 0.0]")
+    refused(tmp_path, text, "actuators.surface[0].trims_deg[0]", "must be finite")
+    text = replace(text, "[nan, 0.0", "[30.0, 0.0")  # beyond the canards' 12 deg
+    refused(tmp_path, text, "actuators.surface[0].trims_deg[0]", "out of range", "<= 12")
+
+
+def test_sensor_and_hil_ranges(tmp_path):
+    refused(
+        tmp_path,
+        VALID + "\n[sensors.imu]\nlever_arm_m = [nan, 0.0, 0.0]\n",
+        "sensors.imu.lever_arm_m[0]",
+        "must be finite",
+    )
+    refused(
+        tmp_path,
+        VALID + "\n[sensors.imu]\naccel_range_g = 1e9\n",
+        "sensors.imu.accel_range_g",
+        "accel_range_g <= 1000",
+    )
+    refused(tmp_path, VALID + "\n[hil]\nrate_hz = 0\n", "hil.rate_hz", "10 <= rate_hz <= 5000")
+
+
+def test_analyze_altitude_outside_the_atmosphere_is_a_usage_error(tmp_path):
+    proc = cli("analyze", write(tmp_path, VALID), "--altitude", "1e6")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "--altitude" in proc.stderr and "standard atmosphere" in proc.stderr
+
+
+def test_flight_above_the_atmosphere_meets_its_top():
+    # the physics holds the air at 86 km above the model's top instead of raising
+    assert Atmosphere().at_clamped(1e6) == Atmosphere().at(H_MAX)
+    assert Atmosphere().at_clamped(-1e5) == Atmosphere().at(-5000.0)
+
+
+def test_shipped_files_load_inside_every_range():
+    for path in sorted(configs_dir().glob("*.toml")):
+        assert load_rocket(path).airframe.name
+
+
+# -- bounded flights -------------------------------------------------------------------
+
+
+def test_kept_rows_are_thinned_but_figures_come_from_every_step(tmp_path):
+    rocket = load_rocket(write(tmp_path, VALID))
+    full_sim = build_simulation(rocket)
+    full = fly(full_sim, until="apogee")
+    sim = build_simulation(rocket)
+    stats = FlightStats(sim)
+    kept = fly(sim, until="apogee", on_step=stats.update, max_rows=100)
+    assert len(full) > 800  # so that the thinning had to happen three times
+    assert len(kept) <= 101
+    assert kept[-1].t == full[-1].t  # the last step is always kept
+    times = {r.t for r in full}
+    assert all(r.t in times for r in kept)  # thinning keeps steps, never invents rows
+    # the figures of a thinned flight are those of the full one (from every step)
+    a, b = summarize(full_sim, full), stats.result()
+    for key in ("apogee_m", "max_speed_mps", "max_accel_mps2", "min_static_margin_cal"):
+        assert b[key] == a[key], key
+
+
+def test_rocket_held_by_rail_friction_ends_the_flight(tmp_path):
+    # thrust 500 N beats the weight along a 10 deg rail (6.1 kg * 9.81 * sin 10 = 10 N)
+    # but not the friction (mu 1 * 6.1 * 9.81 * cos 10 = 59 N) ... only while thrust is
+    # below 69 N, so use a weak motor: 40 N.
+    weak = "thrust = [[0.0, 0.0], [0.1, 40.0], [2.0, 40.0], [2.2, 0.0]]"
+    text = replace(VALID, THRUST, weak) + "\n[launch]\nelevation_deg = 10.0\nrail_friction = 1.0\n"
+    sim = build_simulation(load_rocket(write(tmp_path, text)))
+    fly(sim)
+    names = [e.name for e in sim.events]
+    assert "rail_stuck" in names and "liftoff" not in names
+    assert sim.t < 3.0  # ended just after burnout (2.2 s), not at the 1800 s limit
+
+
+# -- warnings a user must not miss ---------------------------------------------------
+
+
+def test_negative_static_margin_warns_in_analyze_and_fly(tmp_path):
+    # the CG at 1.6 m, aft of the CP (about 1.3 m for these tail fins on a 1.7 m body)
+    p = write(tmp_path, replace(VALID, "dry_cg = 0.9", "dry_cg = 1.6"))
+    proc = cli("analyze", p, "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["static_margin_cal"] < 0 and out["static_margin_negative"] is True
+    assert any("negative static margin" in w for w in out["warnings"])
+    assert "WARNING: negative static margin" in proc.stderr
+    proc = cli("fly", p, "--json", "--until", "apogee")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["static_margin_negative"] is True and out["static_margin_preflight_cal"] < 0
+    assert any("negative static margin" in w for w in out["warnings"])
+    assert "WARNING: negative static margin" in proc.stderr
+
+
+def test_stable_rocket_has_no_stability_warning(tmp_path):
+    proc = cli("fly", write(tmp_path, VALID), "--json", "--until", "apogee")
+    out = json.loads(proc.stdout)
+    assert out["static_margin_negative"] is False and out["warnings"] == []
+    assert "WARNING" not in proc.stderr
+
+
+def test_rocket_without_fins_warns(tmp_path):
+    start = VALID.index("[[fins]]")
+    text = VALID[:start] + VALID[VALID.index("[mass]") :]
+    proc = cli("analyze", write(tmp_path, text), "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert any("no fins" in w for w in out["warnings"])
+    assert "WARNING: the rocket has no fins" in proc.stderr
