@@ -20,6 +20,7 @@ from hil.config import load_rocket
 from hil.configs_path import configs_dir
 from hil.errors import ConfigError
 from hil.flight_setup import build_simulation
+from tests.hil_helpers import fly_session, free_port, rocket_copy
 from tests.rocket_text import VALID, replace
 
 THRUST = "thrust = [[0.0, 0.0], [0.1, 500.0], [2.0, 450.0], [2.2, 0.0]]"
@@ -334,3 +335,19 @@ def test_rocket_without_fins_warns(tmp_path):
     out = json.loads(proc.stdout)
     assert any("no fins" in w for w in out["warnings"])
     assert "WARNING: the rocket has no fins" in proc.stderr
+
+
+def test_negative_static_margin_warns_in_run(tmp_path):
+    # `run` says so before it waits for the flight computer ...
+    unstable = (("dry_cg = 0.78", "dry_cg = 1.5"),)
+    path = rocket_copy(tmp_path, "canard-controlled.toml", replace=unstable)
+    proc = cli("run", path, "--fc", f"tcpin:127.0.0.1:{free_port()}", "--wait-peer", "0.3",
+               "--log", tmp_path / "runs")  # fmt: skip
+    assert proc.returncode == 2 and "no HEARTBEAT" in proc.stderr
+    warning = proc.stderr.index("WARNING: negative static margin")
+    assert warning < proc.stderr.index("waiting for the flight controller")
+    # ... and the summary of a flown run carries the flag and the warning
+    summary, _ = fly_session(path, tmp_path / "runs", clock="lockstep", duration_s=0.5)
+    assert summary["static_margin_negative"] is True
+    assert summary["static_margin_preflight_cal"] < 0
+    assert any("negative static margin" in w for w in summary["warnings"])
