@@ -64,6 +64,8 @@ class Connection:
         self._sock: socket.socket | None = None  # tcp/tcpin stream socket
         self._serial = None
         self._last_error = ""
+        self._udp_peer: tuple | None = None  # udpin: the one address we answer
+        self.last_source: tuple | None = None  # udp: where the last datagram came from
         self._open_first()
 
     # -- opening ---------------------------------------------------------------------------
@@ -175,7 +177,33 @@ class Connection:
         if k == "serial":
             return self._serial is not None
         if k == "udpin":
-            return bool(self._conn.clients)
+            return self._udp_peer is not None
+        return True
+
+    @property
+    def is_datagram(self) -> bool:
+        """UDP: every read is one whole datagram, frames never span two."""
+        return self.url.kind in ("udpin", "udpout")
+
+    @property
+    def udp_peer(self) -> tuple | None:
+        """udpin: the address frames go to (the last one a verified frame came from)."""
+        return self._udp_peer
+
+    def adopt_peer(self, addr: tuple) -> bool:
+        """udpin: send to ``addr`` from now on. A new address after the first is a new
+        peer, counted and reported like a TCP reconnect; True if it was new."""
+        if self.url.kind != "udpin" or addr == self._udp_peer:
+            return False
+        old = self._udp_peer
+        self._udp_peer = addr
+        self._ever_connected = True
+        if old is not None:
+            self.reconnects += 1
+            self._event(
+                f"link {self.url.text}: a new peer at {addr[0]}:{addr[1]} (was "
+                f"{old[0]}:{old[1]}): taken over (reconnect {self.reconnects})"
+            )
         return True
 
     @property
@@ -271,10 +299,13 @@ class Connection:
                 self._stream_down(str(exc))
                 return b""
         try:
-            data = self._conn.recv()
-        except OSError:
+            data, addr = self._conn.port.recvfrom(_RECV_CHUNK)
+        except OSError:  # EAGAIN, or ECONNREFUSED from a peer port that closed
             return b""
-        return bytes(data) if data else b""
+        self.last_source = addr
+        if k == "udpin" and self._udp_peer is None:
+            self.adopt_peer(addr)
+        return data
 
     def write(self, buf: bytes) -> bool:
         """Send one whole frame; False if it was dropped (no peer, or the peer is not reading)."""
@@ -315,9 +346,16 @@ class Connection:
                 self.tx_dropped += 1
                 return False
             return True
-        if k == "udpin" and not self._conn.clients:
-            self.tx_dropped += 1
-            return False
+        if k == "udpin":
+            if self._udp_peer is None:
+                self.tx_dropped += 1
+                return False
+            try:
+                self._conn.port.sendto(buf, self._udp_peer)
+            except OSError:
+                self.tx_dropped += 1
+                return False
+            return True
         self._conn.write(buf)
         return True
 

@@ -2,6 +2,43 @@
 
 from __future__ import annotations
 
+TABLE_KEYS = 16  # a table keyed by what a peer chose keeps this many keys, "other" included
+OTHER = "other"
+
+
+class BoundedTally:
+    """Counts per key, at most ``max_keys`` keys: once full, new keys count as "other".
+
+    The keys of a malformed-frame table are chosen by whoever sends the bytes; without a
+    bound one attacker makes a summary of a thousand keys.
+    """
+
+    def __init__(self, max_keys: int = TABLE_KEYS) -> None:
+        self.max_keys = max_keys
+        self.counts: dict = {}
+
+    def add(self, key) -> None:
+        c = self.counts
+        if key in c:
+            c[key] += 1
+        elif len(c) < self.max_keys - 1:
+            c[key] = 1
+        else:
+            c[OTHER] = c.get(OTHER, 0) + 1
+
+    def get(self, key, default: int = 0) -> int:
+        return self.counts.get(key, default)
+
+    def as_dict(self) -> dict[str, int]:
+        """Most frequent first, "other" last; keys as strings."""
+        items = sorted(
+            ((k, v) for k, v in self.counts.items() if k != OTHER), key=lambda kv: -kv[1]
+        )
+        out = {str(k): v for k, v in items}
+        if OTHER in self.counts:
+            out[OTHER] = self.counts[OTHER]
+        return out
+
 
 class FieldClamps:
     """Counts, per ``MESSAGE.field``, values clamped to the wire width or NaN sent as 0."""
@@ -51,8 +88,10 @@ class LinkCounters:
         self.bytes_sent = 0
         self.bytes_received = 0
         self.malformed = 0
-        self.malformed_reasons: dict[str, int] = {}
-        self.unknown_ids: dict[int, int] = {}
+        self.malformed_reasons = BoundedTally()
+        self.unknown_ids = BoundedTally()
+        self.flood_dropped_frames = 0  # over a poll's budget: read, counted, not decoded
+        self.flood_dropped_bytes = 0
         self.clamps = FieldClamps()
 
     def count_sent(self, mtype: str, nbytes: int) -> None:
@@ -69,11 +108,11 @@ class LinkCounters:
         self.malformed += 1
         # reasons carry numbers (CRC values, lengths); keep only the leading words
         key = " ".join(str(reason).split()[:3])
-        self.malformed_reasons[key] = self.malformed_reasons.get(key, 0) + 1
+        self.malformed_reasons.add(key)
 
     def count_unknown(self, msgid: int) -> None:
         self.malformed += 1
-        self.unknown_ids[msgid] = self.unknown_ids.get(msgid, 0) + 1
+        self.unknown_ids.add(msgid)
 
     def as_dict(self) -> dict:
         """A JSON-ready snapshot."""
@@ -84,8 +123,10 @@ class LinkCounters:
             "bytes_sent": self.bytes_sent,
             "bytes_received": self.bytes_received,
             "malformed": self.malformed,
-            "malformed_reasons": dict(self.malformed_reasons),
-            "unknown_msgids": {str(k): v for k, v in self.unknown_ids.items()},
+            "malformed_reasons": self.malformed_reasons.as_dict(),
+            "unknown_msgids": self.unknown_ids.as_dict(),
+            "flood_dropped_frames": self.flood_dropped_frames,
+            "flood_dropped_bytes": self.flood_dropped_bytes,
             "clamps": dict(self.clamps.clamped),
             "nan_zeroed": dict(self.clamps.nan),
             "clamps_total": self.clamps.total,

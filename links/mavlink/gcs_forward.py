@@ -62,6 +62,8 @@ class GcsForwarder:
                     self.malformed_from_gcs += 1
                     continue
                 buf = bytes(m.get_msgbuf())
+                if self.conn.last_source is not None:
+                    self.conn.adopt_peer(self.conn.last_source)  # a restarted GCS, new port
                 self.frames_from_gcs += 1
                 self.bytes_from_gcs += len(buf)
                 out.append(buf)

@@ -24,6 +24,7 @@ from dynamics.samples import (
 from links.mavlink import encode
 from links.mavlink.connection import Connection
 from links.mavlink.counters import LinkCounters
+from links.mavlink.framer import Framer
 from links.mavlink.gcs_forward import NOT_FORWARDED_FROM_FC, GcsForwarder
 from links.mavlink.tlog import TlogWriter
 from links.mavlink.wire import (
@@ -38,6 +39,19 @@ DEFAULT_SOURCE_SYSTEM = 1
 # not an autopilot id: a ground station forwarded to the FC can tell us apart from it
 DEFAULT_SOURCE_COMPONENT = 220
 GCS_POLL_S = 0.005  # longest a blocking poll goes without reading the ground station
+FRAMES_PER_POLL = 64  # frames one poll decodes at most; the rest are counted, not decoded
+FRAMES_PER_S = 5000.0  # and on average over time (a token bucket): a flood's cost is bounded
+BYTES_PER_POLL = 1 << 18  # read at most this much per poll (the newest answer is in there)
+RESEND_S = 0.2  # lockstep: resend the unanswered HIL_SENSOR after this long
+_RESENT_KEPT = 8  # time_usec of resent HIL_SENSORs whose late duplicate answers are dropped
+# under a flood the newest of these is still decoded: the answer, the peer, its commands
+_SALVAGED = frozenset(
+    (
+        mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,
+        mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+        mavlink.MAVLINK_MSG_ID_COMMAND_LONG,
+    )
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,8 +74,38 @@ class CommandLong:
     source_component: int
 
 
+@dataclass(frozen=True, slots=True)
+class LinkEvent:
+    """Something the link did or saw, for the run's event log.
+
+    ``kind`` is the event name (``lockstep_resend``, ``peer_lost``, ``peer_back``,
+    ``peer_reconnected``, ``link``; ``message`` is a line for the person at the console).
+    """
+
+    kind: str
+    text: str
+    detail: dict
+
+
+@dataclass(frozen=True, slots=True)
+class LockstepPolicy:
+    """How long a lockstep exchange waits: resend the same HIL_SENSOR after ``resend_s``
+    without an answer (again every ``resend_s``); say so after ``notice_s``."""
+
+    resend_s: float = RESEND_S
+    notice_s: float = 3.0
+
+
 class FlightControllerLink(abc.ABC):
-    """What the session loop needs from a flight controller, whatever carries it."""
+    """What the session loop needs from a flight controller, whatever carries it.
+
+    The primitives (``send_*``, ``poll``) do the I/O; the policies (``await_answer``,
+    ``peer_quiet``) decide how long to wait, what to resend and what to report, through
+    the handler given to ``set_event_handler``.
+    """
+
+    peer_armed: bool = False  # the armed bit of the peer's last HEARTBEAT
+    _event_handler: Callable[[LinkEvent], None] | None = None
 
     @abc.abstractmethod
     def send_sensors(
@@ -118,6 +162,40 @@ class FlightControllerLink(abc.ABC):
         """Read what has arrived, waiting up to ``timeout_s`` for an actuator message."""
 
     @abc.abstractmethod
+    def await_answer(self, policy: LockstepPolicy, fast: bool = False) -> list[ActuatorControls]:
+        """Lockstep, after a HIL_SENSOR: wait for its answer (the peer owns the clock).
+
+        Until the peer has answered once (and after it reconnects) nothing is waited for.
+        A lost answer costs a bounded wait: the same HIL_SENSOR goes again after
+        ``policy.resend_s``. A stream that is down is waited for. ``fast``: wait only once
+        the peer has answered in lockstep. Returns what arrived, like ``poll``.
+        """
+
+    @abc.abstractmethod
+    def peer_quiet(self, now: float, hold_s: float) -> bool:
+        """Real time: True while no actuator command came for more than ``hold_s``
+        (after the first one); ``now`` is ``time.monotonic()``."""
+
+    @abc.abstractmethod
+    def take_commands(self) -> list[CommandLong]:
+        """The COMMAND_LONGs received since the last call."""
+
+    @abc.abstractmethod
+    def take_statustexts(self) -> list[StatusText]:
+        """The STATUSTEXTs received since the last call."""
+
+    @abc.abstractmethod
+    def wait_for_peer(self, timeout_s: float) -> bool:
+        """Send heartbeats and read until the peer's HEARTBEAT arrives; False on timeout."""
+
+    def set_event_handler(self, handler: Callable[[LinkEvent], None] | None) -> None:
+        """Where the link reports what it did (resends, a peer lost or taken over)."""
+        self._event_handler = handler
+
+    def flush(self) -> None:  # noqa: B027 - optional: a link without logs has nothing to push
+        """Push buffered logs to their files now."""
+
+    @abc.abstractmethod
     def stats(self) -> dict:
         """Link statistics for the run summary."""
 
@@ -136,6 +214,13 @@ class MavlinkLink(FlightControllerLink):
 
     ``gcs_url`` bridges a ground station to the FC through this link (see
     ``links.mavlink.gcs_forward``); ``poll`` services it, so it works with any clock.
+
+    Inbound bytes go through a resynchronising framer (``links.mavlink.framer``); one
+    ``poll`` decodes at most ``frames_per_poll`` frames and ``frames_per_s`` on average,
+    the rest of a flood is counted (``flood_dropped_frames``) with only the newest
+    HIL_ACTUATOR_CONTROLS, HEARTBEAT and COMMAND_LONG decoded. On ``udpin`` a verified
+    frame from a new address takes the peer over (a restarted flight computer on a new
+    port), counted in ``reconnects`` like a TCP reconnect.
     """
 
     def __init__(
@@ -153,13 +238,23 @@ class MavlinkLink(FlightControllerLink):
         on_statustext: Callable[[StatusText], None] | None = None,
         on_event: Callable[[str], None] | None = None,
         gcs_url: str | None = None,
+        frames_per_poll: int = FRAMES_PER_POLL,
+        frames_per_s: float = FRAMES_PER_S,
     ) -> None:
         self._clock = clock
         self.counters = LinkCounters()
         self._mav = new_codec(source_system, source_component)
         self._parser = new_codec(source_system, source_component)
+        self._framer = Framer(
+            self._parser, self.counters.count_malformed, self.counters.count_unknown
+        )
+        self.on_event = on_event
+        self.frames_per_poll = frames_per_poll
+        self.frames_per_s = frames_per_s
+        self._tokens = float(frames_per_poll)
+        self._tokens_at = time.monotonic()
         self.conn = Connection(
-            url, retry_interval_s=retry_interval_s, clock=clock, on_event=on_event
+            url, retry_interval_s=retry_interval_s, clock=clock, on_event=self._link_text
         )
         self.tlog = TlogWriter(tlog_path, clock) if tlog_path else None
         try:
@@ -183,22 +278,35 @@ class MavlinkLink(FlightControllerLink):
         self.last_fc_time_usec: int | None = None
         self.fc_lockstep_seen = False
         self.statustexts: list[StatusText] = []
+        self._texts_taken = 0
         self.commands: deque[CommandLong] = deque()
+        # lockstep state: the last HIL_SENSOR as sent, and whether this peer answers
+        self._sensor_buf: bytes | None = None
+        self._sensor_usec: int | None = None
+        self._resent: dict[int, int] = {}  # time_usec -> duplicate answers still due
+        self._answering = False
+        self._answer_epoch = self._epoch()
+        self.lockstep_resends = 0
+        self.duplicate_answers = 0
+        self._last_controls_at: float | None = None
+        self._quiet = False
 
     # -- out ---------------------------------------------------------------------------------
 
-    def _send(self, msg: mavlink.MAVLink_message) -> None:
+    def _send(self, msg: mavlink.MAVLink_message) -> bytes:
         buf = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) & 0xFF
         if self.conn.write(buf):
             self.counters.count_sent(msg.get_type(), len(buf))
             if self.tlog is not None:
                 self.tlog.write(buf)
+        return buf
 
     def send_sensors(self, time_usec, imu, baro, mag, diff, fields_updated) -> None:
-        self._send(
+        self._sensor_buf = self._send(
             encode.hil_sensor(self.counters.clamps, time_usec, imu, baro, mag, diff, fields_updated)
         )
+        self._sensor_usec = time_usec
 
     def send_gps(self, time_usec: int, gps: GpsSample) -> None:
         self._send(encode.hil_gps(self.counters.clamps, time_usec, gps))
@@ -272,7 +380,6 @@ class MavlinkLink(FlightControllerLink):
         return t is not None and monotonic_now - t <= self.peer_timeout_s
 
     def wait_for_peer(self, timeout_s: float) -> bool:
-        """Send heartbeats and read until the peer's HEARTBEAT arrives; False on timeout."""
         deadline = time.monotonic() + timeout_s
         while not self.peer_seen:
             left = deadline - time.monotonic()
@@ -282,6 +389,134 @@ class MavlinkLink(FlightControllerLink):
             self.poll(min(0.02, left))
         return True
 
+    # -- events ------------------------------------------------------------------------------
+
+    def _emit(self, kind: str, text: str, **detail) -> None:
+        if self.on_event is not None:
+            self.on_event(text)
+        if self._event_handler is not None:
+            self._event_handler(LinkEvent(kind, text, detail))
+
+    def _link_text(self, text: str) -> None:
+        self._emit("link", text)
+
+    def _epoch(self) -> int:
+        """Changes whenever the peer may be a new one (a reconnect, a new UDP address)."""
+        return self.conn.reconnects + self.conn.disconnects
+
+    # -- lockstep ----------------------------------------------------------------------------
+
+    def await_answer(self, policy: LockstepPolicy, fast: bool = False) -> list[ActuatorControls]:
+        got: list[ActuatorControls] = []
+        if self.conn.url.is_stream and not self.conn.connected:
+            got += self._wait_for_stream(policy)
+        epoch = self._epoch()
+        if epoch != self._answer_epoch:
+            self._answer_epoch = epoch
+            self._answering = False  # a new peer: free-wheel until it answers
+        if not self._answering or (fast and not self.fc_lockstep_seen) or got:
+            return got + self.poll(0.0)
+        t0 = time.monotonic()
+        next_resend = t0 + policy.resend_s
+        said = False
+        while True:
+            now = time.monotonic()
+            msgs = self.poll(max(0.0, min(next_resend - now, 0.05)))
+            if msgs:
+                if said:
+                    waited = time.monotonic() - t0
+                    self._emit(
+                        "message", f"the flight controller answers again after {waited:.1f} s"
+                    )
+                return msgs
+            now = time.monotonic()
+            if self._epoch() != self._answer_epoch:
+                self._answer_epoch = self._epoch()
+                self._answering = False
+                self._emit("peer_reconnected", f"link {self.conn.url.text}: a new peer")
+                return []
+            if now >= next_resend:
+                self._resend_sensor(now - t0)
+                next_resend = now + policy.resend_s
+            if not said and now - t0 >= policy.notice_s:
+                said = True
+                self._emit(
+                    "message",
+                    f"no HIL_ACTUATOR_CONTROLS for {policy.notice_s:g} s: in lockstep the "
+                    "flight controller owns the clock, waiting for it (Ctrl-C to end)",
+                )
+            self.heartbeat_tick(self._clock())
+
+    def _resend_sensor(self, waited_s: float) -> None:
+        """The same HIL_SENSOR bytes again: PX4 takes a repeated time_usec without
+        advancing its clock, and answers it."""
+        buf, usec = self._sensor_buf, self._sensor_usec
+        if buf is None or usec is None:
+            return
+        self.lockstep_resends += 1
+        self._resent[usec] = self._resent.get(usec, 0) + 1
+        while len(self._resent) > _RESENT_KEPT:
+            del self._resent[next(iter(self._resent))]
+        if self.conn.write(buf):
+            self.counters.bytes_sent += len(buf)
+            if self.tlog is not None:
+                self.tlog.write(buf)
+        self._emit(
+            "lockstep_resend",
+            f"no answer to HIL_SENSOR time_usec {usec} after {waited_s:.2f} s: sent it again",
+            time_usec=usec,
+            waited_s=round(waited_s, 4),
+            resends=self.lockstep_resends,
+        )
+
+    def _wait_for_stream(self, policy: LockstepPolicy) -> list[ActuatorControls]:
+        """Lockstep with the stream down: the clock stops until the peer is back."""
+        t0 = time.monotonic()
+        said = False
+        got: list[ActuatorControls] = []
+        self._emit("peer_lost", f"link {self.conn.url.text}: down, waiting for the peer")
+        while not self.conn.connected:
+            got += self.poll(0.05)
+            self.heartbeat_tick(self._clock())
+            waited = time.monotonic() - t0
+            if not said and waited >= policy.notice_s:
+                said = True
+                self._emit(
+                    "message",
+                    f"the flight controller link has been down for {policy.notice_s:g} s: in "
+                    "lockstep the flight controller owns the clock, waiting for it to "
+                    "reconnect (Ctrl-C to end)",
+                )
+        waited = time.monotonic() - t0
+        self._emit("peer_back", f"link {self.conn.url.text}: back", waited_s=waited)
+        if said:
+            self._emit("message", f"the flight controller is back after {waited:.1f} s; continuing")
+        return got
+
+    def peer_quiet(self, now: float, hold_s: float) -> bool:
+        t = self._last_controls_at
+        if t is None:
+            return False
+        quiet = now - t > hold_s
+        if quiet and not self._quiet:
+            self._quiet = True
+            self._emit("peer_lost", f"no actuator commands for {hold_s:g} s", held_s=hold_s)
+            self._emit("message", f"no actuator commands for {hold_s:g} s: fins to neutral")
+        elif not quiet and self._quiet:
+            self._quiet = False
+            self._emit("peer_back", "actuator commands again")
+        return quiet
+
+    def take_commands(self) -> list[CommandLong]:
+        out = list(self.commands)
+        self.commands.clear()
+        return out
+
+    def take_statustexts(self) -> list[StatusText]:
+        out = self.statustexts[self._texts_taken :]
+        self._texts_taken = len(self.statustexts)
+        return out
+
     # -- in ----------------------------------------------------------------------------------
 
     def poll(self, timeout_s: float = 0.0) -> list[ActuatorControls]:
@@ -289,38 +524,76 @@ class MavlinkLink(FlightControllerLink):
         # waits are real durations, whatever time base ``clock`` stamps with
         deadline = time.monotonic() + timeout_s
         gcs = self.gcs
+        budget = start = self._budget()
         while True:
             if gcs is not None:
                 self._from_gcs(gcs)
-            self._drain(out)
+            budget = self._drain(out, budget)
             if out:
-                return out
+                break
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                return out
+                break
             if gcs is not None and remaining > GCS_POLL_S:
                 remaining = GCS_POLL_S  # a blocking wait still lets the GCS through
             if self.conn.wait(remaining):
                 continue
             self.conn.service()
+        self._tokens -= start - budget
+        if out:
+            self._last_controls_at = time.monotonic()
+            if not self._answering:
+                self._answering = True
+                self._answer_epoch = self._epoch()
+        return out
+
+    def _budget(self) -> int:
+        """Frames this poll may decode: the per-poll cap and the token bucket's level."""
+        now = time.monotonic()
+        cap = float(self.frames_per_poll)
+        self._tokens = min(cap, self._tokens + (now - self._tokens_at) * self.frames_per_s)
+        self._tokens_at = now
+        return max(0, int(self._tokens))
 
     def _from_gcs(self, gcs: GcsForwarder) -> None:
         for buf in gcs.take():
             if self.conn.write(buf) and self.tlog is not None:
                 self.tlog.write(buf)
 
-    def _drain(self, out: list[ActuatorControls]) -> None:
-        while True:
-            data = self.conn.read()
+    def _drain(self, out: list[ActuatorControls], budget: int) -> int:
+        """Read what is waiting (up to BYTES_PER_POLL), decode up to ``budget`` frames;
+        returns the budget left."""
+        conn = self.conn
+        framer = self._framer
+        datagram = conn.is_datagram
+        nread = 0
+        while nread < BYTES_PER_POLL:
+            data = conn.read()
             if not data:
-                return
+                break
+            nread += len(data)
             self.counters.bytes_received += len(data)
-            msgs = self._parser.parse_buffer(data)
-            if msgs:
-                for m in msgs:
-                    self._handle(m, out)
-            if len(data) < 4096:
-                return
+            framer.feed(data)
+            msgs = framer.take(budget)
+            budget -= len(msgs)
+            flood: list[mavlink.MAVLink_message] = []
+            if budget <= 0 and framer.pending:
+                before = framer.discarded_bytes
+                flood, dropped = framer.salvage(_SALVAGED)
+                self.counters.flood_dropped_frames += dropped
+                self.counters.flood_dropped_bytes += framer.discarded_bytes - before
+            if datagram:
+                framer.reset()  # a frame never continues in the next datagram
+                src = conn.last_source
+                if (msgs or flood) and src is not None and src != conn.udp_peer:
+                    conn.adopt_peer(src)  # a verified frame from a new address
+            for m in msgs:
+                self._handle(m, out)
+            for m in flood:
+                self._handle(m, out)
+            if not datagram and len(data) < 4096:
+                break
+        return budget
 
     def _handle(self, m: mavlink.MAVLink_message, out: list[ActuatorControls]) -> None:
         mid = m.get_msgId()
@@ -346,6 +619,13 @@ class MavlinkLink(FlightControllerLink):
             self.last_fc_time_usec = m.time_usec
             if m.flags & 1:
                 self.fc_lockstep_seen = True
+                due = self._resent.get(m.time_usec, 0)
+                if due and m.time_usec != self._sensor_usec:
+                    # the second answer to a resent HIL_SENSOR, after the next one went out:
+                    # taken as an answer it would put every later step one behind
+                    self._resent[m.time_usec] = due - 1
+                    self.duplicate_answers += 1
+                    return
             out.append(ActuatorControls(m.time_usec, tuple(m.controls), m.mode, m.flags))
         elif mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             self.last_peer_heartbeat = self._clock()
@@ -384,6 +664,10 @@ class MavlinkLink(FlightControllerLink):
             last_peer_heartbeat=self.last_peer_heartbeat,
             peer_armed=self.peer_armed,
             fc_lockstep_seen=self.fc_lockstep_seen,
+            lockstep_resends=self.lockstep_resends,
+            lockstep_duplicate_answers=self.duplicate_answers,
+            frames_decoded=self._framer.frames,
+            bytes_discarded=self._framer.discarded_bytes,
             last_fc_time_usec=self.last_fc_time_usec,
             statustexts=len(self.statustexts),
             tlog_frames=self.tlog.frames if self.tlog is not None else 0,

@@ -1,0 +1,263 @@
+"""A resynchronising MAVLink 1/2 framer: a corrupted byte costs at most the frame it hits.
+
+pymavlink's parser trusts a start marker: after a false one (a stray 0xFD) it takes the
+declared length as a frame, fails its CRC and skips all of it, good frames included.
+Here a candidate frame is only consumed once its CRC (X.25 with the message's
+``crc_extra``) verifies; after a false start, an implausible header, a bad CRC or an
+unknown message id the scan restarts at the byte after the start marker, so the good
+frames behind a stray byte are all found. MAVLink 1 and 2 frames may be mixed.
+
+Each damage is counted once: a run of bytes with no start marker, or a rejected
+candidate frame (with its reason, or its id when the id is unknown); rejections inside
+the declared length of a candidate already rejected are its echo and not counted again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from links.mavlink.wire import mavlink
+
+V1 = 0xFE
+V2 = 0xFD
+_V1_HEADER = 6
+_V2_HEADER = 10
+_SIGNATURE = 13
+_IFLAG_SIGNED = 0x01
+MAX_BUFFER = 1 << 16  # bytes kept waiting for a frame's end (a stream link)
+
+_MSG_MAP = mavlink.mavlink_map
+_X25 = mavlink.x25crc
+
+
+def _crc_ok(buf: bytes | bytearray, start: int, crc_end: int, crc_extra: int) -> bool:
+    crc = _X25(bytes(buf[start + 1 : crc_end]) + bytes((crc_extra,))).crc
+    return buf[crc_end] | (buf[crc_end + 1] << 8) == crc
+
+
+class Framer:
+    """Cuts verified MAVLink frames out of a byte stream and decodes them.
+
+    ``feed(data)`` appends bytes; ``take(limit)`` returns up to ``limit`` decoded
+    messages (pymavlink objects) and keeps any partial frame for the next ``feed``.
+    ``reset()`` forgets buffered bytes: call it at a datagram boundary, so a damaged
+    datagram never eats into the next one. Rejections are reported to
+    ``on_malformed(reason)`` and ``on_unknown(msgid)``.
+    """
+
+    def __init__(
+        self,
+        codec: mavlink.MAVLink,
+        on_malformed: Callable[[str], None],
+        on_unknown: Callable[[int], None],
+        max_buffer: int = MAX_BUFFER,
+    ) -> None:
+        self._codec = codec
+        self._on_malformed = on_malformed
+        self._on_unknown = on_unknown
+        self._max_buffer = max_buffer
+        self._buf = bytearray()
+        self._base = 0  # stream offset of the buffer's first byte
+        self._echo_end = 0  # stream offset before which a rejection echoes an earlier one
+        self.frames = 0  # verified frames decoded
+        self.discarded_bytes = 0
+
+    @property
+    def pending(self) -> int:
+        """Bytes buffered, not yet consumed."""
+        return len(self._buf)
+
+    def feed(self, data: bytes | bytearray) -> None:
+        self._buf += data
+        over = len(self._buf) - self._max_buffer
+        if over > 0:
+            self._discard(over, "buffer overflow")
+
+    def reset(self) -> None:
+        """Drop what is buffered (a datagram ended mid-frame): counted as malformed."""
+        if self._buf:
+            self._discard(len(self._buf), "truncated frame")
+
+    def take(self, limit: int | None = None) -> list[mavlink.MAVLink_message]:
+        """Decoded messages from the buffer, at most ``limit`` of them."""
+        out: list[mavlink.MAVLink_message] = []
+        buf = self._buf
+        pos = 0
+        n = len(buf)
+        while pos < n and (limit is None or len(out) < limit):
+            b = buf[pos]
+            if b != V1 and b != V2:
+                j = _next_marker(buf, pos + 1)
+                self._reject(pos, j - pos, j - pos, "junk bytes")
+                pos = j
+                continue
+            verdict = self._candidate(buf, pos)
+            if verdict is None:  # incomplete and plausible: wait for more bytes
+                if self._complete_frame_after(buf, pos):
+                    self._reject(pos, 1, _declared(buf, pos), "false start")
+                    pos += 1
+                    continue
+                break
+            if isinstance(verdict, str):
+                self._reject(pos, 1, _declared(buf, pos), verdict)
+                pos += 1
+                continue
+            if isinstance(verdict, int):
+                # a plausible header with a message id this dialect does not know
+                self._reject(pos, 1, _declared(buf, pos), None, verdict)
+                pos += 1
+                continue
+            end = verdict[0]
+            try:
+                m = self._codec.decode(bytearray(buf[pos:end]))
+            except Exception:  # noqa: BLE001 - a frame pymavlink cannot unpack
+                self._reject(pos, 1, end - pos, "undecodable frame")
+                pos += 1
+                continue
+            self._echo_end = self._base + end
+            self.frames += 1
+            out.append(m)
+            pos = end
+        self._consume(pos)
+        return out
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _consume(self, nbytes: int) -> None:
+        del self._buf[:nbytes]
+        self._base += nbytes
+
+    def _reject(
+        self, pos: int, nbytes: int, span: int, reason: str | None, msgid: int = -1
+    ) -> None:
+        """``nbytes`` at ``pos`` are not a frame; ``span``: how far the damage reaches."""
+        self.discarded_bytes += nbytes
+        at = self._base + pos
+        if at < self._echo_end:
+            return
+        self._echo_end = at + max(span, nbytes)
+        if reason is None:
+            self._on_unknown(msgid)
+        else:
+            self._on_malformed(reason)
+
+    def _discard(self, nbytes: int, reason: str) -> None:
+        self._reject(0, nbytes, nbytes, reason)
+        self._consume(nbytes)
+
+    def _candidate(self, buf: bytearray, pos: int):
+        """A frame at ``pos``: (end,) if it verifies, None if it may still (bytes
+        missing), a reason string if it cannot be a frame, an int msgid if unknown."""
+        b = _bounds(buf, pos)
+        if not isinstance(b, tuple):
+            return b
+        cls, crc_end, end = b
+        if not _crc_ok(buf, pos, crc_end, cls.crc_extra):
+            return "bad CRC"
+        return (end,)
+
+    def salvage(self, wanted: frozenset[int]) -> tuple[list[mavlink.MAVLink_message], int]:
+        """Under a flood: walk the frames left in the buffer by their headers alone,
+        decode only the newest verified frame of each message id in ``wanted``, and drop
+        the rest. Returns (those messages in stream order, frames dropped). The buffer
+        keeps only a trailing partial frame."""
+        buf = self._buf
+        n = len(buf)
+        pos = 0
+        walked = 0
+        where: dict[int, list[int]] = {}
+        while pos < n:
+            if buf[pos] != V1 and buf[pos] != V2:
+                pos = _next_marker(buf, pos + 1)
+                continue
+            b = _bounds(buf, pos)
+            if b is None:
+                break
+            if not isinstance(b, tuple):
+                pos += 1
+                continue
+            walked += 1
+            msgid = b[0].id
+            if msgid in wanted:
+                where.setdefault(msgid, []).append(pos)
+            pos = b[2]
+        found: list[tuple[int, mavlink.MAVLink_message]] = []
+        for positions in where.values():
+            for p in reversed(positions):
+                v = self._candidate(buf, p)
+                if not isinstance(v, tuple):
+                    continue
+                try:
+                    found.append((p, self._codec.decode(bytearray(buf[p : v[0]]))))
+                except Exception:  # noqa: BLE001
+                    continue
+                break
+        self.discarded_bytes += pos
+        self._consume(pos)
+        self.frames += len(found)
+        found.sort(key=lambda pm: pm[0])
+        return [m for _p, m in found], walked - len(found)
+
+    def _complete_frame_after(self, buf: bytearray, pos: int) -> bool:
+        """A verified frame starts after ``pos``: the incomplete candidate there is false
+        (else a stray marker with a plausible header would hold good frames back)."""
+        j = _next_marker(buf, pos + 1)
+        while j < len(buf):
+            v = self._candidate(buf, j)
+            if isinstance(v, tuple):
+                return True
+            j = _next_marker(buf, j + 1)
+        return False
+
+
+def _bounds(buf: bytearray, pos: int):
+    """The header at ``pos`` read without the CRC: (message class, CRC offset, end), None
+    if bytes are missing, a reason if it cannot be a frame, an int msgid if unknown."""
+    n = len(buf) - pos
+    v2 = buf[pos] == V2
+    if n < 2:
+        return None
+    plen = buf[pos + 1]
+    if v2:
+        if n >= 3 and buf[pos + 2] & ~_IFLAG_SIGNED:
+            return "unsupported incompat flags"
+        if n < _V2_HEADER:
+            return None
+        msgid = buf[pos + 7] | (buf[pos + 8] << 8) | (buf[pos + 9] << 16)
+        hlen = _V2_HEADER
+    else:
+        if n < _V1_HEADER:
+            return None
+        msgid = buf[pos + 5]
+        hlen = _V1_HEADER
+    cls = _MSG_MAP.get(msgid)
+    if cls is None:
+        return msgid
+    # a MAVLink 2 payload may be truncated (trailing zeros) but never longer
+    if plen > cls.unpacker.size or (plen == 0 and v2):
+        return "implausible length"
+    sig = _SIGNATURE if v2 and buf[pos + 2] & _IFLAG_SIGNED else 0
+    crc_end = pos + hlen + plen
+    end = crc_end + 2 + sig
+    if end > len(buf):
+        return None
+    return cls, crc_end, end
+
+
+def _declared(buf: bytearray, pos: int) -> int:
+    """The length a candidate at ``pos`` claims (at least 1)."""
+    if pos + 1 >= len(buf):
+        return 1
+    if buf[pos] == V2:
+        sig = _SIGNATURE if pos + 2 < len(buf) and buf[pos + 2] & _IFLAG_SIGNED else 0
+        return _V2_HEADER + buf[pos + 1] + 2 + sig
+    return _V1_HEADER + buf[pos + 1] + 2
+
+
+def _next_marker(buf: bytearray, start: int) -> int:
+    """Index of the next 0xFE or 0xFD at or after ``start`` (len(buf) if none)."""
+    a = buf.find(V1, start)
+    b = buf.find(V2, start)
+    if a < 0:
+        return len(buf) if b < 0 else b
+    return a if b < 0 else min(a, b)
