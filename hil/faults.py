@@ -1,8 +1,9 @@
 """Injected faults between the simulator and its peers: the sensors and the FC link.
 
-Each wrapper stands in for the object it wraps (same methods), so the session does not
-know a fault is there: that is what the flight computer sees too. Each also counts what
-it did, so a mission can check the fault had an effect.
+The sensor wrapper stands in for the suite it wraps, the link is a ``MavlinkLink`` with
+faults in its path, so the session does not know a fault is there: that is what the
+flight computer sees too. Each also counts what it did, so a mission can check the fault
+had an effect.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import math
 
 from dynamics.sensors import pressure_altitude
 from hil.sensor_suite import SensorFrame
+from links.mavlink.link import MavlinkLink
 
 # mission sensor name -> SensorFrame field
 FRAME_FIELD = {"imu": "imu", "baro": "baro", "mag": "mag", "gps": "gps", "pitot": "diff"}
@@ -105,37 +107,22 @@ class FaultySensors:
         return self.suite.mask(frame)
 
 
-class _Epoch:
-    """Looks like a connection's reconnect counters, so a dropped link reads as a new one."""
-
-    def __init__(self, conn) -> None:
-        self.conn = conn
-        self.extra = 0
-
-    @property
-    def reconnects(self) -> int:
-        return (self.conn.reconnects if self.conn is not None else 0) + self.extra
-
-    @property
-    def disconnects(self) -> int:
-        return self.conn.disconnects if self.conn is not None else 0
-
-    def __getattr__(self, name):
-        return getattr(self.conn, name)
-
-
-class FaultyLink:
+class FaultyLink(MavlinkLink):
     """The FC link with drops (nothing passes either way, heartbeats included) and added
     latency (everything to the FC is held back by ``latency_s`` of session time).
 
-    With ``lockstep`` (lockstep and fast clocks), a delayed HIL_SENSOR is answered when
-    it is released: ``tick`` waits for the FC's answer then, and the next ``poll`` hands
-    it over, so the latency is exact in session time and the session never blocks on
-    an answer the FC cannot give yet.
+    A ``MavlinkLink`` itself (same URL and options), so the session does not know a fault
+    is there: that is what the flight computer sees too. With ``lockstep`` (lockstep and
+    fast clocks), a delayed HIL_SENSOR is answered when it is released: ``tick`` waits
+    for the FC's answer then, and the next ``poll`` hands it over, so the latency is exact
+    in session time and the session never blocks on an answer the FC cannot give yet.
     """
 
-    def __init__(self, link, lockstep: bool = False, answer_timeout_s: float = 5.0) -> None:
-        self.link = link
+    def __init__(
+        self, url: str, *, lockstep: bool = False, answer_timeout_s: float = 5.0, **link_options
+    ) -> None:
+        self._drops = 0  # each drop reads as a new peer: free-wheel until it answers again
+        super().__init__(url, **link_options)
         self.lockstep = lockstep
         self.answer_timeout_s = answer_timeout_s
         self.now = 0.0
@@ -147,38 +134,40 @@ class FaultyLink:
         self.max_delay_s = 0.0
         self._queue: collections.deque = collections.deque()
         self._held: list = []
-        self.conn = _Epoch(getattr(link, "conn", None))
+        self._sensor_withheld = False  # the last HIL_SENSOR did not go out (yet)
 
-    def __getattr__(self, name):
-        return getattr(self.link, name)
+    def _epoch(self) -> int:
+        return super()._epoch() + self._drops
 
     def drop(self, until: float) -> None:
         self.down_until = until
-        self.conn.extra += 1  # the session free-wheels until the FC answers again
+        self._drops += 1
 
     def down(self) -> bool:
         return self.now < self.down_until
 
     def _out(self, name: str, *args) -> None:
+        if name == "send_sensors":
+            self._sensor_withheld = True
         if self.down():
             self.dropped += 1
             return
         if self.now < self.latency_until and self.latency_s > 0.0:
             self._queue.append((self.now + self.latency_s, self.now, name, args))
             self.delayed += 1
-            if name == "send_sensors":
-                self.conn.extra += 1  # no answer to wait for now: it comes at release
             return
         self._flush(math.inf)
-        getattr(self.link, name)(*args)
+        getattr(MavlinkLink, name)(self, *args)
+        if name == "send_sensors":
+            self._sensor_withheld = False
 
     def _flush(self, until: float) -> None:
         while self._queue and self._queue[0][0] <= until + 1e-9:
             _, sent, name, args = self._queue.popleft()
             self.max_delay_s = max(self.max_delay_s, self.now - sent)
-            getattr(self.link, name)(*args)
-            if name == "send_sensors" and self.lockstep and self.link.fc_lockstep_seen:
-                self._held.extend(self.link.poll(self.answer_timeout_s))
+            getattr(MavlinkLink, name)(self, *args)
+            if name == "send_sensors" and self.lockstep and self.fc_lockstep_seen:
+                self._held.extend(MavlinkLink.poll(self, self.answer_timeout_s))
 
     def tick(self, now: float) -> None:
         """Advance to session time ``now``: release what is due."""
@@ -203,20 +192,25 @@ class FaultyLink:
 
     def heartbeat_tick(self, monotonic_now: float) -> None:
         if not self.down():
-            self.link.heartbeat_tick(monotonic_now)
+            super().heartbeat_tick(monotonic_now)
+
+    def await_answer(self, policy, fast: bool = False):
+        if self._sensor_withheld:
+            return self.poll(0.0)  # nothing went out to answer (dropped, or held back)
+        return super().await_answer(policy, fast)
 
     def poll(self, timeout_s: float = 0.0):
         if self.down():
-            msgs = self.link.poll(0.0)
+            msgs = super().poll(0.0)
             self.dropped += len(msgs)
             return []
         if self._held:
-            msgs, self._held = self._held + self.link.poll(0.0), []
+            msgs, self._held = self._held + super().poll(0.0), []
             return msgs
-        return self.link.poll(timeout_s)
+        return super().poll(timeout_s)
 
     def stats(self) -> dict:
-        out = dict(self.link.stats())
+        out = super().stats()
         out["fault_dropped"] = self.dropped
         out["fault_delayed"] = self.delayed
         out["fault_max_delay_s"] = self.max_delay_s

@@ -220,15 +220,14 @@ class MissionRunner:
         thread = None
         try:
             servos = self._can(rocket, log)
-            from links.mavlink.link import MavlinkLink
-
             url = m.fc.listen if m.fc.url == "mock" else m.fc.url
-            link = MavlinkLink(url, tlog_path=str(log.path("telemetry.tlog")))
+            fc = FaultyLink(
+                url, lockstep=m.clock != "realtime", tlog_path=str(log.path("telemetry.tlog"))
+            )
             if m.fc.url == "mock":
-                mock, thread = self._start_mock(link, stop)
-            if not link.wait_for_peer(30.0):
+                mock, thread = self._start_mock(fc, stop)
+            if not fc.wait_for_peer(30.0):
                 raise UserError(f"mission {m.name}: no flight controller on {url}")
-            fc = FaultyLink(link, lockstep=m.clock != "realtime")
             session = MissionSession(rocket, fc, options, servos=servos, out=self.out, log=log)
             session.attach(m, self)
             summary = session.run()

@@ -15,6 +15,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dynamics.flight import DESCENT, FREE, LANDED, RAIL
 from dynamics.quaternion import to_euler
@@ -27,6 +28,9 @@ from hil.flight_setup import build_simulation
 from hil.pacing import Pacer, QuietGc, set_timer_slack
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
+
+if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not by replay
+    from links.mavlink.link import FlightControllerLink, LinkEvent
 
 CLOCKS = ("realtime", "lockstep", "fast")
 TIME_FLOOR_FILE = ".time_usec_floor"
@@ -134,7 +138,7 @@ class Session:
     def __init__(
         self,
         rocket: RocketFile,
-        fc,
+        fc: FlightControllerLink,
         options: SessionOptions,
         servos=None,
         out=sys.stderr,
@@ -159,6 +163,12 @@ class Session:
             )
         if not 10.0 <= options.rate_hz <= 5000.0:
             raise UserError(f"--rate {options.rate_hz}: expected 10..5000 Hz")
+        hil_opt = rocket.hil.options
+        if not 0.01 <= hil_opt.lockstep_resend_s <= 10.0:
+            raise UserError(
+                f"{rocket.path}: [hil] lockstep_resend_s = {hil_opt.lockstep_resend_s:g}: "
+                "expected 0.01..10 s (how long a lockstep exchange waits before it resends)"
+            )
         if not 1.0 <= options.sensor_rate_hz <= options.rate_hz:
             raise UserError(
                 f"--sensor-rate {options.sensor_rate_hz}: expected 1 Hz up to "
@@ -166,6 +176,11 @@ class Session:
             )
         self.rocket = rocket
         self.fc = fc
+        from links.mavlink.link import LockstepPolicy
+
+        self.lockstep = LockstepPolicy(
+            resend_s=hil_opt.lockstep_resend_s, notice_s=hil_opt.lockstep_timeout_s
+        )
         self.opt = options
         self.servos = servos
         self.out = out
@@ -189,13 +204,10 @@ class Session:
         self.time_base_us = time_base_us(self._floor_path, self.dt_us)
         self._floor_written = 0.0
         self._floor_k = 0
-        self.last_controls_wall: float | None = None
         self.answered = False
         self.rtt: list[float] = []
         self._sensor_sent_wall: float | None = None
-        self._epoch = None
         self._lockstep_warned = False
-        self._peer_lost = False
         self.messages = {"hil_sensor": 0, "hil_gps": 0, "hil_actuator_controls": 0}
         self.log: RunLog = log if log is not None else open_run_log(rocket, options)
         self.pacer = Pacer(self.dt)
@@ -218,7 +230,7 @@ class Session:
         self._last_status = 0.0
         self.wall0 = time.perf_counter()
         self._sim_events_logged = 0
-        self._texts_seen = 0
+        fc.set_event_handler(self._link_event)
 
     # -- helpers ---------------------------------------------------------------------------
     def t(self) -> float:
@@ -234,6 +246,13 @@ class Session:
     def say(self, text: str) -> None:
         print(f"rocket-hil run: {text}", file=self.out, flush=True)
         self._event("message", text=text)
+
+    def _link_event(self, ev: LinkEvent) -> None:
+        """What the link reports: a line for the console, or an event for the log."""
+        if ev.kind == "message":
+            self.say(ev.text)
+        else:
+            self._event(ev.kind, text=ev.text, **ev.detail)
 
     # -- the loop ----------------------------------------------------------------------------
     def run(self) -> dict:
@@ -310,9 +329,7 @@ class Session:
         if now - self._flushed_at >= FLUSH_S + grace:
             self._flushed_at = now
             self.log.flush()
-            flush = getattr(self.fc, "flush", None)
-            if flush is not None:
-                flush()
+            self.fc.flush()
             return True
         if now - self._floor_written >= FLOOR_S + grace:
             self._floor_tick()
@@ -329,7 +346,8 @@ class Session:
         # 1. read the flight controller (non-blocking; lockstep waits after sending)
         self._take(self.fc.poll(0.0), now)
         self._fc_commands(t)
-        self._peer_watch(now)
+        if opt.clock == "realtime" and self.fc.peer_quiet(now, self.rocket.hil.options.peer_hold_s):
+            self.controls = (0.0,) * 16  # held the last command long enough: neutral
         # 2. channels -> fin and TVC commands
         commands = self.map.fins(self.controls)
         tvc = self.map.tvc(self.controls)
@@ -383,7 +401,8 @@ class Session:
             if self.rocket.hil.options.ground_truth:
                 self._send_truth()
             if opt.clock in ("lockstep", "fast"):
-                self._lockstep_wait()
+                msgs = self.fc.await_answer(self.lockstep, fast=opt.clock == "fast")
+                self._take(msgs, time.monotonic())
         if frame.gps is not None:
             self.fc.send_gps(self.time_usec(), frame.gps)
             self.messages["hil_gps"] += 1
@@ -405,9 +424,7 @@ class Session:
             # also by sim time: a lockstep run outpaces the wall clock, and a run killed
             # at sim time T must leave logs readable to within a second of T
             self.log.flush()
-            flush = getattr(self.fc, "flush", None)
-            if flush is not None:
-                flush()
+            self.fc.flush()
         self._floor_tick()
         if opt.status:
             self._status()
@@ -418,7 +435,6 @@ class Session:
         m = msgs[-1]
         self.controls = m.controls
         self.fc_armed = m.armed
-        self.last_controls_wall = now
         self.messages["hil_actuator_controls"] += len(msgs)
         if self._sensor_sent_wall is not None:
             self.rtt.append(time.perf_counter() - self._sensor_sent_wall)
@@ -434,94 +450,15 @@ class Session:
                 "hardware does not)"
             )
 
-    def _lockstep_wait(self) -> None:
-        """After HIL_SENSOR: wait for the answer (the peer owns the clock)."""
-        conn = getattr(self.fc, "conn", None)
-        if conn is not None and conn.url.is_stream and not conn.connected:
-            self._wait_for_stream(conn)
-        epoch = (conn.reconnects, conn.disconnects) if conn is not None else None
-        if epoch != self._epoch:
-            self._epoch = epoch
-            self.answered = False  # after a reconnect, free-wheel until it answers again
-        if not self.answered:
-            self._take(self.fc.poll(0.0), time.monotonic())
-            return
-        if self.opt.clock == "fast" and not getattr(self.fc, "fc_lockstep_seen", False):
-            self._take(self.fc.poll(0.0), time.monotonic())
-            return
-        timeout = self.rocket.hil.options.lockstep_timeout_s
-        waited = 0.0
-        while True:
-            msgs = self.fc.poll(min(timeout, 0.5))
-            if msgs:
-                self._take(msgs, time.monotonic())
-                if waited >= timeout:
-                    self.say(f"the flight controller answers again after {waited:.1f} s")
-                return
-            waited += min(timeout, 0.5)
-            if conn is not None and (conn.reconnects, conn.disconnects) != self._epoch:
-                self._epoch = (conn.reconnects, conn.disconnects)
-                self.answered = False
-                self._event("peer_reconnected")
-                return
-            if waited >= timeout and abs(waited - timeout) < 0.5:
-                self.say(
-                    f"no HIL_ACTUATOR_CONTROLS for {timeout:g} s: in lockstep the "
-                    "flight controller owns the clock, waiting for it (Ctrl-C to end)"
-                )
-            self.fc.heartbeat_tick(time.monotonic())
-
-    def _wait_for_stream(self, conn) -> None:
-        """Lockstep with the stream down: the clock stops until the peer is back."""
-        timeout = self.rocket.hil.options.lockstep_timeout_s
-        t0 = time.monotonic()
-        said = False
-        self._event("peer_lost")
-        while not conn.connected:
-            self._take(self.fc.poll(0.05), time.monotonic())
-            self.fc.heartbeat_tick(time.monotonic())
-            waited = time.monotonic() - t0
-            if not said and waited >= timeout:
-                said = True
-                self.say(
-                    f"the flight controller link has been down for {timeout:g} s: in "
-                    "lockstep the flight controller owns the clock, waiting for it to "
-                    "reconnect (Ctrl-C to end)"
-                )
-        waited = time.monotonic() - t0
-        self._event("peer_back", waited_s=waited)
-        if said:
-            self.say(f"the flight controller is back after {waited:.1f} s; continuing")
-
-    def _peer_watch(self, now: float) -> None:
-        """Real time: hold the last command, then neutral, when the FC goes quiet."""
-        if self.opt.clock != "realtime" or self.last_controls_wall is None:
-            return
-        quiet = now - self.last_controls_wall
-        hold = self.rocket.hil.options.peer_hold_s
-        if quiet > hold and not self._peer_lost:
-            self._peer_lost = True
-            self.controls = (0.0,) * 16
-            self._event("peer_lost", held_s=hold)
-            self.say(f"no actuator commands for {hold:g} s: fins to neutral")
-        elif quiet <= hold and self._peer_lost:
-            self._peer_lost = False
-            self._event("peer_back")
-
     def _fc_commands(self, t: float) -> None:
-        cmds = getattr(self.fc, "commands", None)
-        while cmds:
-            c = cmds.popleft()
+        for c in self.fc.take_commands():
             self._event("fc_command", command=c.command, params=list(c.params))
             for name in self.events.command(t, c.command, c.params):
                 self._fc_event(name, f"command {c.command}")
-        texts = getattr(self.fc, "statustexts", None)
-        if texts is not None and len(texts) > self._texts_seen:
-            for st in texts[self._texts_seen :]:
-                self._event("statustext", severity=st.severity, text=st.text)
-                if self.opt.status:
-                    print(f"rocket-hil run: FC says: {st.text}", file=self.out, flush=True)
-            self._texts_seen = len(texts)
+        for st in self.fc.take_statustexts():
+            self._event("statustext", severity=st.severity, text=st.text)
+            if self.opt.status:
+                print(f"rocket-hil run: FC says: {st.text}", file=self.out, flush=True)
 
     def _fc_event(self, name: str, how: str) -> None:
         self._event("fc_event", what=name, how=how)
@@ -544,7 +481,7 @@ class Session:
     def _fc_is_armed(self) -> bool:
         """Armed by HIL_ACTUATOR_CONTROLS' mode flag or by the flight computer's HEARTBEAT
         (PX4 SITL sends few HEARTBEATs on its simulator link; the controls carry it)."""
-        return self.fc_armed or bool(getattr(self.fc, "peer_armed", False))
+        return self.fc_armed or bool(self.fc.peer_armed)
 
     def _sim_events(self) -> None:
         evs = self.sim.events
@@ -662,7 +599,7 @@ class Session:
 
         s = self.sim.s
         roll, pitch, yaw = to_euler(s[6], s[7], s[8], s[9])
-        link = self.fc.stats() if hasattr(self.fc, "stats") else {}
+        link = self.fc.stats()
         out = {
             **flight,
             "ended": ended,

@@ -64,6 +64,7 @@ class HilOptions:
     ground_truth: bool = False  # HIL_STATE_QUATERNION (off by default: HITL takes it as state)
     peer_hold_s: float = 0.5  # realtime: hold the last command this long, then neutral
     lockstep_timeout_s: float = 3.0  # lockstep: say so after this long without an answer
+    lockstep_resend_s: float = 0.2  # lockstep: resend the unanswered HIL_SENSOR this often
     system_time_every: int = 1000  # SYSTEM_TIME every N sensor messages
 
 

@@ -121,7 +121,8 @@ class MockFlightController:
         self._next_heartbeat = 0.0
         self._next_output = 0.0
         self._last_imu_usec: int | None = None
-        self.time_backwards = 0  # HIL_SENSOR time_usec at or before the previous one
+        self.time_backwards = 0  # HIL_SENSOR time_usec before the previous one
+        self.repeats = 0  # HIL_SENSOR with the previous one's time_usec (a resend)
         self._inject: deque[bytes] = deque()
 
     def _open(self, url: str, timeout_s: float) -> Connection:
@@ -186,7 +187,14 @@ class MockFlightController:
             return
         self.sensors_received += 1
         t_us = m.time_usec
-        if self.last_time_usec is not None and t_us <= self.last_time_usec:
+        if t_us == self.last_time_usec:
+            # a resent HIL_SENSOR (its answer was lost): like PX4, the clock does not
+            # advance; the same outputs are answered again
+            self.repeats += 1
+            if self.cfg.lockstep:
+                self._send_controls(t_us, 1)
+            return
+        if self.last_time_usec is not None and t_us < self.last_time_usec:
             # PX4 in lockstep cannot run its clock backwards either
             self.time_backwards += 1
             if self.time_backwards == 1:
