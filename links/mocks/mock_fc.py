@@ -10,6 +10,7 @@ detection driving a drogue channel and a main channel. It never reads ground tru
 
 from __future__ import annotations
 
+import random
 import threading
 import time
 from collections import deque
@@ -74,6 +75,9 @@ class MockFcConfig:
     heartbeat_hz: float = 1.0
     extra_surfaces: tuple[tuple[tuple[FinChannel, ...], str], ...] = ()
     moment_channels: MomentChannels | None = None
+    corrupt_every: int = 0  # a noisy wire: one bit flipped in every Nth frame sent (0: none)
+    stray_every: int = 0  # a stray 0xFD byte before every Nth frame sent (0: none)
+    wire_seed: int = 1  # where the flipped bits land
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,9 @@ class MockFlightController:
         self.time_backwards = 0  # HIL_SENSOR time_usec before the previous one
         self.repeats = 0  # HIL_SENSOR with the previous one's time_usec (a resend)
         self._inject: deque[bytes] = deque()
+        self._frames_out = 0
+        self._wire_rng = random.Random(self.cfg.wire_seed)
+        self.corrupted = 0  # frames sent with a flipped bit (``corrupt_every``)
 
     def _open(self, url: str, timeout_s: float) -> Connection:
         deadline = self._clock() + timeout_s
@@ -146,10 +153,24 @@ class MockFlightController:
     # -- out ---------------------------------------------------------------------------------
 
     def _send(self, msg: mavlink.MAVLink_message) -> None:
-        buf = msg.pack(self._mav)
+        buf = self._wire(msg.pack(self._mav))
         self._mav.seq = (self._mav.seq + 1) & 0xFF
         if self.conn.write(buf):
             self.counters.count_sent(msg.get_type(), len(buf))
+
+    def _wire(self, buf: bytes) -> bytes:
+        """The wire faults of ``corrupt_every`` / ``stray_every`` applied to one frame."""
+        self._frames_out += 1
+        n = self._frames_out
+        cfg = self.cfg
+        if cfg.corrupt_every and n % cfg.corrupt_every == 0:
+            b = bytearray(buf)
+            b[self._wire_rng.randrange(len(b))] ^= 1 << self._wire_rng.randrange(8)
+            buf = bytes(b)
+            self.corrupted += 1
+        if cfg.stray_every and n % cfg.stray_every == 0:
+            buf = b"\xfd" + buf
+        return buf
 
     def _event(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         self.events.append(FcEvent(self.sim_time_s, text))
