@@ -24,7 +24,7 @@ _V1_HEADER = 6
 _V2_HEADER = 10
 _SIGNATURE = 13
 _IFLAG_SIGNED = 0x01
-MAX_BUFFER = 1 << 16  # bytes kept waiting for a frame's end (a stream link)
+MAX_BUFFER = 1 << 18  # bytes buffered at most (a read is up to 64 KiB; a frame up to 280 B)
 
 _MSG_MAP = mavlink.mavlink_map
 _X25 = mavlink.x25crc
@@ -156,16 +156,15 @@ class Framer:
             return "bad CRC"
         return (end,)
 
-    def salvage(self, wanted: frozenset[int]) -> tuple[list[mavlink.MAVLink_message], int]:
-        """Under a flood: walk the frames left in the buffer by their headers alone,
-        decode only the newest verified frame of each message id in ``wanted``, and drop
-        the rest. Returns (those messages in stream order, frames dropped). The buffer
-        keeps only a trailing partial frame."""
+    def skim(self, wanted: frozenset[int], keep: Callable[[int, bytes], None]) -> int:
+        """Under a flood: walk the frames left in the buffer by their headers alone (no
+        CRC, no decoding), hand each frame of an id in ``wanted`` to ``keep(msgid, raw)``
+        and drop the rest. Returns the frames walked. The buffer keeps only a trailing
+        partial frame."""
         buf = self._buf
         n = len(buf)
         pos = 0
         walked = 0
-        where: dict[int, list[int]] = {}
         while pos < n:
             if buf[pos] != V1 and buf[pos] != V2:
                 pos = _next_marker(buf, pos + 1)
@@ -177,26 +176,30 @@ class Framer:
                 pos += 1
                 continue
             walked += 1
-            msgid = b[0].id
-            if msgid in wanted:
-                where.setdefault(msgid, []).append(pos)
+            if b[0].id in wanted:
+                keep(b[0].id, bytes(buf[pos : b[2]]))
             pos = b[2]
-        found: list[tuple[int, mavlink.MAVLink_message]] = []
-        for positions in where.values():
-            for p in reversed(positions):
-                v = self._candidate(buf, p)
-                if not isinstance(v, tuple):
-                    continue
-                try:
-                    found.append((p, self._codec.decode(bytearray(buf[p : v[0]]))))
-                except Exception:  # noqa: BLE001
-                    continue
-                break
         self.discarded_bytes += pos
         self._consume(pos)
-        self.frames += len(found)
-        found.sort(key=lambda pm: pm[0])
-        return [m for _p, m in found], walked - len(found)
+        return walked
+
+    def decode_newest(self, raws: list[bytes]) -> tuple[int, mavlink.MAVLink_message] | None:
+        """The last of ``raws`` (frames kept by ``skim``) whose CRC verifies, decoded, with
+        its index in ``raws``."""
+        for i in range(len(raws) - 1, -1, -1):
+            raw = raws[i]
+            b = _bounds(bytearray(raw), 0)
+            if not isinstance(b, tuple) or b[2] != len(raw):
+                continue
+            if not _crc_ok(raw, 0, b[1], b[0].crc_extra):
+                continue
+            try:
+                m = self._codec.decode(bytearray(raw))
+            except Exception:  # noqa: BLE001
+                continue
+            self.frames += 1
+            return i, m
+        return None
 
     def _complete_frame_after(self, buf: bytearray, pos: int) -> bool:
         """A verified frame starts after ``pos``: the incomplete candidate there is false

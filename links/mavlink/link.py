@@ -43,6 +43,7 @@ FRAMES_PER_POLL = 256  # frames one poll decodes at most (a burst); the rest cou
 FRAMES_PER_S = 5000.0  # and on average over time (a token bucket): a flood's cost is bounded
 BYTES_PER_POLL = 1 << 18  # read at most this much per poll (the newest answer is in there)
 RESEND_S = 0.2  # lockstep: resend the unanswered HIL_SENSOR after this long
+_SKIM_KEPT = 4  # under a flood, the last few frames of each salvaged id (the newest may be bad)
 _RESENT_KEPT = 8  # time_usec of resent HIL_SENSORs whose late duplicate answers are dropped
 # under a flood the newest of these is still decoded: the answer, the peer, its commands
 _SALVAGED = frozenset(
@@ -562,10 +563,19 @@ class MavlinkLink(FlightControllerLink):
 
     def _drain(self, out: list[ActuatorControls], budget: int) -> int:
         """Read what is waiting (up to BYTES_PER_POLL), decode up to ``budget`` frames;
-        returns the budget left."""
+        returns the budget left. Past the budget, frames are only counted, except the
+        newest of each ``_SALVAGED`` id, decoded once at the end."""
         conn = self.conn
         framer = self._framer
         datagram = conn.is_datagram
+        skimmed: dict[int, deque[tuple[int, bytes]]] = {}
+        order = [0]
+
+        def keep(msgid: int, raw: bytes) -> None:
+            order[0] += 1
+            skimmed.setdefault(msgid, deque(maxlen=_SKIM_KEPT)).append((order[0], raw))
+
+        walked = 0
         nread = 0
         while nread < BYTES_PER_POLL:
             data = conn.read()
@@ -574,25 +584,31 @@ class MavlinkLink(FlightControllerLink):
             nread += len(data)
             self.counters.bytes_received += len(data)
             framer.feed(data)
-            msgs = framer.take(budget)
+            msgs = framer.take(budget) if budget > 0 else []
             budget -= len(msgs)
-            flood: list[mavlink.MAVLink_message] = []
             if budget <= 0 and framer.pending:
                 before = framer.discarded_bytes
-                flood, dropped = framer.salvage(_SALVAGED)
-                self.counters.flood_dropped_frames += dropped
+                walked += framer.skim(_SALVAGED, keep)
                 self.counters.flood_dropped_bytes += framer.discarded_bytes - before
             if datagram:
                 framer.reset()  # a frame never continues in the next datagram
                 src = conn.last_source
-                if (msgs or flood) and src is not None and src != conn.udp_peer:
+                if msgs and src is not None and src != conn.udp_peer:
                     conn.adopt_peer(src)  # a verified frame from a new address
             for m in msgs:
                 self._handle(m, out)
-            for m in flood:
-                self._handle(m, out)
             if not datagram and len(data) < 4096:
                 break
+        if skimmed:
+            newest = []
+            for kept in skimmed.values():
+                found = framer.decode_newest([raw for _order, raw in kept])
+                if found is not None:
+                    newest.append((kept[found[0]][0], found[1]))
+            for _i, m in sorted(newest, key=lambda im: im[0]):
+                self._handle(m, out)
+            walked -= len(newest)
+        self.counters.flood_dropped_frames += walked
         return budget
 
     def _handle(self, m: mavlink.MAVLink_message, out: list[ActuatorControls]) -> None:
