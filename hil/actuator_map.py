@@ -6,7 +6,8 @@ moment, a positive yaw command a nose-right moment. A fin's deflection is positi
 its own normal force acts toward positive roll; fin k at azimuth phi_k has its normal
 n_k = (0, -sin phi_k, cos phi_k), so for a set aft of the CG (s = +1; s = -1 ahead of it)
 delta_k = max_deflection (roll + s (pitch cos phi_k + yaw sin phi_k)).
-Commands are clamped to [-1, 1]; NaN counts and is taken as 0.
+Commands are clamped to [-1, 1] (counted); a non-finite command (NaN, +-inf) is counted
+and taken as 0: nothing non-finite reaches the physics.
 """
 
 from __future__ import annotations
@@ -21,9 +22,24 @@ from hil.config.hil_sections import FcEventMap, HilSpec
 
 @dataclass
 class MapStats:
+    """Rejected command values: ``nan`` and ``inf`` (taken as 0), ``clamped`` (to +-1)."""
+
     nan: int = 0
+    inf: int = 0
     clamped: int = 0
     by_channel_nan: dict[int, int] = field(default_factory=dict)
+    by_channel_nonfinite: dict[int, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        """The summary's ``actuator_map`` table (channel keys as strings)."""
+        return {
+            "nan": self.nan,
+            "inf": self.inf,
+            "clamped": self.clamped,
+            "nonfinite_by_channel": {
+                str(k): v for k, v in sorted(self.by_channel_nonfinite.items())
+            },
+        }
 
 
 class ActuatorMap:
@@ -53,9 +69,14 @@ class ActuatorMap:
         if ch < 0 or ch >= len(controls):
             return 0.0
         v = controls[ch]
-        if v != v:  # NaN
-            self.stats.nan += 1
-            self.stats.by_channel_nan[ch] = self.stats.by_channel_nan.get(ch, 0) + 1
+        if not math.isfinite(v):
+            st = self.stats
+            if v != v:
+                st.nan += 1
+                st.by_channel_nan[ch] = st.by_channel_nan.get(ch, 0) + 1
+            else:
+                st.inf += 1
+            st.by_channel_nonfinite[ch] = st.by_channel_nonfinite.get(ch, 0) + 1
             return 0.0
         if v > 1.0 or v < -1.0:
             self.stats.clamped += 1
@@ -90,7 +111,12 @@ class ActuatorMap:
 
 
 class EventWatch:
-    """Flight-computer events from channels crossing a threshold, or from commands."""
+    """Flight-computer events from channels crossing a threshold, or from commands.
+
+    Values from the flight computer are untrusted: a non-finite channel value never fires
+    an event; a command whose deciding parameters are not finite is ``rejected`` (counted,
+    never raises). A DO_SET_SERVO servo number must be that integer exactly (9.0, not 9.7).
+    """
 
     MAV_CMD_DO_SET_SERVO = 183
     MAV_CMD_DO_PARACHUTE = 208
@@ -99,6 +125,7 @@ class EventWatch:
     def __init__(self, events: tuple[FcEventMap, ...]) -> None:
         self.events = events
         self.fired: dict[str, float] = {}
+        self.rejected = 0  # commands with a non-finite servo number, PWM or parachute action
 
     def channels(self, t: float, controls: tuple[float, ...]) -> list[str]:
         out = []
@@ -106,26 +133,42 @@ class EventWatch:
             if ev.name in self.fired or ev.channel < 0 or ev.channel >= len(controls):
                 continue
             v = controls[ev.channel]
-            if v == v and v >= ev.threshold:
+            if math.isfinite(v) and v >= ev.threshold:
                 self.fired[ev.name] = t
                 out.append(ev.name)
         return out
 
     def command(self, t: float, command: int, params: tuple[float, ...]) -> list[str]:
+        """Events fired by one COMMAND_LONG (``params``: its param1..param7)."""
         out = []
+        if command not in (self.MAV_CMD_DO_SET_SERVO, self.MAV_CMD_DO_PARACHUTE):
+            return out
+        p = [_finite_or_none(x) for x in tuple(params[:2]) + (None,) * (2 - len(params[:2]))]
+        if p[0] is None or (command == self.MAV_CMD_DO_SET_SERVO and p[1] is None):
+            self.rejected += 1
+            return out
         for ev in self.events:
             if ev.name in self.fired or not ev.command:
                 continue
             if ev.command == "parachute":
-                hit = command == self.MAV_CMD_DO_PARACHUTE and params[0] == self.PARACHUTE_RELEASE
+                hit = command == self.MAV_CMD_DO_PARACHUTE and p[0] == self.PARACHUTE_RELEASE
             else:
                 servo = int(ev.command[6:])
                 hit = (
                     command == self.MAV_CMD_DO_SET_SERVO
-                    and int(params[0]) == servo
-                    and params[1] >= ev.pwm_threshold
+                    and p[0] == servo
+                    and p[1] >= ev.pwm_threshold
                 )
             if hit:
                 self.fired[ev.name] = t
                 out.append(ev.name)
         return out
+
+
+def _finite_or_none(x) -> float | None:
+    """``x`` as a finite float, else None (NaN, inf, not a number at all)."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return v if math.isfinite(v) else None

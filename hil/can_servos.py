@@ -23,6 +23,8 @@ from links.can.config import CanConfig
 from links.can.health import ServoFaultAbort
 from links.can.servo_link import CanServoLink
 
+MAX_SUMMARY_EVENTS = 1000  # the summary lists the first ones; events.jsonl has the rest
+
 
 class ServoAbort(UserError):
     """A servo fault under on_fault = "abort": the run ends, logs and summary written."""
@@ -163,10 +165,17 @@ class CanServos:
             "error_frames": link.error_frames,
             "tx_errors": link.tx_errors,
             "collisions": link.collisions,
+            "rejected_values": dict(sorted(link.rejected.items())),
+            "rejected_by_servo": {
+                s.name: w.invalid_count
+                for s, w in zip(link.servos, link.watches, strict=True)
+                if w.invalid_count
+            },
             "health_events": [
                 {"t_s": e.t, "servo": e.servo, "kind": e.kind, "detail": e.detail}
-                for e in link.events
+                for e in link.events[:MAX_SUMMARY_EVENTS]
             ],
+            "health_events_total": len(link.events),
             "faulted": list(link.faulted),
         }
 

@@ -3,7 +3,9 @@
 Everything is written as the run goes and flushed at least once a second, so a run
 killed with SIGKILL leaves logs readable to within a second of the kill. The state log
 ``state.f64`` is raw little-endian float64 rows of the columns in ``state.json``; a
-reader drops a torn last row (``read_state``).
+reader drops a torn last row (``read_state``). ``events.jsonl`` is strict JSON, one
+record a line, rate-limited per kind (see ``hil.event_log``); the summary's
+``events_log`` says how many records were written and how many suppressed.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 
 from hil import __version__
 from hil.errors import UserError
+from hil.event_log import EventLimiter, dumps_strict, json_safe
 
 
 class RunLog:
@@ -60,15 +63,46 @@ class RunLog:
         self._events = open(self.dir / "events.jsonl", "w")  # noqa: SIM115
         self._last_flush = clock()
         self.rows = 0
+        self.limiter = EventLimiter()
+        self.events_written = 0
+        self.events_nonfinite = 0  # records holding a non-finite value (written as null)
+        self._t_last_event = 0.0
 
     def row(self, values) -> None:
         self._state.write(self._fmt.pack(*values))
         self.rows += 1
 
-    def event(self, t_session: float, name: str, **detail) -> None:
+    def event(self, t_session: float, name: str, **detail) -> bool:
+        """Append one record; False if the rate limit for its kind suppressed it."""
+        due = self.limiter.report_due(t_session)
+        if due is not None:
+            self._write(t_session, "suppressed", {"counts": due})
+        self._t_last_event = t_session
+        kind = detail.get("kind")
+        key = f"{name}:{kind}" if isinstance(kind, str) else name
+        if not self.limiter.allow(key, t_session):
+            return False
+        self._write(t_session, name, detail)
+        return True
+
+    def _write(self, t_session: float, name: str, detail: dict) -> None:
         rec = {"t_s": t_session, "wall": time.time(), "event": name, **detail}
-        self._events.write(json.dumps(rec, default=str) + "\n")
+        line = dumps_strict(rec)
+        if '"nonfinite"' in line:
+            self.events_nonfinite += 1
+        self._events.write(line + "\n")
         self._events.flush()
+        self.events_written += 1
+
+    def events_stats(self) -> dict:
+        """The summary's ``events_log`` table."""
+        sup = self.limiter.suppressed
+        return {
+            "written": self.events_written,
+            "suppressed": sum(sup.values()),
+            "suppressed_by_kind": dict(sorted(sup.items())),
+            "with_nonfinite": self.events_nonfinite,
+        }
 
     def tick(self) -> None:
         now = self.clock()
@@ -84,6 +118,12 @@ class RunLog:
         return self.dir / name
 
     def close(self, summary: dict) -> None:
+        """Write what is still pending, close the logs, write ``summary`` (given
+        ``events_log``, in place)."""
+        last = self.limiter.take_pending(self._t_last_event)
+        if last is not None and not self._events.closed:
+            self._write(self._t_last_event, "suppressed", {"counts": last})
+        summary["events_log"] = self.events_stats()
         self.flush()
         self._state.close()
         self._events.close()
@@ -92,7 +132,8 @@ class RunLog:
 
 def _write_json(path: Path, data: dict) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False, default=str) + "\n")
+    # non-finite numbers as null: a NaN somewhere in a summary must not lose the summary
+    tmp.write_text(json.dumps(json_safe(data, []), indent=2, allow_nan=False) + "\n")
     os.replace(tmp, path)
 
 

@@ -27,6 +27,7 @@ from hil.flight_setup import build_simulation
 from hil.pacing import Pacer, QuietGc, set_timer_slack
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
+from links.mavlink.inbound import InboundCheck
 
 CLOCKS = ("realtime", "lockstep", "fast")
 TIME_FLOOR_FILE = ".time_usec_floor"
@@ -36,21 +37,51 @@ PHASE_CODE = {"pad": -1.0, RAIL: 0.0, FREE: 1.0, DESCENT: 2.0, LANDED: 3.0}
 STATE_NAMES = ["n", "e", "d", "u", "v", "w", "q0", "q1", "q2", "q3", "p", "q", "r"]
 
 
+MAX_FLOOR_US = 2**62  # far beyond any clock (146,000 years), far below uint64's end
+MAX_FLOOR_AHEAD_US = 366 * 86400 * 10**6  # a floor this far past the monotonic clock is corrupt
+MAX_FLOOR_FILE_BYTES = 64
+
+
 def time_base_us(floor_path: Path, dt_us: int) -> int:
-    """The run's first time_usec: this machine's monotonic clock (µs since it booted,
-    like a flight controller's own boot clock, so PX4's time_boot_ms stays small and
-    readable), but never below the last run's floor.
+    """The run's first time_usec (see ``time_base``)."""
+    return time_base(floor_path, dt_us)[0]
+
+
+def time_base(floor_path: Path, dt_us: int) -> tuple[int, str | None]:
+    """(the run's first time_usec, what was wrong with the floor file or None).
+
+    The first time_usec is this machine's monotonic clock (µs since it booted, like a
+    flight controller's own boot clock, so PX4's time_boot_ms stays small and readable),
+    but never below the last run's floor.
 
     A lockstep run gets ahead of the wall clock, so a new run against the same SITL
     would otherwise start behind where the last one ended; the floor file (written by
-    each run in its log folder) keeps time_usec increasing across runs.
+    each run in its log folder) keeps time_usec increasing across runs. A floor that is
+    not a whole number, negative, beyond 2^62 or more than a year ahead of the clock is
+    corrupt: it is ignored (and replaced by the run) and the problem returned.
     """
     base = int(time.monotonic() * 1e3) * 1000
     try:
-        floor = int(floor_path.read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        floor = 0
-    return max(base, floor + dt_us)
+        with open(floor_path, "rb") as f:
+            raw = f.read(MAX_FLOOR_FILE_BYTES + 1)
+    except FileNotFoundError:
+        return base, None
+    except OSError as exc:
+        return base, f"cannot read {floor_path}: {exc.strerror}"
+    try:
+        text = raw.decode("ascii").strip()
+        floor = int(text) if len(raw) <= MAX_FLOOR_FILE_BYTES else None
+    except (UnicodeDecodeError, ValueError):
+        floor = None
+    if floor is None:
+        shown = raw[:24].decode("ascii", "backslashreplace")
+        return base, f"{floor_path}: not a time in µs ({shown!r}); ignored and replaced"
+    if not 0 <= floor <= MAX_FLOOR_US or floor > base + MAX_FLOOR_AHEAD_US:
+        return base, (
+            f"{floor_path}: time floor {floor} µs is out of range (0 to 2^62, and at most a "
+            f"year ahead of the clock at {base} µs); ignored and replaced"
+        )
+    return max(base, floor + dt_us), None
 
 
 class Stop(Exception):
@@ -186,7 +217,9 @@ class Session:
         self.t_launch: float | None = None
         self.k = 0
         self._floor_path = Path(options.log_dir) / TIME_FLOOR_FILE
-        self.time_base_us = time_base_us(self._floor_path, self.dt_us)
+        self.time_base_us, self._floor_problem = time_base(self._floor_path, self.dt_us)
+        if self._floor_problem is not None:
+            self._write_floor(self.time_base_us)
         self._floor_written = 0.0
         self._floor_k = 0
         self.last_controls_wall: float | None = None
@@ -219,6 +252,7 @@ class Session:
         self.wall0 = time.perf_counter()
         self._sim_events_logged = 0
         self._texts_seen = 0
+        self.inbound = InboundCheck()  # what the flight computer sent that was refused
 
     # -- helpers ---------------------------------------------------------------------------
     def t(self) -> float:
@@ -227,9 +261,11 @@ class Session:
     def time_usec(self) -> int:
         return self.time_base_us + self.k * self.dt_us
 
-    def _event(self, kind: str, **detail) -> None:
+    def _event(self, kind: str, **detail) -> bool:
+        """Log an event; False if the log's rate limit for its kind suppressed it."""
         if self.log is not None:
-            self.log.event(self.t(), kind, tick=self.k, **detail)
+            return self.log.event(self.t(), kind, tick=self.k, **detail)
+        return False
 
     def say(self, text: str) -> None:
         print(f"rocket-hil run: {text}", file=self.out, flush=True)
@@ -239,6 +275,8 @@ class Session:
     def run(self) -> dict:
         """Run to landing, the duration, or Ctrl-C/SIGTERM; always writes the summary."""
         self.log.event(0.0, "time_base", time_base_us=self.time_base_us, dt_us=self.dt_us)
+        if self._floor_problem is not None:
+            self.say(self._floor_problem)
         old = signal.getsignal(signal.SIGTERM)
         try:
             signal.signal(signal.SIGTERM, self._on_sigterm)
@@ -512,15 +550,17 @@ class Session:
         cmds = getattr(self.fc, "commands", None)
         while cmds:
             c = cmds.popleft()
-            self._event("fc_command", command=c.command, params=list(c.params))
-            for name in self.events.command(t, c.command, c.params):
+            params = self.inbound.command_params(c.params)
+            self._event("fc_command", command=c.command, params=list(params))
+            for name in self.events.command(t, c.command, params):
                 self._fc_event(name, f"command {c.command}")
         texts = getattr(self.fc, "statustexts", None)
         if texts is not None and len(texts) > self._texts_seen:
             for st in texts[self._texts_seen :]:
-                self._event("statustext", severity=st.severity, text=st.text)
-                if self.opt.status:
-                    print(f"rocket-hil run: FC says: {st.text}", file=self.out, flush=True)
+                severity, text = self.inbound.statustext(st.severity, st.text)
+                logged = self._event("statustext", severity=severity, text=text)
+                if self.opt.status and logged:  # a flood is not echoed to the terminal either
+                    print(f"rocket-hil run: FC says: {text}", file=self.out, flush=True)
             self._texts_seen = len(texts)
 
     def _fc_event(self, name: str, how: str) -> None:
@@ -680,13 +720,21 @@ class Session:
             "rates_hz": {k: v / self.t() for k, v in self.messages.items()} if self.t() else {},
             "round_trip_ms": {"p50": pct(50), "p99": pct(99), "n": len(rtt)},
             "link": link,
-            "actuator_map": {"nan": self.map.stats.nan, "clamped": self.map.stats.clamped},
+            "actuator_map": self.map.stats.as_dict(),
+            "fc_rejected": self._fc_rejected(),
             "fc_events": dict(self.events.fired),
             "fc_drogue_minus_apogee_s": self._drogue_vs_apogee(),
             "final_attitude_deg": [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)],
         }
         if self.servos is not None:
             out["can"] = self.servos.summary()
+        return out
+
+    def _fc_rejected(self) -> dict[str, int]:
+        """Values from the flight computer refused, by ``message.field.reason``."""
+        out = self.inbound.as_dict()
+        if self.events.rejected:
+            out["command_long.event_params.nonfinite"] = self.events.rejected
         return out
 
     def _realtime_stats(self) -> dict:

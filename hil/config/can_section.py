@@ -61,6 +61,7 @@ def can_config(t: Table, airframe: Airframe) -> CanConfig | None:
         noise_deg=t.get("noise_deg", float, d.noise_deg),
         node_offline_s=t.get("node_offline_s", float, d.node_offline_s),
         node_status_rate_hz=t.get("node_status_rate_hz", float, d.node_status_rate_hz),
+        feedback_margin_deg=t.get("feedback_margin_deg", float, d.feedback_margin_deg),
         options=opts,
     )
     t.finish()

@@ -64,8 +64,9 @@ class CanConfig:
     ``tracking_error_deg`` for ``tracking_timeout_s`` flags a servo that does not follow
     (stuck, slow, wrong sign); ``noise_deg`` is the median second difference of successive
     Status positions above which feedback is called noisy (0: off); ``node_offline_s`` is how long a
-    node may be silent (DroneCAN: 3 s). ``options`` are extra python-can bus keyword
-    arguments as (name, value) pairs.
+    node may be silent (DroneCAN: 3 s). A measured position more than
+    ``feedback_margin_deg`` outside a servo's travel ``[min_deg, max_deg]`` is refused.
+    ``options`` are extra python-can bus keyword arguments as (name, value) pairs.
     """
 
     interface: str = "socketcan"
@@ -85,6 +86,7 @@ class CanConfig:
     noise_deg: float = 0.5
     node_offline_s: float = 3.0
     node_status_rate_hz: float = 1.0
+    feedback_margin_deg: float = 2.0
     options: tuple[tuple[str, object], ...] = ()
 
     @property
@@ -120,6 +122,10 @@ def validate_can_config(cfg: CanConfig, file: str = "<can>") -> None:
         v = getattr(cfg, key)
         if not (isinstance(v, int | float) and v > 0.0 and math.isfinite(v)):
             raise ConfigError(file, f"can.{key}", "must be a positive number", v, "> 0")
+    if not (math.isfinite(cfg.feedback_margin_deg) and 0.0 <= cfg.feedback_margin_deg <= 90.0):
+        raise ConfigError(
+            file, "can.feedback_margin_deg", "out of range", cfg.feedback_margin_deg, "0..90"
+        )
     if not cfg.noise_deg >= 0.0:
         raise ConfigError(file, "can.noise_deg", "must not be negative", cfg.noise_deg, ">= 0")
     if cfg.command_rate_hz > 1000.0:

@@ -6,8 +6,11 @@ the watch started (``feedback-missing``); the last Status older than that
 (``node-offline``); NodeStatus health ERROR or CRITICAL (``node-health``); measured and
 commanded apart by more than ``tracking_error`` for ``tracking_timeout_s`` (``tracking``:
 stuck, slow, wrong sign); the median of the last 25 absolute second differences of the
-Status positions above ``noise`` (``feedback-noisy``); the bus off (``bus-off``).
-Each fault is logged when it appears and again (``recovered``) when it clears.
+Status positions above ``noise`` (``feedback-noisy``); the bus off (``bus-off``); a Status
+with an impossible number (a position not finite or outside the travel, see
+``links.can.value_check``) within the last ``INVALID_HOLD_S`` (``feedback-invalid``: such a
+Status is never taken as the position). Each fault is logged when it appears and again
+(``recovered``) when it clears.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from links.can.codec import HEALTH_ERROR, HEALTH_NAMES, MODE_NAMES, MODE_OFFLINE
 FEEDBACK_MISSING = "feedback-missing"
 FEEDBACK_STALE = "feedback-stale"
 FEEDBACK_NOISY = "feedback-noisy"
+FEEDBACK_INVALID = "feedback-invalid"
 TRACKING = "tracking"
 NODE_OFFLINE = "node-offline"
 NODE_HEALTH = "node-health"
@@ -30,6 +34,7 @@ FAULT_KINDS = (
     FEEDBACK_MISSING,
     FEEDBACK_STALE,
     FEEDBACK_NOISY,
+    FEEDBACK_INVALID,
     TRACKING,
     NODE_OFFLINE,
     NODE_HEALTH,
@@ -52,6 +57,9 @@ POLICY = "policy"
 
 _REVERSE_MIN = math.radians(0.5)  # smaller commands are within backlash and deadband
 _NOISE_WINDOW = 25  # long enough that a step transient (a few samples) cannot dominate
+# a servo that reported an impossible value stays faulted this long after the last one:
+# one bad frame is not followed by instant trust, and alternating frames do not flap
+INVALID_HOLD_S = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +108,9 @@ class ServoWatch:
         "_d2",
         "active",
         "bus_off",
+        "t_invalid",
+        "invalid_detail",
+        "invalid_count",
     )
 
     def __init__(
@@ -131,6 +142,9 @@ class ServoWatch:
         self._d2: deque[float] = deque(maxlen=_NOISE_WINDOW)
         self.active: frozenset[str] = frozenset()
         self.bus_off = False
+        self.t_invalid: float | None = None  # the last refused Status
+        self.invalid_detail = ""
+        self.invalid_count = 0
 
     def feedback_age(self, t: float) -> float:
         """Seconds since the last Status (inf before the first)."""
@@ -145,6 +159,14 @@ class ServoWatch:
         self._p2 = self._p1
         self._p1 = position
         self.position = position
+
+    def on_invalid(self, t: float, detail: str) -> None:
+        """A Status refused for an impossible value (never taken as the position)."""
+        if self.t_start is None:
+            self.t_start = t
+        self.t_invalid = t
+        self.invalid_detail = detail
+        self.invalid_count += 1
 
     def on_node_status(self, t: float, health: int, mode: int, uptime: int, events: list) -> None:
         if self.t_start is None:
@@ -179,6 +201,8 @@ class ServoWatch:
             faults.add(NODE_HEALTH)
         if self.bus_off:
             faults.add(BUS_OFF)
+        if self.t_invalid is not None and t - self.t_invalid < INVALID_HOLD_S:
+            faults.add(FEEDBACK_INVALID)
         fresh = self.t_status is not None and FEEDBACK_STALE not in faults
         if (
             fresh
@@ -242,6 +266,8 @@ class ServoWatch:
                 f"commanded {math.degrees(commanded):+.2f} deg, measured"
                 f" {math.degrees(self.position):+.2f} deg: moving the other way"
             )
+        if kind == FEEDBACK_INVALID:
+            return self.invalid_detail
         if kind == FEEDBACK_NOISY:
             median = sorted(self._d2)[_NOISE_WINDOW // 2]
             return f"median second difference {math.degrees(median):.2f} deg"

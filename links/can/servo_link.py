@@ -4,6 +4,9 @@
 Status/NodeStatus and returns each fin's measured deflection. ``fc-drives``: listen only;
 the flight computer's ArrayCommand gives the commanded deflections, the servos' Status
 the measured ones. Faults are handled per ``on_fault`` (see ``links.can.health``).
+Every number read off the bus is checked first (``links.can.value_check``): a Status with
+an impossible value is refused, counted (``rejected``) and faults its servo; it is never
+flown, held or used by the health checks.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from links.can.health import (
     ServoFaultAbort,
     ServoWatch,
 )
+from links.can.value_check import ServoLimits
 
 MEASURED = "measured"
 HOLD_LAST = "hold-last"
@@ -98,6 +102,8 @@ class CanServoLink:
             else codec.COMMAND_TYPE_POSITION
         )
         self._full_scale = [s.max_deflection_deg * _DEG for s in self.servos]
+        self._limits = [ServoLimits.of(s, config.feedback_margin_deg) for s in self.servos]
+        self.rejected: dict[str, int] = {}  # refused values by ``message.field.reason``
         self._period = 1.0 / config.command_rate_hz
         self._ns_period = 1.0 / config.node_status_rate_hz
         self._ramp_rate = config.ramp_rate_deg_s * _DEG
@@ -315,6 +321,8 @@ class CanServoLink:
         if isinstance(d, codec.ActuatorStatus):
             self._on_status(t, d)
         elif isinstance(d, codec.NodeStatusMsg):
+            if d.mode not in codec.MODE_NAMES:
+                self._count("node_status.mode.range")
             for i in self._node.get(d.source_node, ()):
                 self._watch[i].on_node_status(t, d.health, d.mode, d.uptime_sec, self.events)
         elif isinstance(d, codec.ArrayCommandMsg) and d.source_node != self.config.node_id:
@@ -336,9 +344,13 @@ class CanServoLink:
                     )
                 )
             return
+        problems = self._limits[i].status_problems(d)
+        if problems:
+            for key in problems:
+                self._count(key)
+            self._watch[i].on_invalid(t, self._limits[i].describe(d, problems))
+            return
         pos = d.position
-        if pos != pos:
-            return  # a Status without a position tells us nothing about the fin
         self._measured[i] = self.servos[i].deflection(pos)
         self._speed[i] = d.speed / (self.servos[i].sign * self.servos[i].scale)
         self._force[i] = d.force
@@ -373,8 +385,16 @@ class CanServoLink:
                 angle = c.value * self._full_scale[i]
             else:
                 continue
+            angle, problem = self._limits[i].command_angle(angle)
+            if problem is not None:
+                self._count(problem)
+            if angle is None:
+                continue
             self._out[i] = angle
             self._commanded[i] = self.servos[i].deflection(angle)
+
+    def _count(self, key: str) -> None:
+        self.rejected[key] = self.rejected.get(key, 0) + 1
 
     def _check_bus_state(self, t: float) -> None:
         try:
@@ -443,6 +463,11 @@ class CanServoLink:
     # ---- status and shutdown --------------------------------------------------------
 
     @property
+    def watches(self) -> tuple[ServoWatch, ...]:
+        """The per-servo fault watches, in ``config.servos`` order."""
+        return tuple(self._watch)
+
+    @property
     def faulted(self) -> tuple[bool, ...]:
         """Per servo: faulted at the last poll."""
         return tuple(self._faulted)
@@ -457,7 +482,8 @@ class CanServoLink:
             m = self._measured[i]
             m_s = "--" if m != m else f"{math.degrees(m):+.1f}"
             flt = ",".join(sorted(w.active)) or "ok"
-            parts.append(f"{s.name} {m_s}deg {age_s} {flt}")
+            bad = f" refused {w.invalid_count}" if w.invalid_count else ""
+            parts.append(f"{s.name} {m_s}deg {age_s} {flt}{bad}")
         return " | ".join(parts)
 
     def close(self) -> None:
