@@ -1,0 +1,223 @@
+"""A flight computer that sends hostile values, over a real 127.0.0.1 TCP socket with
+pymavlink encoding on both ends: NaN/inf in COMMAND_LONG, STATUSTEXT with control
+characters and bytes that are not UTF-8, a flood of both; and a corrupt time floor file."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+from hil.event_log import BURST, RATE, REPORT_S
+from hil.session import MAX_FLOOR_US, TIME_FLOOR_FILE, time_base
+from links.mavlink.wire import mavlink, new_codec
+from links.mocks.mock_fc import MockFcConfig
+from tests.hil_helpers import fly_session, rocket_copy
+
+NAN = float("nan")
+INF = float("inf")
+SERVO_DROGUE = (
+    ("[events.drogue]\nchannel = 8\nthreshold = 0.5", '[events.drogue]\ncommand = "servo:9"'),
+)
+FC = MockFcConfig(arm_after_s=0.0, drogue_channel=None)
+
+
+def strict_lines(run_dir: Path) -> list[dict]:
+    """events.jsonl read by a strict JSON parser: NaN, Infinity and -Infinity refused."""
+
+    def refuse(token):
+        raise ValueError(f"not JSON: {token}")
+
+    text = (run_dir / "events.jsonl").read_bytes().decode("utf-8")  # valid UTF-8, or raise
+    return [json.loads(line, parse_constant=refuse) for line in text.splitlines()]
+
+
+def command_long(codec, command: int, *params: float) -> bytes:
+    p = list(params) + [0.0] * (7 - len(params))
+    return mavlink.MAVLink_command_long_message(1, 1, command, 0, *p).pack(codec)
+
+
+def statustext(codec, severity: int, text: bytes) -> bytes:
+    return mavlink.MAVLink_statustext_message(severity, text, 0, 0).pack(codec)
+
+
+def when_tick(session, k: int, limit_s: float = 30.0) -> None:
+    deadline = time.monotonic() + limit_s
+    while session.k < k and time.monotonic() < deadline:
+        time.sleep(0.002)
+
+
+def test_nan_do_set_servo_is_refused_counted_and_a_good_one_still_fires(tmp_path):
+    # before: int(params[0]) in EventWatch.command raised ValueError on NaN and the run
+    # ended with a traceback
+    path = rocket_copy(tmp_path, "canard-controlled.toml", replace=SERVO_DROGUE)
+    codec = new_codec(1, 1)
+    sent = {}
+
+    def hook(peer, session):
+        when_tick(session, 300)
+        bad = [(NAN, 1900.0), (INF, 1900.0), (-INF, 1900.0), (9.0, NAN), (9.0, INF), (9.5, 1900.0)]
+        peer.fc.inject(b"".join(command_long(codec, 183, *p) for p in bad))
+        when_tick(session, 800)
+        sent["t_good"] = session.t()
+        peer.fc.inject(command_long(codec, 183, 9.0, 1900.0))
+
+    summary, run = fly_session(
+        path, tmp_path / "runs", FC, peer_hook=hook, clock="lockstep", duration_s=1.5
+    )
+    assert summary["ended"] == "completed"
+    rej = summary["fc_rejected"]
+    assert rej["command_long.param1.nonfinite"] == 3
+    assert rej["command_long.param2.nonfinite"] == 2
+    assert rej["command_long.event_params.nonfinite"] == 5
+    # 9.5 is not servo 9 (the old int() truncation took it as 9): only the good one fires
+    assert "drogue" in summary["fc_events"]
+    assert summary["fc_events"]["drogue"] >= sent["t_good"]
+    ev = strict_lines(run)
+    cmds = [e for e in ev if e["event"] == "fc_command"]
+    assert len(cmds) == 7
+    first = cmds[0]
+    assert first["params"][0] is None and first["nonfinite"] == ["params.0"]
+    assert first["params"][1] == 1900.0
+    assert cmds[3]["nonfinite"] == ["params.1"]
+    assert [e for e in ev if e["event"] == "fc_event"][0]["what"] == "drogue"
+
+
+def test_statustext_control_chars_and_non_utf8_are_escaped_and_counted(tmp_path):
+    path = rocket_copy(tmp_path, "canard-controlled.toml")
+    codec = new_codec(1, 1)
+
+    def hook(peer, session):
+        when_tick(session, 200)
+        peer.fc.inject(
+            statustext(codec, 3, b"\x1b[2J\x1b]0;owned\x07cleared")
+            + statustext(codec, 99, b"\xff\xfe bad bytes")
+            + statustext(codec, 6, b"plain")
+        )
+
+    summary, run = fly_session(
+        path, tmp_path / "runs", FC, peer_hook=hook, clock="lockstep", duration_s=0.8
+    )
+    assert summary["ended"] == "completed"
+    texts = [e for e in strict_lines(run) if e["event"] == "statustext"]
+    mine = {e["text"]: e["severity"] for e in texts}
+    assert mine["\\x1b[2J\\x1b]0;owned\\x07cleared"] == 3
+    assert mine["\ufffd\ufffd bad bytes"] == 7  # 99 is no MAV_SEVERITY: shown as DEBUG
+    assert mine["plain"] == 6
+    assert not any(ord(c) < 0x20 for e in texts for c in e["text"])
+    rej = summary["fc_rejected"]
+    assert rej["statustext.text.control"] == 1
+    assert rej["statustext.text.undecodable"] == 1
+    assert rej["statustext.severity.range"] == 1
+
+
+def hostile_burst(codec, n: int, seed: int) -> bytes:
+    """``n`` frames: COMMAND_LONG with NaN/inf/huge params, STATUSTEXT with escapes."""
+    vals = (NAN, INF, -INF, 3.4e38, -3.4e38, 9.0, 1900.0)
+    out = []
+    for i in range(n):
+        j = seed + i
+        if j % 2:
+            params = [vals[(j + k) % len(vals)] for k in range(7)]
+            out.append(command_long(codec, (183, 208, 400, 0xFFFF)[j % 4], *params))
+        else:
+            out.append(statustext(codec, j % 256, b"\x1b[31m\xff flood %d\x07" % j))
+    return b"".join(out)
+
+
+def test_flood_of_hostile_commands_leaves_events_jsonl_strict_and_bounded(tmp_path):
+    path = rocket_copy(tmp_path, "canard-controlled.toml")
+    codec = new_codec(1, 1)
+    bursts = {"frames": 0}
+
+    def hook(peer, session):
+        when_tick(session, 100)
+        # 200 frames every 10 ms of wall time: 20,000 frames/s for 1.5 s
+        t_end = time.monotonic() + 1.5
+        while time.monotonic() < t_end and session.k < 2900:
+            peer.fc.inject(hostile_burst(codec, 200, bursts["frames"]))
+            bursts["frames"] += 200
+            time.sleep(0.01)
+
+    summary, run = fly_session(
+        path, tmp_path / "runs", FC, peer_hook=hook, clock="lockstep", duration_s=3.0
+    )
+    assert summary["ended"] == "completed"
+    ev = strict_lines(run)  # every line strict JSON
+    received = summary["link"]["received"]
+    n_cmd = received.get("COMMAND_LONG", 0)
+    n_txt = received.get("STATUSTEXT", 0)
+    assert n_cmd + n_txt > 10_000, (n_cmd, n_txt, bursts)
+    log = summary["events_log"]
+    # every frame is accounted for: written as an event, or counted as suppressed
+    lines = {k: sum(1 for e in ev if e["event"] == k) for k in ("fc_command", "statustext")}
+    sup = log["suppressed_by_kind"]
+    assert lines["fc_command"] + sup["fc_command"] == n_cmd
+    assert lines["statustext"] + sup["statustext"] == n_txt
+    reported = {}
+    for e in ev:
+        if e["event"] == "suppressed":
+            for k, v in e["counts"].items():
+                reported[k] = reported.get(k, 0) + v
+    assert reported == sup  # the periodic records add up to the summary's totals
+    # bounded: per kind the burst plus RATE a second of run time; a suppressed record at
+    # most once a second (plus the last one at close)
+    sim = summary["sim_time_s"]
+    for k in ("fc_command", "statustext"):
+        assert lines[k] <= BURST + RATE * sim + 1
+    n_sup = sum(1 for e in ev if e["event"] == "suppressed")
+    assert n_sup <= sim / REPORT_S + 2
+    assert (run / "events.jsonl").stat().st_size < 100_000
+    assert summary["fc_rejected"]["command_long.param1.nonfinite"] > 0
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        f"{2**64 - 5}\n",  # near 2^64: every later run crashed encoding time_usec
+        f"{MAX_FLOOR_US + 1}\n",
+        "-5\n",
+        "12ab\n",
+        "\xff\xfe garbage",
+        "",
+        "9" * 5000,
+    ],
+)
+def test_corrupt_time_floor_is_reported_and_replaced(tmp_path, content):
+    floor = tmp_path / TIME_FLOOR_FILE
+    floor.write_bytes(content.encode("latin-1"))
+    base, problem = time_base(floor, 4000)
+    assert problem is not None and str(floor) in problem
+    now_us = time.monotonic() * 1e6
+    assert 0 <= base <= now_us + 1e6
+
+
+def test_floor_a_year_ahead_of_the_clock_is_corrupt_one_hour_ahead_is_kept(tmp_path):
+    floor = tmp_path / TIME_FLOOR_FILE
+    now_us = int(time.monotonic() * 1e6)
+    floor.write_text(f"{now_us + 400 * 86400 * 10**6}\n")
+    assert time_base(floor, 4000)[1] is not None
+    ahead = now_us + 3600 * 10**6  # a lockstep run ahead of the wall clock: legitimate
+    floor.write_text(f"{ahead}\n")
+    assert time_base(floor, 4000) == (ahead + 4000, None)
+
+
+def test_run_in_a_folder_with_a_floor_near_2_64_completes_and_rewrites_it(tmp_path):
+    path = rocket_copy(tmp_path, "canard-controlled.toml")
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    floor = runs / TIME_FLOOR_FILE
+    floor.write_text(f"{2**64 - 1000}\n")
+    said = []
+    for _ in range(2):  # the second run starts from what the first one left
+        summary, run = fly_session(path, runs, FC, clock="lockstep", duration_s=0.3)
+        assert summary["ended"] == "completed"
+        value = int(floor.read_text())
+        assert 0 < value < MAX_FLOOR_US
+        ev = strict_lines(run)
+        said.append([e["text"] for e in ev if e["event"] == "message" and "floor" in e["text"]])
+        assert ev[0]["time_base_us"] < value  # the floor kept ahead of what this run sent
+    assert len(said[0]) == 1 and "out of range" in said[0][0]
+    assert said[1] == []  # replaced by a sane floor: the next run takes it silently
