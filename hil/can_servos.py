@@ -23,8 +23,6 @@ from links.can.config import CanConfig
 from links.can.health import ServoFaultAbort
 from links.can.servo_link import CanServoLink
 
-MAX_SUMMARY_EVENTS = 1000  # the summary lists the first ones; events.jsonl has the rest
-
 
 class ServoAbort(UserError):
     """A servo fault under on_fault = "abort": the run ends, logs and summary written."""
@@ -173,9 +171,8 @@ class CanServos:
             },
             "health_events": [
                 {"t_s": e.t, "servo": e.servo, "kind": e.kind, "detail": e.detail}
-                for e in link.events[:MAX_SUMMARY_EVENTS]
+                for e in link.events
             ],
-            "health_events_total": len(link.events),
             "faulted": list(link.faulted),
         }
 

@@ -666,6 +666,9 @@ class Session:
             f"fins [{defl}]  FC in {self.messages['hil_actuator_controls']} "
             f"out {self.messages['hil_sensor']}  overruns {self.pacer.overruns}"
         )
+        refused = self.map.stats.nan + self.map.stats.inf + sum(self.inbound.rejected.values())
+        if refused:
+            line += f"  FC refused {refused}"
         if self.servos is not None:
             line += "  " + self.servos.status_line(self.t())
         print(line, file=self.out, flush=True)
