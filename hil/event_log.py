@@ -69,11 +69,16 @@ def _safe_str(s: str) -> str:
 
 def dumps_strict(rec: dict) -> str:
     """One JSON line of ``rec`` (see the module docstring); never NaN or Infinity."""
+    return strict_record(rec)[0]
+
+
+def strict_record(rec: dict) -> tuple[str, int]:
+    """(one JSON line of ``rec``, how many non-finite numbers it held)."""
     bad: list[str] = []
     safe = json_safe(rec, bad)
     if bad:
         safe["nonfinite"] = bad
-    return json.dumps(safe, allow_nan=False)
+    return json.dumps(safe, allow_nan=False), len(bad)
 
 
 class EventLimiter:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from hil import __version__
 from hil.errors import UserError
-from hil.event_log import EventLimiter, dumps_strict, json_safe
+from hil.event_log import EventLimiter, json_safe, strict_record
 
 
 class RunLog:
@@ -87,8 +87,8 @@ class RunLog:
 
     def _write(self, t_session: float, name: str, detail: dict) -> None:
         rec = {"t_s": t_session, "wall": time.time(), "event": name, **detail}
-        line = dumps_strict(rec)
-        if '"nonfinite"' in line:
+        line, n_bad = strict_record(rec)
+        if n_bad:
             self.events_nonfinite += 1
         self._events.write(line + "\n")
         self._events.flush()
