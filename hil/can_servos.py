@@ -163,6 +163,12 @@ class CanServos:
             "error_frames": link.error_frames,
             "tx_errors": link.tx_errors,
             "collisions": link.collisions,
+            "rejected_values": dict(sorted(link.rejected.items())),
+            "rejected_by_servo": {
+                s.name: w.invalid_count
+                for s, w in zip(link.servos, link.watches, strict=True)
+                if w.invalid_count
+            },
             "health_events": [
                 {"t_s": e.t, "servo": e.servo, "kind": e.kind, "detail": e.detail}
                 for e in link.events

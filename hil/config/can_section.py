@@ -69,6 +69,9 @@ def can_config(t: Table, airframe: Airframe) -> CanConfig | None:
         node_status_rate_hz=t.get(
             "node_status_rate_hz", float, d.node_status_rate_hz, lo=0.01, hi=1000.0
         ),
+        feedback_margin_deg=t.get(
+            "feedback_margin_deg", float, d.feedback_margin_deg, lo=0.0, hi=90.0
+        ),
         options=opts,
     )
     t.finish()
