@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from hil.errors import UserError
@@ -39,7 +40,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SIGPIPE_EXIT = 141  # 128 + SIGPIPE: what the shell reports for `yes | head -1`'s yes
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit code. A reader that closes the pipe early (``| head``)
+    ends the command quietly with 141, as a Unix tool killed by SIGPIPE."""
+    try:
+        try:
+            rc = _main(argv)
+        finally:
+            sys.stdout.flush()  # argparse's --help and usage exits too
+    except BrokenPipeError:
+        _drop_stdout()
+        return SIGPIPE_EXIT
+    return rc
+
+
+def _drop_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's last flush cannot fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return  # not a real file (captured in-process): nothing is flushed at exit
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.version:

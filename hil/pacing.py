@@ -27,6 +27,11 @@ import time
 from array import array
 from collections.abc import Callable
 
+# real time counts as held when at most this share of ticks overran and the 99th
+# percentile of lateness stays under this: a flight computer then sees its sensor data
+# at the rate and phase it expects (a missed deadline delays a whole HIL_SENSOR)
+HELD_MAX_OVERRUN_PCT = 1.0
+HELD_MAX_P99_LATENESS_US = 1000.0
 _PR_SET_TIMERSLACK = 29
 _PR_GET_TIMERSLACK = 30
 
@@ -151,12 +156,12 @@ class Pacer:
         """Ticks, overruns (count and %) and lateness percentiles in µs."""
         lat = sorted(self.lateness)
         if not lat:
-            return {"ticks": 0, "overruns": 0, "stalls": 0}
+            return {"ticks": 0, "overruns": 0, "stalls": 0, "held": None}
 
         def pct(p: float) -> float:
             return lat[min(len(lat) - 1, int(p / 100.0 * len(lat)))] * 1e6
 
-        return {
+        out = {
             "ticks": len(lat),
             "overruns": self.overruns,
             "overrun_pct": 100.0 * self.overruns / len(lat),
@@ -164,3 +169,36 @@ class Pacer:
             "longest_stall_ticks": self.longest_stall_ticks,
             "lateness_us": {"p50": pct(50), "p90": pct(90), "p99": pct(99), "max": lat[-1] * 1e6},
         }
+        out["held"] = realtime_held(out)
+        out["thresholds"] = {
+            "overrun_pct_max": HELD_MAX_OVERRUN_PCT,
+            "p99_lateness_us_max": HELD_MAX_P99_LATENESS_US,
+        }
+        return out
+
+
+def realtime_held(stats: dict) -> bool | None:
+    """True when a run's pacing ``stats`` stayed within the thresholds above (overruns at
+    most HELD_MAX_OVERRUN_PCT %, p99 lateness at most HELD_MAX_P99_LATENESS_US µs); None
+    when no tick was paced."""
+    if not stats.get("ticks"):
+        return None
+    return (
+        stats["overrun_pct"] <= HELD_MAX_OVERRUN_PCT
+        and stats["lateness_us"]["p99"] <= HELD_MAX_P99_LATENESS_US
+    )
+
+
+def not_held_warning(stats: dict) -> str:
+    """The end-of-run warning for a real-time run that did not hold real time."""
+    lat = stats["lateness_us"]
+    return (
+        f"WARNING: real time was NOT held: {stats['overrun_pct']:.1f} % of "
+        f"{stats['ticks']} ticks overran (limit {HELD_MAX_OVERRUN_PCT:g} %), lateness "
+        f"p99 {lat['p99'] / 1e3:.2f} ms (limit {HELD_MAX_P99_LATENESS_US / 1e3:g} ms), worst "
+        f"{lat['max'] / 1e3:.1f} ms.\n"
+        "  The flight computer saw its sensor data late and bunched: treat timing-sensitive "
+        "results of this run as suspect.\n"
+        "  Run on a quiet machine with fewer background jobs, and at real-time priority: "
+        "chrt -f 50 rocket-hil run ... (the flight computer's process too)."
+    )

@@ -99,7 +99,8 @@ class ReplayResult:
 
 
 def load_run(run_dir: str | Path) -> RunRecord:
-    """Read a run folder; UserError if it is not one or its state log is missing."""
+    """Read a run folder; UserError if it is not one, if a file in it is corrupt, or if
+    there is nothing to replay (a run refused or stopped before the rocket launched)."""
     d = Path(run_dir)
     if not d.is_dir():
         raise UserError(f"{d}: no such run folder")
@@ -107,8 +108,19 @@ def load_run(run_dir: str | Path) -> RunRecord:
     if not meta_path.is_file():
         raise UserError(f"{d}: not a run folder (no run.json; `rocket-hil run` writes one)")
     meta = _json(meta_path)
+    summary = _json(d / "summary.json") if (d / "summary.json").is_file() else None
+    if summary is not None and summary.get("flew") is False and "why" in summary:
+        raise UserError(
+            f"{d}: nothing to replay: the run ended before its session started "
+            f"({summary.get('ended')}: {summary.get('why')})"
+        )
     if not (d / "state.f64").is_file() or not (d / "state.json").is_file():
         raise UserError(f"{d}: the state log (state.f64, state.json) is missing")
+    columns = _json(d / "state.json").get("columns")
+    if not isinstance(columns, list) or not all(isinstance(c, str) for c in columns):
+        raise UserError(f"{d}/state.json: 'columns' is not a list of column names")
+    if not columns:
+        raise UserError(f"{d}/state.json: no columns")
     try:
         columns, data = read_state(d)
     except (OSError, ValueError, KeyError) as exc:
@@ -124,28 +136,70 @@ def load_run(run_dir: str | Path) -> RunRecord:
             f"{d}/state.json: the columns are not the ones this version logs "
             f"(recorded with version {meta.get('version')}); cannot replay"
         )
-    events = []
-    ev_path = d / "events.jsonl"
-    if ev_path.is_file():
-        for line in ev_path.read_text().splitlines():
-            try:
-                events.append(json.loads(line))
-            except json.JSONDecodeError:
-                break  # a torn last line after a kill
-    dt = 1.0 / float(meta.get("rate_hz") or 1000.0)
+    if data.shape[0] == 0:
+        raise UserError(
+            f"{d}: nothing to replay: state.f64 holds no whole row ({size} bytes, a row is "
+            f"{8 * len(columns)})"
+        )
+    if not (data[:, columns.index("launched")] == 1.0).any():
+        ended = "" if summary is None else f"; it ended: {summary.get('ended')}"
+        raise UserError(
+            f"{d}: nothing to replay: the rocket never launched in its {data.shape[0]} "
+            f"logged ticks{ended}"
+        )
+    seed = meta.get("seed", 1)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise UserError(f"{meta_path}: seed = {seed!r}; expected an integer")
+    events = _events(d / "events.jsonl")
+    dt = 1.0 / _number(meta.get("rate_hz") or 1000.0, meta_path, "rate_hz")
     for e in events:
         if e.get("event") == "time_base" and e.get("dt_us"):
-            dt = e["dt_us"] / 1e6
+            dt = _number(e["dt_us"], d / "events.jsonl", "time_base dt_us") / 1e6
             break
-    summary = _json(d / "summary.json") if (d / "summary.json").is_file() else None
     return RunRecord(d, meta, columns, data.tolist(), events, dt, n_fins, torn, summary)
+
+
+def _events(path: Path) -> list[dict]:
+    """events.jsonl, one JSON object a line; a torn last line (a kill) is dropped."""
+    if not path.is_file():
+        return []
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(
+            f"{path}: not UTF-8 text (byte {exc.start}); corrupt events log, cannot replay"
+        ) from None
+    except OSError as exc:
+        raise UserError(f"{path}: unreadable: {exc.strerror}") from None
+    lines = text.splitlines()
+    events = []
+    for i, line in enumerate(lines):
+        try:
+            e = json.loads(line)
+        except json.JSONDecodeError:
+            if i == len(lines) - 1:
+                break  # a torn last line after a kill
+            raise UserError(f"{path}:{i + 1}: not a JSON line; corrupt events log") from None
+        if not isinstance(e, dict):
+            raise UserError(f"{path}:{i + 1}: expected a JSON object, got {type(e).__name__}")
+        events.append(e)
+    return events
+
+
+def _number(v, path: Path, key: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        raise UserError(f"{path}: {key} = {v!r}; expected a positive number")
+    return float(v)
 
 
 def _json(path: Path) -> dict:
     try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise UserError(f"{path}: unreadable: {exc}") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
 
 
 def recorded_rocket(rec: RunRecord) -> RocketFile:
@@ -154,7 +208,9 @@ def recorded_rocket(rec: RunRecord) -> RocketFile:
     if eff:
         return load_snapshot(rec.dir / eff, rec.dir / "config")
     name = rec.meta.get("rocket_file")
-    copies = [c.get("copy", "") for c in rec.meta.get("configs", [])]
+    configs = rec.meta.get("configs", [])
+    configs = configs if isinstance(configs, list) else []
+    copies = [str(c.get("copy", "")) for c in configs if isinstance(c, dict)]
     copy = next((c for c in copies if Path(c).name == name), copies[0] if copies else None)
     if not copy or not (rec.dir / copy).is_file():
         raise UserError(f"{rec.dir}: the rocket file snapshot ({name}) is missing from config/")
@@ -199,20 +255,26 @@ def _inputs_by_tick(rec: RunRecord) -> tuple[dict[int, list[str]], list[tuple[in
     overlays: list[tuple[int, Overlay]] = []
     for e in rec.events:
         kind = e.get("event")
-        if kind == "fc_event":
-            name = e.get("what") or e.get("name")
-            if name and name != "ignition":
-                chutes.setdefault(int(e["tick"]), []).append(name)
-        elif kind == "wind_overlay":
-            o = Overlay(
-                float(e["t0"]),
-                float(e["n"]),
-                float(e["e"]),
-                float(e["d"]),
-                e.get("shape", "gust"),
-                float(e.get("duration", 1.0)),
-            )
-            overlays.append((int(e.get("tick", 0)), o))
+        try:
+            if kind == "fc_event":
+                name = e.get("what") or e.get("name")
+                if name and name != "ignition":
+                    chutes.setdefault(int(e["tick"]), []).append(str(name))
+            elif kind == "wind_overlay":
+                o = Overlay(
+                    float(e["t0"]),
+                    float(e["n"]),
+                    float(e["e"]),
+                    float(e["d"]),
+                    str(e.get("shape", "gust")),
+                    float(e.get("duration", 1.0)),
+                )
+                overlays.append((int(e.get("tick", 0)), o))
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise UserError(
+                f"{rec.dir}/events.jsonl: a {kind} event the replay needs is corrupt "
+                f"({type(exc).__name__}: {exc}): {json.dumps(e, default=str)[:200]}"
+            ) from None
     return chutes, overlays
 
 

@@ -24,7 +24,7 @@ from hil.actuator_map import ActuatorMap, EventWatch
 from hil.config import RocketFile
 from hil.errors import UserError
 from hil.flight_setup import build_simulation
-from hil.pacing import Pacer, QuietGc, set_timer_slack
+from hil.pacing import Pacer, QuietGc, not_held_warning, set_timer_slack
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
 
@@ -128,6 +128,47 @@ def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] 
     return RunLog(options.log_dir, rocket.airframe.name, state_columns(n_fins), meta, configs)
 
 
+def check_options(options: SessionOptions, real_time_servos: bool = False) -> None:
+    """Refuse options a session cannot run with (UserError), before anything is opened
+    or waited for. ``real_time_servos``: CAN servos on a real bus (anything but
+    ``virtual``: udp_multicast counts, its frames cross processes in real time)."""
+    if options.clock not in CLOCKS:
+        raise UserError(f"--clock {options.clock!r}: expected one of {', '.join(CLOCKS)}")
+    if options.hardware and options.clock != "realtime":
+        raise UserError(
+            f"--clock {options.clock} against a serial (hardware) link: a real board "
+            "stamps sensors with its own clock and ignores time_usec, so hardware runs "
+            "in real time only (use --clock realtime)"
+        )
+    if real_time_servos and options.clock != "realtime":
+        raise UserError(
+            f"--clock {options.clock} with CAN servos on a real bus (anything but "
+            "virtual:, udp_multicast included): servos run in real time only (use "
+            "--clock realtime, or virtual: servos)"
+        )
+    if not 10.0 <= options.rate_hz <= 5000.0:
+        raise UserError(f"--rate {options.rate_hz}: expected 10..5000 Hz")
+    if not 1.0 <= options.sensor_rate_hz <= options.rate_hz:
+        raise UserError(
+            f"--sensor-rate {options.sensor_rate_hz}: expected 1 Hz up to "
+            f"the physics rate ({options.rate_hz:g} Hz)"
+        )
+    parse_launch(options.launch_on)
+
+
+def unflown_summary(ended: str, why: str, run_dir: Path | str | None) -> dict:
+    """The summary of a run folder whose session never started (refused, no peer, a
+    signal while waiting): ``flew`` false and why, so nobody takes it for a flight."""
+    return {
+        "ended": ended,
+        "flew": False,
+        "why": why,
+        "run_dir": None if run_dir is None else str(run_dir),
+        "ticks": 0,
+        "sim_time_s": 0.0,
+    }
+
+
 class Session:
     """A run of one rocket against one flight-controller link (and optional CAN servos)."""
 
@@ -140,30 +181,7 @@ class Session:
         out=sys.stderr,
         log: RunLog | None = None,
     ) -> None:
-        if options.clock not in CLOCKS:
-            raise UserError(f"--clock {options.clock!r}: expected one of {', '.join(CLOCKS)}")
-        if options.hardware and options.clock != "realtime":
-            raise UserError(
-                f"--clock {options.clock} against a serial (hardware) link: a real board "
-                "stamps sensors with its own clock and ignores time_usec, so hardware runs "
-                "in real time only (use --clock realtime)"
-            )
-        if (
-            servos is not None
-            and getattr(servos, "real_time_only", False)
-            and (options.clock != "realtime")
-        ):
-            raise UserError(
-                f"--clock {options.clock} with real CAN servos: real servos run "
-                "in real time only (use --clock realtime, or virtual: servos)"
-            )
-        if not 10.0 <= options.rate_hz <= 5000.0:
-            raise UserError(f"--rate {options.rate_hz}: expected 10..5000 Hz")
-        if not 1.0 <= options.sensor_rate_hz <= options.rate_hz:
-            raise UserError(
-                f"--sensor-rate {options.sensor_rate_hz}: expected 1 Hz up to "
-                f"the physics rate ({options.rate_hz:g} Hz)"
-            )
+        check_options(options, real_time_servos=getattr(servos, "real_time_only", False))
         self.rocket = rocket
         self.fc = fc
         self.opt = options
@@ -258,6 +276,8 @@ class Session:
             if old is not None:
                 signal.signal(signal.SIGTERM, old)
             summary = self.summary(ended)
+            if summary["realtime_held"] is False:
+                self._realtime_not_held(summary["realtime"])
             if self.servos is not None:
                 self.servos.close()
             self.fc.close()
@@ -663,9 +683,11 @@ class Session:
         s = self.sim.s
         roll, pitch, yaw = to_euler(s[6], s[7], s[8], s[9])
         link = self.fc.stats() if hasattr(self.fc, "stats") else {}
+        rt = self._realtime_stats() if self.opt.clock == "realtime" else None
         out = {
             **flight,
             "ended": ended,
+            "flew": self.launched,
             "run_dir": str(self.log.dir) if self.log else None,
             "clock": self.opt.clock,
             "ticks": self.k,
@@ -675,7 +697,8 @@ class Session:
             "t_fc_armed_s": self.t_fc_armed,
             "wall_time_s": wall,
             "real_time_factor": self.t() / wall if wall > 0 else None,
-            "realtime": self._realtime_stats() if self.opt.clock == "realtime" else None,
+            "realtime": rt,
+            "realtime_held": None if rt is None else rt["held"],
             "messages": dict(self.messages),
             "rates_hz": {k: v / self.t() for k, v in self.messages.items()} if self.t() else {},
             "round_trip_ms": {"p50": pct(50), "p99": pct(99), "n": len(rtt)},
@@ -688,6 +711,15 @@ class Session:
         if self.servos is not None:
             out["can"] = self.servos.summary()
         return out
+
+    def _realtime_not_held(self, rt: dict) -> None:
+        self._event(
+            "realtime_not_held",
+            overrun_pct=rt["overrun_pct"],
+            p99_lateness_us=rt["lateness_us"]["p99"],
+            thresholds=rt["thresholds"],
+        )
+        print(f"rocket-hil run: {not_held_warning(rt)}", file=self.out, flush=True)
 
     def _realtime_stats(self) -> dict:
         return {

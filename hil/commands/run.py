@@ -7,6 +7,8 @@ import json
 import sys
 import time
 
+from hil.errors import UserError
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rocket file (TOML)")
@@ -71,19 +73,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no live status line")
 
 
+FC_EXPOSES = "connect as the flight computer (send actuator commands, read the sensor stream)"
+GCS_EXPOSES = "connect as a ground station and command the flight computer (arm, modes, parameters)"
+EXIT_CODES = {"completed": 0, "interrupted": 130, "terminated": 143}
+
+
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from hil.config import load_rocket
-    from hil.errors import UserError
-    from hil.session import Session, SessionOptions, open_run_log
+    from hil.session import Session, SessionOptions, check_options, open_run_log
     from links.mavlink.link import MavlinkLink
     from links.mavlink.urls import parse_url
 
+    # everything that can be checked is checked here, before a folder or a wait
     rocket = load_rocket(args.config)
     url = parse_url(args.fc)
-    if getattr(args, "gcs", None):
-        parse_url(args.gcs, "ground-station link (--gcs)")
+    gcs = parse_url(args.gcs, "ground-station link (--gcs)") if args.gcs else None
     hw = url.kind == "serial"
     opts = rocket.hil.options
     if args.ground_truth:
@@ -101,58 +107,145 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.duration is not None and args.duration <= 0:
         raise UserError(f"--duration {args.duration}: expected a time > 0 s")
+    can_cfg = can_config(rocket, args)
+    check_options(options, real_time_servos=can_cfg is not None and can_cfg.interface != "virtual")
+    warnings = exposure_warnings(url, gcs)
+    for w in warnings:
+        print(f"rocket-hil run: {w['text']}", file=sys.stderr)
+
     log = open_run_log(rocket, options)
-    servos = None
+    for w in warnings:
+        log.event(0.0, "exposed_listener", **w)
+    servos = fc = None
+    waiting = f"waiting for the flight controller on {args.fc}"
     try:
-        servos = open_can_servos(rocket, args, log, options.seed)
+        with sigterm_as_stop():
+            servos = open_can_servos(rocket, args, log, options.seed, can_cfg)
+            fc = MavlinkLink(
+                args.fc, tlog_path=str(log.path("telemetry.tlog")), gcs_url=args.gcs or None
+            )
+            if fc.gcs is not None:
+                print(f"rocket-hil run: ground station forwarded on {args.gcs}", file=sys.stderr)
+            print(f"rocket-hil run: logging to {log.dir}", file=sys.stderr)
+            print(f"rocket-hil run: {waiting}", file=sys.stderr)
+            if not fc.wait_for_peer(args.wait_peer):
+                raise NoPeer(
+                    f"no HEARTBEAT from a flight controller on {args.fc} within "
+                    f"{args.wait_peer:g} s (is it running and pointed at this port?)"
+                )
     except BaseException as exc:
-        log.close({"ended": f"error: {exc}"})
-        raise
-    try:
-        fc = MavlinkLink(
-            args.fc, tlog_path=str(log.path("telemetry.tlog")), gcs_url=getattr(args, "gcs", None)
-        )
-    except BaseException as exc:
+        if fc is not None:
+            fc.close()
         if servos is not None:
             servos.close()
-        log.close({"ended": f"error: {exc}"})
+        ended, why = unflown_reason(exc, waiting if fc is not None else "before the flight")
+        from hil.session import unflown_summary
+
+        log.close(unflown_summary(ended, why, log.dir))
+        if ended == "terminated":
+            print(f"rocket-hil run: terminated (SIGTERM) while {waiting}", file=sys.stderr)
+            return EXIT_CODES["terminated"]
         raise
-    if fc.gcs is not None:
-        print(f"rocket-hil run: ground station forwarded on {args.gcs}", file=sys.stderr)
-    print(f"rocket-hil run: logging to {log.dir}", file=sys.stderr)
-    print(f"rocket-hil run: waiting for the flight controller on {args.fc}", file=sys.stderr)
-    if not fc.wait_for_peer(args.wait_peer):
-        fc.close()
-        if servos is not None:
-            servos.close()
-        log.close({"ended": "no peer"})
-        raise UserError(
-            f"no HEARTBEAT from a flight controller on {args.fc} within "
-            f"{args.wait_peer:g} s (is it running and pointed at this port?)"
-        )
-    session = Session(rocket, fc, options, servos=servos, log=log)
-    summary = session.run()
+    with sigterm_as_stop():  # the session installs its own while it runs
+        session = Session(rocket, fc, options, servos=servos, log=log)
+        summary = session.run()
     if args.json:
         json.dump(summary, sys.stdout, indent=2, default=str)
         print()
     else:
         from hil.commands.fly import format_summary
 
+        if summary["ended"] in ("interrupted", "terminated"):
+            print(interrupted_line(summary))
         print(format_summary(summary))
         print(f"logs: {summary['run_dir']}")
-    return {"completed": 0, "interrupted": 130, "terminated": 143}.get(summary["ended"], 1)
+    if summary["ended"] in ("interrupted", "terminated"):
+        how = "interrupted" if summary["ended"] == "interrupted" else "terminated (SIGTERM)"
+        print(f"rocket-hil run: {how}", file=sys.stderr)
+    return EXIT_CODES.get(summary["ended"], 1)
 
 
-def open_can_servos(rocket, args, log, seed: int):
-    """The CAN servo side from [can] and --can/--can-mode, or None (simulated servos)."""
+class NoPeer(UserError):
+    """No flight computer answered within --wait-peer."""
+
+
+def unflown_reason(exc: BaseException, stage: str) -> tuple[str, str]:
+    """(``ended``, ``why``) for a run that ended before its session started."""
+    from hil.session import Stop
+
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted", f"Ctrl-C {stage}"
+    if isinstance(exc, Stop):
+        return "terminated", f"SIGTERM {stage}"
+    if isinstance(exc, NoPeer):
+        return "no peer", str(exc)
+    if isinstance(exc, UserError):
+        return "refused", str(exc)
+    return f"error: {type(exc).__name__}: {exc}", f"{type(exc).__name__}: {exc}"
+
+
+def interrupted_line(summary: dict) -> str:
+    """The first line of the printed summary of a run ended by Ctrl-C or SIGTERM."""
+    how = "INTERRUPTED (Ctrl-C)" if summary["ended"] == "interrupted" else "TERMINATED (SIGTERM)"
+    flown = "" if summary.get("flew") else "; the rocket never launched"
+    return (
+        f"{how} at {summary.get('sim_time_s', 0.0):.2f} s of session time{flown}: the figures "
+        "below stop where the run was cut"
+    )
+
+
+def exposure_warnings(url, gcs=None) -> list[dict]:
+    """The --fc and --gcs links that listen on an address other hosts can reach:
+    ``{"option", "url", "text"}`` each, for stderr and the run's events."""
+    from links.mavlink.urls import exposure_warning
+
+    out = []
+    for option, u, what in (("--fc", url, FC_EXPOSES), ("--gcs", gcs, GCS_EXPOSES)):
+        text = exposure_warning(u, option, what) if u is not None else None
+        if text:
+            out.append({"option": option, "url": u.text, "text": text})
+    return out
+
+
+class sigterm_as_stop:  # noqa: N801 (used as a statement: with sigterm_as_stop())
+    """SIGTERM raises ``hil.session.Stop`` inside the block (main thread only), so a
+    run terminated while it waits still closes its folder with a summary."""
+
+    def __enter__(self):
+        import signal
+
+        from hil.session import Stop
+
+        def handler(signum, frame):
+            raise Stop("SIGTERM")
+
+        try:
+            self._old = signal.signal(signal.SIGTERM, handler)
+        except ValueError:
+            self._old = None  # not the main thread
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+
+
+def can_config(rocket, args):
+    """The validated CAN servo config from [can] and --can/--can-mode, or None
+    (simulated servos); nothing is opened."""
     from dataclasses import replace
 
-    from hil.can_servos import CanServos
-    from hil.errors import UserError
     from links.can.config import validate_can_config
 
     cfg = rocket.can
     if cfg is None and args.can is None:
+        if getattr(args, "mock_servos", False):
+            raise UserError(
+                f"--mock-servos: {rocket.path} has no [can] table and no --can bus was "
+                "given; the loopback servos need a virtual: CAN bus"
+            )
         return None
     if cfg is None:
         raise UserError(
@@ -172,6 +265,26 @@ def open_can_servos(rocket, args, log, seed: int):
                 "say which bench mode the bus is for with --can-mode sim-drives or "
                 "--can-mode fc-drives"
             )
+        return None
+    if getattr(args, "mock_servos", False) and cfg.interface != "virtual":
+        raise UserError(
+            f"--mock-servos needs a virtual: CAN bus (loopback servo nodes run in this "
+            f"process), not {cfg.interface}:{cfg.channel}"
+        )
+    return cfg
+
+
+_UNSET = object()
+
+
+def open_can_servos(rocket, args, log, seed: int, cfg=_UNSET):
+    """The CAN servo side from [can] and --can/--can-mode (or ``cfg`` from
+    ``can_config``), or None (simulated servos)."""
+    from hil.can_servos import CanServos
+
+    if cfg is _UNSET:
+        cfg = can_config(rocket, args)
+    if cfg is None:
         return None
 
     def on_event(e) -> None:

@@ -69,3 +69,47 @@ def parse_url(url: str, role: str = "flight controller link") -> LinkUrl:
     if not device.startswith("/") and not device.upper().startswith("COM"):
         raise UserError(f"{role} {url!r}: not a known form; expected {EXPECTED}")
     return LinkUrl(kind="serial", device=device, baud=baud)
+
+
+LISTENING_KINDS = ("tcpin", "udpin")
+
+
+def is_loopback_host(host: str) -> bool:
+    """True when ``host`` names only this machine's loopback (127.0.0.0/8, ::1,
+    localhost); an empty host and 0.0.0.0 or :: (every interface) are not."""
+    import ipaddress
+    import socket
+
+    name = host.strip().strip("[]")
+    if not name:
+        return False
+    try:
+        return ipaddress.ip_address(name).is_loopback
+    except ValueError:
+        pass
+    if name.lower() == "localhost":
+        return True
+    try:
+        infos = socket.getaddrinfo(name, None, proto=socket.IPPROTO_TCP)
+    except (OSError, UnicodeError):
+        return False
+    return bool(infos) and all(ipaddress.ip_address(i[4][0]).is_loopback for i in infos)
+
+
+def exposure_warning(url: LinkUrl, option: str, what: str) -> str | None:
+    """One line when ``url`` listens on an address other hosts can reach, else None.
+
+    ``option`` is how the user gave it (``--fc``), ``what`` what a stranger connecting
+    there could do (send actuator commands, command the flight computer...).
+    """
+    if url.kind not in LISTENING_KINDS or is_loopback_host(url.host):
+        return None
+    if url.host.strip().strip("[]") in ("", "0.0.0.0", "::"):
+        where = "every network interface"
+    else:
+        where = f"{url.host}, an address reachable from the network"
+    return (
+        f"warning: {option} {url.text} listens on {where}: any host that can reach this "
+        f"machine on port {url.port} can {what}; use {url.kind}:127.0.0.1:{url.port} "
+        "unless the peer runs on another host"
+    )
