@@ -111,8 +111,8 @@ def load_run(run_dir: str | Path) -> RunRecord:
     summary = _json(d / "summary.json") if (d / "summary.json").is_file() else None
     if summary is not None and summary.get("flew") is False and "why" in summary:
         raise UserError(
-            f"{d}: nothing to replay: the run ended before its session started "
-            f"({summary.get('ended')}: {summary.get('why')})"
+            f"{d}: nothing to replay: the run never flew ({summary.get('ended')}): "
+            f"{summary.get('why')}"
         )
     if not (d / "state.f64").is_file() or not (d / "state.json").is_file():
         raise UserError(f"{d}: the state log (state.f64, state.json) is missing")

@@ -16,16 +16,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--fc",
         required=True,
         metavar="URL",
-        help="flight controller: tcpin:0.0.0.0:4560 (PX4 SITL), udpin:, udpout:, "
-        "or a serial device /dev/ttyACM0,921600 (HITL)",
+        help="flight controller: tcpin:127.0.0.1:4560 (PX4 SITL on this machine), udpin:, "
+        "udpout:, or a serial device /dev/ttyACM0,921600 (HITL); listen on 0.0.0.0 or a "
+        "LAN address only for a flight computer on another host: anyone who can reach "
+        "the port can then fly this run (a warning says so)",
     )
     p.add_argument(
         "--gcs",
         metavar="URL",
         help="forward a ground station to the FC through this run: udpout:127.0.0.1:14550 "
-        "(QGroundControl's default port), udpin:0.0.0.0:14551 (MAVProxy --master=udp:...), "
-        "tcpin:... ; every FC frame but HIL_ACTUATOR_CONTROLS goes out byte-exact, every "
-        "ground-station frame goes to the FC",
+        "(QGroundControl's default port), udpin:127.0.0.1:14551 (MAVProxy "
+        "--master=udpout:127.0.0.1:14551), tcpin:... ; every FC frame but "
+        "HIL_ACTUATOR_CONTROLS goes out byte-exact, every ground-station frame goes to the "
+        "FC (a listener beyond loopback lets anyone on the network command the FC)",
     )
     p.add_argument("--clock", choices=("realtime", "lockstep", "fast"), default="realtime")
     p.add_argument("--rate", type=float, help="physics rate in Hz (default [hil] rate_hz, 1000)")
@@ -264,6 +267,11 @@ def can_config(rocket, args):
                 f'--can {args.can}: {rocket.path} sets [can] mode = "simulated" (no CAN); '
                 "say which bench mode the bus is for with --can-mode sim-drives or "
                 "--can-mode fc-drives"
+            )
+        if getattr(args, "mock_servos", False):
+            raise UserError(
+                f'--mock-servos: {rocket.path} sets [can] mode = "simulated" (no CAN); the '
+                "loopback servos need a bus: add --can virtual:NAME --can-mode sim-drives"
             )
         return None
     if getattr(args, "mock_servos", False) and cfg.interface != "virtual":
