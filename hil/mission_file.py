@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import difflib
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from hil.config.reader import Table, load_toml
+from links.can import health
 
 CLOCKS = ("realtime", "lockstep", "fast")
 ACTIONS = (
@@ -47,6 +49,150 @@ QUANTITIES = (
     "q_dps",
     "t",
 )
+# summary keys an [[expect]] may name (dotted for a table's entry: "realtime.overrun_pct"):
+# the flight figures, the session's, and those a mission adds
+FLIGHT_KEYS = (
+    "apogee_m",
+    "t_apogee_s",
+    "max_speed_mps",
+    "max_mach",
+    "max_accel_mps2",
+    "max_alpha_deg",
+    "min_static_margin_cal",
+    "rail_exit_speed_mps",
+    "t_rail_exit_s",
+    "burnout_time_s",
+    "t_landing_s",
+    "landing_north_m",
+    "landing_east_m",
+    "chutes_deployed_s",
+    "events",
+    "outside_envelope",
+    "validity_warnings",
+    "rocket",
+)
+SESSION_KEYS = (
+    "ended",
+    "flew",
+    "run_dir",
+    "clock",
+    "ticks",
+    "sim_time_s",
+    "t_launch_s",
+    "fc_armed",
+    "t_fc_armed_s",
+    "wall_time_s",
+    "real_time_factor",
+    "realtime",
+    "realtime_held",
+    "messages",
+    "rates_hz",
+    "round_trip_ms",
+    "link",
+    "actuator_map",
+    "fc_events",
+    "fc_drogue_minus_apogee_s",
+    "final_attitude_deg",
+    "can",
+)
+MISSION_KEYS = (
+    "mission",
+    "mission_events",
+    "max_roll_rate_dps",
+    "link_loss_s",
+    "no_unhandled_servo_fault",
+    "landing_distance_m",
+    "overruns",
+    "servo_health_counts",
+    "sensor_dropped",
+    "sensor_biased",
+    "imu_saturated_samples",
+    "gps_no_fix_messages",
+    "gps_fix_lost_s",
+    "link_fault_dropped",
+    "link_fault_delayed",
+    "link_max_delay_s",
+    "fc_answer_lag_max_s",
+    "wind_overlays",
+    "drift_m",
+    "can_error_frames",
+)
+SUMMARY_KEYS = FLIGHT_KEYS + SESSION_KEYS + MISSION_KEYS
+# (the entries of the tables whose entries are known before the flight; the other
+# tables, such as link, can and fc_events, take any entry)
+REALTIME_KEYS = (
+    "ticks",
+    "overruns",
+    "overrun_pct",
+    "stalls",
+    "longest_stall_ticks",
+    "lateness_us",
+    "held",
+    "thresholds",
+    "gc_collections",
+    "fine_timer_slack",
+)
+MESSAGE_KEYS = ("hil_sensor", "hil_gps", "hil_actuator_controls")
+HEALTH_KINDS = (
+    *health.FAULT_KINDS,
+    health.RECOVERED,
+    health.NODE_WARNING,
+    health.NODE_MODE,
+    health.NODE_RESTART,
+    health.ERROR_FRAMES,
+    health.BUS_STATE,
+    health.TX_ERROR,
+    health.NODE_ID_COLLISION,
+    health.SECOND_COMMANDER,
+    health.COMMANDER,
+    health.MAPPING,
+    health.POLICY,
+)
+TABLE_ENTRIES = {
+    "realtime": REALTIME_KEYS,
+    "messages": MESSAGE_KEYS,
+    "rates_hz": MESSAGE_KEYS,
+    "round_trip_ms": ("p50", "p99", "n"),
+    "actuator_map": ("nan", "clamped"),
+    "sensor_dropped": SENSORS,
+    "sensor_biased": SENSORS,
+    "servo_health_counts": HEALTH_KINDS,
+}
+# MAVLink commands a mission's "command" event may name (or give the number)
+MAV_CMDS = {
+    "MAV_CMD_COMPONENT_ARM_DISARM": 400,
+    "MAV_CMD_DO_PARACHUTE": 208,
+    "MAV_CMD_DO_SET_SERVO": 183,
+}
+
+
+def _nearest(word: str, choices) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def check_summary_key(t: Table, key: str) -> None:
+    """Refuse an [[expect]] key the summary will not have, naming the nearest one."""
+    head, _, rest = key.partition(".")
+    if head not in SUMMARY_KEYS:
+        raise t.error(
+            "key",
+            "not a summary key" + _nearest(head, SUMMARY_KEYS),
+            key,
+            "one of " + ", ".join(sorted(SUMMARY_KEYS)),
+        )
+    entries = TABLE_ENTRIES.get(head)
+    if rest and entries is not None:
+        entry = rest.split(".")[0]
+        if entry not in entries:
+            raise t.error(
+                "key",
+                f"{head} has no entry {entry!r}" + _nearest(entry, entries),
+                key,
+                f"{head}." + f", {head}.".join(entries),
+            )
+
+
 # "t = 3.2", "after burnout + 0.5", "altitude > 1500", "mach > 0.9", "apogee", "on arm",
 # "after start + 0.5" (session time, before launch too)
 _T = re.compile(r"^t\s*=\s*([0-9.eE+-]+)$")
@@ -175,8 +321,37 @@ def _event(t: Table, i: int) -> MissionEvent:
             params.get("sensor"),
             "one of " + ", ".join(SENSORS),
         )
-    if action == "command" and "command" not in params:
-        raise t.error("command", "missing: the MAVLink command (id or MAV_CMD_ name)")
+    if action == "command":
+        cmd = params.get("command")
+        if cmd is None:
+            raise t.error("command", "missing: the MAVLink command (id or MAV_CMD_ name)")
+        if isinstance(cmd, bool) or not isinstance(cmd, int | str):
+            raise t.error("command", "wrong type", cmd, "a command number or MAV_CMD_ name")
+        if isinstance(cmd, str) and cmd not in MAV_CMDS:
+            raise t.error(
+                "command",
+                "unknown command" + _nearest(cmd, MAV_CMDS),
+                cmd,
+                "a command number or one of " + ", ".join(MAV_CMDS),
+            )
+        if isinstance(cmd, int) and not 0 <= cmd <= 65535:
+            raise t.error("command", "out of range", cmd, "a MAV_CMD number 0..65535")
+        cp = params.get("params", [])
+        if not isinstance(cp, list) or len(cp) > 7 or not all(_is_number(x) for x in cp):
+            raise t.error("params", "bad command parameters", cp, "a list of up to 7 numbers")
+    if action == "sensor-bias":
+        n = 3 if params["sensor"] in ("imu", "mag") else 1
+        for k, count in (("value", n), ("gyro_dps", 3)):
+            v = params.get(k)
+            if v is None:
+                continue
+            if k == "gyro_dps" and params["sensor"] != "imu":
+                raise t.error(k, 'a gyro bias is for sensor = "imu"', v)
+            ok = _is_number(v) or (
+                isinstance(v, list) and len(v) == count and all(_is_number(x) for x in v)
+            )
+            if not ok:
+                raise t.error(k, "bad bias", v, f"a number or a list of {count} numbers")
     for k in (
         "duration",
         "position_deg",
@@ -197,6 +372,12 @@ def _event(t: Table, i: int) -> MissionEvent:
     return MissionEvent(when, action, params, i)
 
 
+def _is_number(x) -> bool:
+    import math
+
+    return not isinstance(x, bool) and isinstance(x, int | float) and math.isfinite(x)
+
+
 def _expect(t: Table) -> Expectation:
     e = Expectation(
         name=t.get("name", str, t.get("key", str)),
@@ -209,7 +390,14 @@ def _expect(t: Table) -> Expectation:
     if e.min is None and e.max is None and e.equals is None:
         raise t.error("key", "an expectation needs min, max or equals", e.key)
     if e.continuous and e.key not in QUANTITIES:
-        raise t.error("key", "not a per-tick quantity", e.key, "one of " + ", ".join(QUANTITIES))
+        raise t.error(
+            "key",
+            "not a per-tick quantity" + _nearest(e.key, QUANTITIES),
+            e.key,
+            "one of " + ", ".join(QUANTITIES),
+        )
+    if not e.continuous:
+        check_summary_key(t, e.key)
     if e.continuous and e.equals is not None:
         raise t.error("equals", "a continuous expectation takes min and/or max", e.equals)
     t.finish()
@@ -324,3 +512,54 @@ def load_mission(path: str | Path) -> Mission:
         expectations=expectations,
         ground_truth=truth,
     )
+
+
+SERVO_ACTIONS = tuple(a for a in ACTIONS if a.startswith("servo-") or a.startswith("can-"))
+
+
+def check_against_rocket(mission: Mission, rocket) -> None:
+    """What a mission asks of its rocket, checked before anything opens or waits: servo
+    and CAN faults need loopback servos on a virtual bus, servo names exist, the clock
+    suits the servos. UserError (exit 2) naming the mission file, the event and the key."""
+    from links.errors import UserError
+
+    where = mission.path
+    can = mission.can
+    bus_cfg = rocket.can
+    interface = None
+    if can is not None and can.mode != "simulated":
+        if bus_cfg is None:
+            raise UserError(
+                f"{where}: [can] is set but {rocket.path} has no [can] table with its "
+                "[[can.servos]]"
+            )
+        interface = (can.url.partition(":")[0] if can.url else bus_cfg.interface).strip()
+        if can.mock_servos and interface != "virtual":
+            raise UserError(
+                f"{where}: [can] mock_servos = true needs a virtual: bus (the loopback servos "
+                f"run in this process), not {can.url or bus_cfg.url}"
+            )
+        if interface != "virtual" and mission.clock != "realtime":
+            raise UserError(
+                f'{where}: [mission] clock = "{mission.clock}" with CAN servos on '
+                f"{can.url or bus_cfg.url}: servos on a real bus (anything but virtual:, "
+                'udp_multicast included) run in real time only; expected clock = "realtime"'
+            )
+    names = [s.name for s in bus_cfg.servos] if bus_cfg is not None else []
+    for ev in mission.events:
+        if ev.action not in SERVO_ACTIONS:
+            continue
+        label = f"{where}: event[{ev.index}] (do = {ev.action!r})"
+        if interface is None or not can.mock_servos:
+            raise UserError(
+                f"{label}: servo and CAN faults are injected into loopback servos; expected "
+                "a [can] table with a virtual: url, mode sim-drives or fc-drives and "
+                "mock_servos = true"
+            )
+        name = ev.params.get("servo")
+        if ev.action.startswith("servo-") and name not in names:
+            raise UserError(
+                f"{label}: servo = {name!r} is not a CAN servo of {rocket.path}"
+                + _nearest(str(name), names)
+                + f"; expected one of {', '.join(names)}"
+            )

@@ -14,18 +14,20 @@ from pathlib import Path
 
 from dynamics.summary import ALPHA_MIN_AIRSPEED
 from dynamics.wind_overlay import OverlaidWind, Overlay
+from hil.commands.run import NoPeer, sigterm_as_stop, unflown_reason
 from hil.config import load_rocket
 from hil.errors import UserError
 from hil.faults import FaultyLink, FaultySensors
-from hil.mission_file import Condition, Mission, MissionEvent
-from hil.session import Session, SessionOptions, Stop, open_run_log
+from hil.mission_file import MAV_CMDS, Condition, Mission, MissionEvent, check_against_rocket
+from hil.session import (
+    Session,
+    SessionOptions,
+    Stop,
+    check_options,
+    open_run_log,
+    unflown_summary,
+)
 from hil.toml_write import dumps
-
-MAV_CMDS = {
-    "MAV_CMD_COMPONENT_ARM_DISARM": 400,
-    "MAV_CMD_DO_PARACHUTE": 208,
-    "MAV_CMD_DO_SET_SERVO": 183,
-}
 
 
 @dataclass
@@ -211,27 +213,40 @@ class MissionRunner:
                 rocket,
                 hil=replace(rocket.hil, options=replace(rocket.hil.options, ground_truth=True)),
             )
+        url = self._preflight(rocket, options, rocket_path)
         log = open_run_log(rocket, options, extra=[Path(m.path)])
         _move_effective(rocket_path, log)
         shutil.rmtree(staging, ignore_errors=True)
+        for w in self._exposure:
+            log.event(0.0, "exposed_listener", **w)
         servos = None
         mock = None
         stop = threading.Event()
         thread = None
+        link = None
         try:
-            servos = self._can(rocket, log)
-            from links.mavlink.link import MavlinkLink
+            with sigterm_as_stop():
+                try:
+                    servos = self._can(rocket, log)
+                    from links.mavlink.link import MavlinkLink
 
-            url = m.fc.listen if m.fc.url == "mock" else m.fc.url
-            link = MavlinkLink(url, tlog_path=str(log.path("telemetry.tlog")))
-            if m.fc.url == "mock":
-                mock, thread = self._start_mock(link, stop)
-            if not link.wait_for_peer(30.0):
-                raise UserError(f"mission {m.name}: no flight controller on {url}")
-            fc = FaultyLink(link, lockstep=m.clock != "realtime")
-            session = MissionSession(rocket, fc, options, servos=servos, out=self.out, log=log)
-            session.attach(m, self)
-            summary = session.run()
+                    link = MavlinkLink(url, tlog_path=str(log.path("telemetry.tlog")))
+                    if m.fc.url == "mock":
+                        mock, thread = self._start_mock(link, stop)
+                    if not link.wait_for_peer(30.0):
+                        raise NoPeer(f"mission {m.name}: no flight controller on {url}")
+                except BaseException as exc:
+                    if link is not None:
+                        link.close()
+                    if servos is not None:
+                        servos.close()
+                    stage = f"waiting for the flight computer on {url}" if link else "at start"
+                    log.close(unflown_summary(*unflown_reason(exc, stage), log.dir))
+                    raise
+                fc = FaultyLink(link, lockstep=m.clock != "realtime")
+                session = MissionSession(rocket, fc, options, servos=servos, out=self.out, log=log)
+                session.attach(m, self)
+                summary = session.run()
         finally:
             stop.set()
             if thread is not None:
@@ -257,6 +272,34 @@ class MissionRunner:
 
         _write_json(log.dir / "summary.json", summary)
         return outcomes, summary
+
+    def _preflight(self, rocket, options: SessionOptions, rocket_path: Path) -> str:
+        """Everything checkable before a folder is made or anything waits; the FC URL."""
+        from hil.commands.run import FC_EXPOSES
+        from links.mavlink.urls import exposure_warning, parse_url
+
+        m = self.mission
+        try:
+            check_against_rocket(m, rocket)
+            can = m.can
+            real_bus = (
+                can is not None
+                and can.mode != "simulated"
+                and (can.url.partition(":")[0] if can.url else rocket.can.interface) != "virtual"
+            )
+            check_options(options, real_time_servos=real_bus)
+            url = m.fc.listen if m.fc.url == "mock" else m.fc.url
+            key = "[fc] listen" if m.fc.url == "mock" else "[fc] url"
+            u = parse_url(url, f"mission {m.path}: {key}")
+        except BaseException:
+            shutil.rmtree(rocket_path.parent, ignore_errors=True)
+            raise
+        self._exposure = []
+        text = exposure_warning(u, key, FC_EXPOSES)
+        if text:
+            print(f"rocket-hil mission: {text}", file=sys.stderr)
+            self._exposure.append({"option": "[fc]", "url": u.text, "text": text})
+        return url
 
     # -- links -------------------------------------------------------------------------------
     def _can(self, rocket, log):

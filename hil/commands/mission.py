@@ -18,10 +18,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from hil.mission_file import load_mission
     from hil.mission_run import MissionRunner
+    from hil.session import Stop
 
     mission = load_mission(args.mission)
-    outcomes, summary = MissionRunner(mission, args.out, status=args.status).run()
+    try:
+        outcomes, summary = MissionRunner(mission, args.out, status=args.status).run()
+    except Stop:
+        print("rocket-hil mission: terminated (SIGTERM) before the flight", file=sys.stderr)
+        return EXIT_CODES["terminated"]
     return report(mission, outcomes, summary, args.json, args.junit)
+
+
+EXIT_CODES = {"interrupted": 130, "terminated": 143}
 
 
 def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -> int:
@@ -31,10 +39,12 @@ def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -
         write_junit(
             junit, mission.name, outcomes, summary.get("wall_time_s") or 0.0, summary.get("run_dir")
         )
-    passed = all(o.passed for o in outcomes)
+    cut = summary.get("ended") if summary.get("ended") in EXIT_CODES else None
+    passed = all(o.passed for o in outcomes) and cut is None
     if as_json:
         out = {
             "passed": passed,
+            "interrupted": cut is not None,
             "mission": mission.name,
             "run_dir": summary.get("run_dir"),
             "expectations": [
@@ -54,10 +64,21 @@ def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -
         )
         for ev in summary.get("mission_events", []):
             print(f"  event  {ev['t_flight_s']:8.2f} s  {ev['do']}  ({ev['when']})")
+        if cut is not None:
+            print(
+                f"  INTERRUPTED ({'Ctrl-C' if cut == 'interrupted' else 'SIGTERM'}) at "
+                f"{summary['sim_time_s']:.2f} s: the expectations were not judged; "
+                "the values so far:"
+            )
         for o in outcomes:
             value = f"{o.value:.4g}" if isinstance(o.value, float) else repr(o.value)
-            print(f"  {'PASS' if o.passed else 'FAIL'}  {o.name}: {value}  (expected {o.detail})")
+            verdict = "----" if cut is not None else ("PASS" if o.passed else "FAIL")
+            print(f"  {verdict}  {o.name}: {value}  (expected {o.detail})")
         print(format_summary(summary))
         print(f"logs: {summary['run_dir']}")
-        print("passed" if passed else "FAILED")
+        print("interrupted" if cut is not None else ("passed" if passed else "FAILED"))
+    if cut is not None:
+        how = "interrupted" if cut == "interrupted" else "terminated (SIGTERM)"
+        print(f"rocket-hil mission: {how}", file=sys.stderr)
+        return EXIT_CODES[cut]
     return 0 if passed else 1
