@@ -530,7 +530,7 @@ def check_against_rocket(mission: Mission, rocket) -> None:
     if can is not None and can.mode != "simulated":
         if bus_cfg is None:
             raise UserError(
-                f"{where}: [can] is set but {rocket.path} has no [can] table with its "
+                f"{where}: [can] is set but {mission.rocket} has no [can] table with its "
                 "[[can.servos]]"
             )
         interface = (can.url.partition(":")[0] if can.url else bus_cfg.interface).strip()
@@ -559,7 +559,6 @@ def check_against_rocket(mission: Mission, rocket) -> None:
         name = ev.params.get("servo")
         if ev.action.startswith("servo-") and name not in names:
             raise UserError(
-                f"{label}: servo = {name!r} is not a CAN servo of {rocket.path}"
-                + _nearest(str(name), names)
-                + f"; expected one of {', '.join(names)}"
+                f"{label}: servo = {name!r} is not a CAN servo of {mission.rocket} "
+                f"([[can.servos]]); expected one of {', '.join(names)}"
             )

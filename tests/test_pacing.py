@@ -5,7 +5,7 @@ import gc
 
 import pytest
 
-from hil.pacing import Pacer, QuietGc, set_timer_slack
+from hil.pacing import Pacer, QuietGc, not_held_warning, realtime_held, set_timer_slack
 
 PERIOD = 0.001
 STEP = 1e-6  # the fake clock moves 1 µs per reading, as a real one does while spinning
@@ -137,3 +137,65 @@ def test_timer_slack_round_trip():
     if old is None:
         pytest.skip("no prctl timer slack on this platform")
     assert set_timer_slack(old) == 1000  # the value set is what it reports back
+
+
+# -- was real time held? -----------------------------------------------------------------------
+
+
+def _paced(period: float, n: int, overshoot: float = 0.0, stall_every: int = 0, stall=0.0):
+    clock = FakeClock(overshoot)
+    p = Pacer(period, clock=clock, sleep=clock.sleep)
+    p.start()
+    for k in range(1, n + 1):
+        p.wait(k)
+        if stall_every and k % stall_every == 1:
+            clock.work(stall)
+    return p.stats()
+
+
+def test_on_time_ticks_hold_real_time():
+    s = _paced(PERIOD, 1000)
+    assert s["held"] is True and realtime_held(s) is True
+    assert s["thresholds"] == {"overrun_pct_max": 1.0, "p99_lateness_us_max": 1000.0}
+
+
+def test_two_percent_overruns_do_not_hold_real_time():
+    # a 2.5 ms stall after ticks 1, 51, 101... at 1 kHz: the next tick starts 1.5 ms late (an
+    # overrun), the one after 0.5 ms late; 20 overruns in 1000 ticks = 2 % > 1 %, and 40
+    # of 1000 ticks late by 0.5 ms or more, so p99 is the 1.5 ms of the overruns (> 1 ms)
+    s = _paced(PERIOD, 1000, stall_every=50, stall=0.0025)
+    assert s["overruns"] == 20 and s["overrun_pct"] == pytest.approx(2.0, abs=0.01)
+    assert s["lateness_us"]["p99"] == pytest.approx(1500.0, abs=10.0)
+    assert s["held"] is False
+
+
+def test_late_ticks_without_overruns_do_not_hold_real_time_either():
+    # at 500 Hz (2 ms period) every wake-up 1.5 ms late: no tick is a whole period late
+    # (no overrun), but p99 lateness is 1.5 ms > 1 ms
+    s = _paced(0.002, 300, overshoot=Pacer.SPIN_S + 0.0015)
+    assert s["overruns"] == 0
+    assert s["lateness_us"]["p99"] == pytest.approx(1500.0, abs=10.0)
+    assert s["held"] is False
+
+
+def test_overruns_alone_do_not_hold_real_time():
+    # at 2 kHz (0.5 ms period) a 1.2 ms stall after ticks 1, 41, 81...: the next tick 0.7 ms
+    # late (an overrun: > 0.5 ms), the one after 0.2 ms; 2.5 % overruns, p99 0.7 ms < 1 ms
+    s = _paced(0.0005, 2000, stall_every=40, stall=0.0012)
+    assert s["overrun_pct"] == pytest.approx(2.5, abs=0.01)
+    assert s["lateness_us"]["p99"] < 1000.0
+    assert s["held"] is False
+
+
+def test_no_paced_tick_is_no_verdict():
+    p = Pacer(PERIOD)
+    assert p.stats()["held"] is None
+
+
+def test_the_warning_gives_the_figures_and_the_advice():
+    s = _paced(PERIOD, 1000, stall_every=50, stall=0.0025)
+    text = not_held_warning(s)
+    assert text.startswith("WARNING: real time was NOT held")
+    assert "2.0 % of 1000 ticks overran (limit 1 %)" in text
+    assert "p99 1.50 ms (limit 1 ms)" in text
+    assert "chrt -f 50" in text and "quiet machine" in text and "background jobs" in text
