@@ -1,15 +1,23 @@
-"""Run the loopback flight controller against a simulator (a bench check before the real FC)."""
+"""Run the loopback flight controller against a simulator (a bench check before the real FC).
+
+It ends with its session: when the simulator disconnects, or sends nothing for
+``--quiet-end`` seconds once it has sent sensor data (UDP has no disconnect).
+``--persist`` serves one session after another instead, each from a fresh flight
+computer (disarmed, no estimate, no apogee, no events).
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from dataclasses import dataclass
 
 from hil.errors import UserError
 
 DEFAULT_FINS = "0:0,1:90,2:180,3:270"
+QUIET_END_S = 5.0  # well above any pause of a live simulator (lockstep resends within 1 s)
 
 
 @dataclass(frozen=True)
@@ -167,13 +175,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="stop after S seconds of wall clock",
     )
+    parser.add_argument(
+        "--persist",
+        action="store_true",
+        help="serve one simulator session after another, the flight computer's state "
+        "(arming, estimate, apogee, events) reset for each; by default mock-fc ends with "
+        "its first session",
+    )
+    parser.add_argument(
+        "--quiet-end",
+        type=float,
+        default=QUIET_END_S,
+        metavar="S",
+        help="a session that has begun ends when the simulator disconnects or sends nothing "
+        f"for S s (default {QUIET_END_S:g}; 0: on a disconnect only)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    from links.mavlink.urls import parse_url
+    from links.mavlink.urls import exposure_warning, parse_url
     from links.mocks.mock_fc import MockFcConfig, MockFlightController
 
-    parse_url(args.url)
+    url = parse_url(args.url)
     for name in ("drogue_channel", "main_channel"):
         ch = getattr(args, name)
         if ch is not None and not 0 <= ch < 16:
@@ -190,23 +213,52 @@ def run(args: argparse.Namespace) -> int:
         rate_hz=args.rate,
         arm_after_s=args.arm_after,
     )
+    if args.quiet_end < 0:
+        raise UserError(f"--quiet-end: {args.quiet_end}; expected seconds >= 0")
+    warning = exposure_warning(
+        url, "mock-fc", "connect as the simulator (feed this flight computer its sensor data)"
+    )
+    if warning:
+        print(f"mock-fc: {warning}", file=sys.stderr, flush=True)
     print(f"mock-fc: {describe(cfg)}", flush=True)
-    fc = MockFlightController(args.url, cfg, connect_timeout_s=args.duration or 3600.0)
     t_end = None if args.duration is None else time.monotonic() + args.duration
+    session = 0
+    while True:
+        session += 1
+        left = None if t_end is None else max(0.0, t_end - time.monotonic())
+        fc = MockFlightController(args.url, cfg, connect_timeout_s=left or 3600.0)
+        try:
+            why = _serve(fc, t_end, args.quiet_end)
+        finally:
+            print(fc.status_line(), flush=True)
+            fc.close()
+        for ev in fc.events:
+            print(f"  t={ev.sim_t:.3f}s {ev.text}")
+        if why is None:
+            return 0  # --duration
+        if not args.persist:
+            print(f"mock-fc: session ended ({why})", flush=True)
+            return 0
+        print(
+            f"mock-fc: session {session} ended ({why}); state reset, waiting for the next "
+            "simulator (--persist)",
+            flush=True,
+        )
+
+
+def _serve(fc, t_end: float | None, quiet_s: float) -> str | None:
+    """Fly one session with a status line a second; why it ended, None at --duration."""
     next_status = 0.0
-    try:
-        while t_end is None or time.monotonic() < t_end:
-            fc.step(0.02)
-            now = time.monotonic()
-            if now >= next_status:
-                next_status = now + 1.0
-                print(fc.status_line(), flush=True)
-    finally:
-        print(fc.status_line(), flush=True)
-        fc.close()
-    for ev in fc.events:
-        print(f"  t={ev.sim_t:.3f}s {ev.text}")
-    return 0
+    while t_end is None or time.monotonic() < t_end:
+        fc.step(0.02)
+        why = fc.session_over(quiet_s)
+        if why is not None:
+            return why
+        now = time.monotonic()
+        if now >= next_status:
+            next_status = now + 1.0
+            print(fc.status_line(), flush=True)
+    return None
 
 
 def _mapping(args: argparse.Namespace) -> dict:

@@ -123,6 +123,8 @@ class MockFlightController:
         self._last_imu_usec: int | None = None
         self.time_backwards = 0  # HIL_SENSOR time_usec at or before the previous one
         self._inject: deque[bytes] = deque()
+        self._last_rx: float | None = None  # when the last bytes arrived
+        self._epoch = (self.conn.reconnects, self.conn.disconnects)
 
     def _open(self, url: str, timeout_s: float) -> Connection:
         deadline = self._clock() + timeout_s
@@ -285,6 +287,7 @@ class MockFlightController:
                 if not data:
                     break
                 self.counters.bytes_received += len(data)
+                self._last_rx = self._clock()
                 msgs = self._parser.parse_buffer(data)
                 if msgs:
                     for m in msgs:
@@ -297,13 +300,45 @@ class MockFlightController:
                 self._next_output = now + 1.0 / self.cfg.rate_hz
                 self._send_controls(int((now - self._boot) * 1e6), 0)
 
-    def run(self, stop: threading.Event | None = None, max_duration_s: float | None = None) -> None:
-        """Serve until ``stop`` is set or ``max_duration_s`` (wall clock) has passed."""
+    def session_over(self, quiet_s: float | None = None) -> str | None:
+        """Why the simulator's session has ended, or None while it lasts.
+
+        A session begins with the first HIL_SENSOR and ends when the link drops or is
+        taken over by another peer (a stream closed, a reconnect), or when nothing has
+        arrived for ``quiet_s`` seconds (UDP has no close; None or 0: never by quiet).
+        A peer that leaves before sending any HIL_SENSOR has not begun one.
+        """
+        epoch = (self.conn.reconnects, self.conn.disconnects)
+        if self.sensors_received == 0:
+            self._epoch = epoch
+            return None
+        if epoch != self._epoch:
+            return "the simulator disconnected"
+        if quiet_s and self._last_rx is not None and self._clock() - self._last_rx >= quiet_s:
+            return f"nothing from the simulator for {quiet_s:g} s"
+        return None
+
+    def run(
+        self,
+        stop: threading.Event | None = None,
+        max_duration_s: float | None = None,
+        *,
+        end_with_session: bool = False,
+        quiet_s: float | None = None,
+    ) -> str | None:
+        """Serve until ``stop`` is set, ``max_duration_s`` (wall clock) has passed, or
+        (``end_with_session``) the simulator's session is over; returns why it is over
+        (``session_over``), None otherwise."""
         t_end = None if max_duration_s is None else self._clock() + max_duration_s
         while not (stop is not None and stop.is_set()):
             if t_end is not None and self._clock() >= t_end:
                 break
             self.step(0.02)
+            if end_with_session:
+                why = self.session_over(quiet_s)
+                if why is not None:
+                    return why
+        return None
 
     def status_line(self) -> str:
         """One line for a console: link, arming, sim time, sensors in, outputs out."""
