@@ -431,7 +431,7 @@ def refly(rec: RunRecord, rocket: RocketFile, log_dir: str | Path) -> dict:
     import threading
 
     from dynamics.aero.fins import fin_geometry
-    from hil.session import Session, SessionOptions, open_run_log
+    from hil.session import Session, SessionOptions, open_run_log, unflown_summary
     from links.mavlink.link import MavlinkLink
     from links.mocks.fc_mixer import FinChannel
     from links.mocks.mock_fc import MockFcConfig, MockFlightController
@@ -479,8 +479,9 @@ def refly(rec: RunRecord, rocket: RocketFile, log_dir: str | Path) -> dict:
     try:
         if not link.wait_for_peer(10.0):
             link.close()
-            log.close({"ended": "no peer"})
-            raise UserError("the loopback flight controller did not connect within 10 s")
+            why = "the loopback flight controller did not connect within 10 s"
+            log.close(unflown_summary("no peer", why, log.dir))
+            raise UserError(why)
         return Session(rocket, link, options, out=io.StringIO(), log=log).run()
     finally:
         stop.set()

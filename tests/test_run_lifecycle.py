@@ -261,3 +261,16 @@ def test_help_and_readme_suggest_loopback_only(capsys):
     for text in (help_text, readme):
         assert "tcpin:0.0.0.0" not in text and "udpin:0.0.0.0" not in text
     assert "tcpin:127.0.0.1:4560" in help_text
+
+
+def test_the_printed_summary_repeats_that_real_time_was_not_held():
+    from hil.commands.run import realtime_line
+
+    rt = {
+        "overrun_pct": 14.2,
+        "lateness_us": {"p99": 4100.0},
+        "thresholds": {"overrun_pct_max": 1.0, "p99_lateness_us_max": 1000.0},
+    }
+    line = realtime_line(rt)
+    assert line.startswith("REAL TIME NOT HELD: overruns 14.2 % (limit 1 %)")
+    assert "p99 4.10 ms (limit 1 ms)" in line and "realtime_held false" in line

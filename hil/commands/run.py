@@ -161,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
         if summary["ended"] in ("interrupted", "terminated"):
             print(interrupted_line(summary))
         print(format_summary(summary))
+        if summary.get("realtime_held") is False:
+            print(realtime_line(summary["realtime"]))
         print(f"logs: {summary['run_dir']}")
     if summary["ended"] in ("interrupted", "terminated"):
         how = "interrupted" if summary["ended"] == "interrupted" else "terminated (SIGTERM)"
@@ -194,6 +196,16 @@ def interrupted_line(summary: dict) -> str:
     return (
         f"{how} at {summary.get('sim_time_s', 0.0):.2f} s of session time{flown}: the figures "
         "below stop where the run was cut"
+    )
+
+
+def realtime_line(rt: dict) -> str:
+    """The summary's line for a real-time run that did not hold real time."""
+    lim = rt["thresholds"]
+    return (
+        f"REAL TIME NOT HELD: overruns {rt['overrun_pct']:.1f} % (limit "
+        f"{lim['overrun_pct_max']:g} %), lateness p99 {rt['lateness_us']['p99'] / 1e3:.2f} ms "
+        f"(limit {lim['p99_lateness_us_max'] / 1e3:g} ms): realtime_held false"
     )
 
 
