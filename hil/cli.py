@@ -1,4 +1,8 @@
-"""The ``rocket-hil`` command line."""
+"""The ``rocket-hil`` command line.
+
+Start-up stays short: ``rocket-hil --help`` imports no command, and a command imports only
+its own module (which imports what it needs inside ``run``).
+"""
 
 from __future__ import annotations
 
@@ -8,39 +12,94 @@ import sys
 
 from hil.errors import UserError
 
-# subcommand -> module with add_arguments(parser) and run(args) -> int
-COMMANDS = {  # design and fly; HIL runs, missions, replays; control design; bench tools
-    "analyze": "hil.commands.analyze",
-    "fly": "hil.commands.fly",
-    "run": "hil.commands.run",
-    "mission": "hil.commands.mission",
-    "demo": "hil.commands.demo",
-    "replay": "hil.commands.replay",
-    "linearize": "hil.commands.linearize",
-    "schedule": "hil.commands.schedule",
-    "mock-fc": "hil.commands.mock_fc",
-    "mock-servos": "hil.commands.mock_servos",
-    "servo-check": "hil.commands.servo_check",
-    "bench": "hil.commands.bench",
+# subcommand -> (module with add_arguments(parser) and run(args) -> int, one-line help);
+# the order: design and fly; HIL runs, missions, replays; control design; bench tools.
+# The help is the first paragraph of the module's docstring (a test keeps them equal).
+COMMANDS = {
+    "analyze": (
+        "hil.commands.analyze",
+        "Aerodynamic analysis of a rocket file: components, CP, static margin, every derivative.",
+    ),
+    "fly": (
+        "hil.commands.fly",
+        "Fly a rocket file from the pad to apogee or the ground, with no hardware attached.",
+    ),
+    "run": (
+        "hil.commands.run",
+        "Fly a rocket with a flight controller in the loop over MAVLink (HIL).",
+    ),
+    "mission": (
+        "hil.commands.mission",
+        "Run a scripted mission: events and faults injected, expectations checked.",
+    ),
+    "demo": (
+        "hil.commands.demo",
+        "The one-command demo: a loopback FC and CAN servos fly the canard rocket, a servo sticks.",
+    ),
+    "replay": (
+        "hil.commands.replay",
+        "Replay a recorded run (or a .tlog) through the physics; what-ifs; two runs side by side.",
+    ),
+    "linearize": (
+        "hil.commands.linearize",
+        "Linearise a rocket about a flight condition: A, B, modes, transfer functions, margins.",
+    ),
+    "schedule": (
+        "hil.commands.schedule",
+        "Tabulate linear models along the trajectory for gain scheduling (CSV, JSON, C header).",
+    ),
+    "mock-fc": (
+        "hil.commands.mock_fc",
+        "Run the loopback flight controller against a simulator (a bench check before the "
+        "real FC).",
+    ),
+    "mock-servos": (
+        "hil.commands.mock_servos",
+        "Run loopback DroneCAN servo nodes on a CAN bus, in real time.",
+    ),
+    "servo-check": (
+        "hil.commands.servo_check",
+        "Move each CAN fin servo in turn and show commanded vs measured deflection.",
+    ),
+    "bench": (
+        "hil.commands.bench",
+        "Measure speed against the README's aims: one RK4 step, a flight to apogee, the HIL "
+        "loop against the mock FC in another process, the CAN servo path.",
+    ),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _chosen(argv: list[str]) -> str | None:
+    """The subcommand named on the command line (the top level takes no option values)."""
+    for arg in argv:
+        if arg == "--":
+            return None
+        if not arg.startswith("-"):
+            return arg if arg in COMMANDS else None
+    return None
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; only the subcommand named in ``argv`` gets its arguments (and its module
+    imported). With ``argv`` None every subcommand is complete (for documentation tools)."""
     parser = argparse.ArgumentParser(
         prog="rocket-hil", description="Hardware-in-the-loop 6DOF simulator for finned rockets."
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, modname in COMMANDS.items():
-        mod = importlib.import_module(modname)
-        p = sub.add_parser(name, help=" ".join(mod.__doc__.strip().split("\n\n")[0].split()))
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+    chosen = _chosen(argv) if argv is not None else None
+    for name, (modname, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if argv is None or name == chosen:
+            mod = importlib.import_module(modname)
+            mod.add_arguments(p)
+            p.set_defaults(_run=mod.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if args.version:
         from hil import __version__

@@ -12,8 +12,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from scipy.integrate import quad
-
 from dynamics.aero.fins import FinGeometry, fin_geometry, slope_table
 from dynamics.rocket import Airframe, FinSet
 
@@ -194,6 +192,8 @@ def flap_hinge_coefficients(chord_ratio: float) -> tuple[float, float]:
         log = math.log(abs(math.sin(0.5 * (th + th_h)) / s_minus)) if s_minus != 0.0 else 0.0
         load = (1.0 - th_h / math.pi) * (1.0 + math.cos(th)) / math.sin(th) + log / math.pi
         return 2.0 * load * arm(th)
+
+    from scipy.integrate import quad  # here: only flap rockets need it, at model build
 
     lo, hi = th_h, math.pi
     ia = quad(g_alpha, lo, hi, limit=200)[0] if hi > lo else 0.0

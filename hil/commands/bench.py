@@ -1,5 +1,5 @@
-"""Measure speed: one RK4 step, an offline flight to apogee, and the HIL loop against the
-mock FC in another process (real-time lateness, lockstep steps per second, round trip)."""
+"""Measure speed against the README's aims: one RK4 step, a flight to apogee, the HIL loop
+against the mock FC in another process, the CAN servo path."""
 
 from __future__ import annotations
 
