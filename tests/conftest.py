@@ -1,0 +1,26 @@
+"""Suite-wide settings: the suite spreads over the cores with pytest-xdist (``-n auto`` in
+pyproject, at most two workers); the tests that share an expensive module-scoped fixture
+stay on one worker, so the fixture runs once."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+MAX_WORKERS = 2  # CI has two cores; real-time sessions in the suite want one each
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    return max(1, min(MAX_WORKERS, os.cpu_count() or 1))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        for defs in info.name2fixturedefs.values():
+            if defs and defs[-1].scope in ("module", "package", "session"):
+                item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+                break
