@@ -14,18 +14,23 @@ Where the stalls of a real-time run come from, and what is done about each:
   ``wait`` as ``idle`` and done in that slack, one piece per tick.
 
 What is left on a busy machine is the scheduler: a tick preempted mid-step, or a sleep
-woken milliseconds late because both cores are taken. Only priority helps there (for
-instance ``chrt -f 50 rocket-hil run ...``, the flight-controller process included).
+woken milliseconds late because both cores are taken. Only priority helps there:
+``acquire_realtime`` asks for SCHED_FIFO at a modest priority (below the kernel's
+interrupt threads at 50, so the network still gets serviced), locks the process's memory
+(no page fault mid-tick) and pins the loop's thread to the core it runs on, each where
+the machine permits it, and says what it got.
 """
 
 from __future__ import annotations
 
 import ctypes
 import gc
+import os
 import sys
 import time
 from array import array
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 _PR_SET_TIMERSLACK = 29
 _PR_GET_TIMERSLACK = 30
@@ -44,6 +49,127 @@ def set_timer_slack(ns: int) -> int | None:
         return old
     except (OSError, AttributeError):
         return None
+
+
+RT_PRIORITY = 20  # SCHED_FIFO 1..99: above every normal process, below IRQ threads (50)
+_MCL_CURRENT, _MCL_FUTURE, _MCL_ONFAULT = 1, 2, 4
+
+
+@dataclass
+class RealtimeGrant:
+    """What ``acquire_realtime`` got: FIFO priority, locked memory, the pinned core."""
+
+    priority: int | None = None  # SCHED_FIFO priority, None: normal scheduling
+    memory_locked: bool = False
+    cpu: int | None = None  # the core the loop is pinned to, None: not pinned
+    refused: list[str] = field(default_factory=list)  # what was not permitted, and why
+    _old_policy: tuple[int, int] | None = None
+    _old_affinity: set[int] | None = None
+
+    def describe(self) -> str:
+        """One line for the start of a run."""
+        got = []
+        if self.priority is not None:
+            got.append(f"SCHED_FIFO priority {self.priority}")
+        if self.memory_locked:
+            got.append("memory locked")
+        if self.cpu is not None:
+            got.append(f"pinned to CPU {self.cpu}")
+        text = "real time: " + (", ".join(got) if got else "normal scheduling")
+        if self.refused:
+            text += " (not permitted: " + "; ".join(self.refused) + ")"
+        return text
+
+    def as_dict(self) -> dict:
+        return {
+            "sched_fifo_priority": self.priority,
+            "memory_locked": self.memory_locked,
+            "cpu": self.cpu,
+            "refused": list(self.refused),
+        }
+
+    def release(self) -> None:
+        """Back to the scheduling, affinity and memory the thread had before."""
+        if self._old_policy is not None:
+            try:
+                os.sched_setscheduler(0, self._old_policy[0], os.sched_param(self._old_policy[1]))
+            except OSError:
+                pass
+            self._old_policy = None
+        if self._old_affinity is not None:
+            try:
+                os.sched_setaffinity(0, self._old_affinity)
+            except OSError:
+                pass
+            self._old_affinity = None
+        if self.memory_locked:
+            try:
+                ctypes.CDLL(None, use_errno=True).munlockall()
+            except (OSError, AttributeError):
+                pass
+
+
+def _current_cpu() -> int | None:
+    try:
+        cpu = ctypes.CDLL(None, use_errno=True).sched_getcpu()
+    except (OSError, AttributeError):
+        return None
+    return cpu if cpu >= 0 else None
+
+
+def _memlock_allowed() -> str | None:
+    """None when locking all memory cannot run the process out of its lock limit."""
+    import resource
+
+    soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
+    if soft == resource.RLIM_INFINITY or os.geteuid() == 0:
+        return None
+    return f"memory lock limit {soft // 1024} KiB (ulimit -l unlimited allows it)"
+
+
+def acquire_realtime(priority: int = RT_PRIORITY, pin: bool = True) -> RealtimeGrant:
+    """Real-time scheduling for the calling thread where the machine permits it: SCHED_FIFO
+    at ``priority``, all memory locked (mlockall), the thread pinned to its current core.
+    Never raises: what is refused is listed in the grant (``describe()`` says it)."""
+    grant = RealtimeGrant()
+    if not sys.platform.startswith("linux"):
+        grant.refused.append("real-time scheduling is Linux-only here")
+        return grant
+    try:
+        old = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        grant.priority, grant._old_policy = priority, old
+    except (OSError, AttributeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        grant.refused.append(f"SCHED_FIFO: {reason}")
+    why = _memlock_allowed()
+    if why is None:
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            # on fault: what is resident stays resident, and what the run touches from now
+            # on is locked as it comes in, without faulting in every mapping up front
+            # (numpy's BLAS buffers alone would add some 250 MB)
+            flags = _MCL_CURRENT | _MCL_FUTURE
+            if libc.mlockall(flags | _MCL_ONFAULT) == 0 or libc.mlockall(flags) == 0:
+                grant.memory_locked = True
+            else:
+                grant.refused.append(f"mlockall: {os.strerror(ctypes.get_errno())}")
+        except (OSError, AttributeError) as exc:
+            grant.refused.append(f"mlockall: {exc}")
+    else:
+        grant.refused.append(f"mlockall: {why}")
+    if pin:
+        cpu = _current_cpu()
+        try:
+            old_aff = os.sched_getaffinity(0)
+            if cpu is not None and cpu in old_aff and len(old_aff) > 1:
+                os.sched_setaffinity(0, {cpu})
+                grant.cpu, grant._old_affinity = cpu, old_aff
+            elif cpu is not None and len(old_aff) == 1:
+                grant.cpu = cpu  # already confined to one core
+        except (OSError, AttributeError) as exc:
+            grant.refused.append(f"CPU affinity: {exc}")
+    return grant
 
 
 class QuietGc:

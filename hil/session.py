@@ -24,7 +24,7 @@ from hil.actuator_map import ActuatorMap, EventWatch
 from hil.config import RocketFile
 from hil.errors import UserError
 from hil.flight_setup import build_simulation
-from hil.pacing import Pacer, QuietGc, set_timer_slack
+from hil.pacing import Pacer, QuietGc, RealtimeGrant, acquire_realtime, set_timer_slack
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
 
@@ -69,6 +69,7 @@ class SessionOptions:
     hardware: bool = False  # a serial link: real time only
     status: bool = True
     after_landing_s: float = 1.0
+    rt_priority: bool = True  # realtime clock: SCHED_FIFO, locked memory, a pinned core
 
 
 def parse_launch(text: str) -> tuple[str, float]:
@@ -201,6 +202,7 @@ class Session:
         self.pacer = Pacer(self.dt)
         self.quiet_gc = QuietGc()
         self._fine_slack = False
+        self.rt_grant: RealtimeGrant | None = None
         self._flushed_at = time.monotonic()
         self._last_imu = self._last_baro = self._last_mag = self._last_diff = None
         # HIL_SENSOR goes out every ``sensor_every`` ticks, at a phase past the IMU's
@@ -276,6 +278,9 @@ class Session:
         if realtime:
             old_slack = set_timer_slack(1000)
             self._fine_slack = old_slack is not None
+            if opt.rt_priority:
+                self.rt_grant = acquire_realtime()
+                self.say(self.rt_grant.describe())
             self.quiet_gc.start()
             self.pacer.start()
         landed_at = None
@@ -299,6 +304,8 @@ class Session:
                 self.quiet_gc.stop()
                 if old_slack is not None:
                     set_timer_slack(old_slack)
+                if self.rt_grant is not None:
+                    self.rt_grant.release()
 
     def _slack(self, deadline: float) -> None:
         """Real time, in the slack before a deadline: one periodic chore, else a small gc."""
@@ -694,6 +701,7 @@ class Session:
             **self.pacer.stats(),
             "gc_collections": self.quiet_gc.collections,
             "fine_timer_slack": self._fine_slack,
+            "rt": self.rt_grant.as_dict() if self.rt_grant is not None else None,
         }
 
     def _drogue_vs_apogee(self) -> float | None:

@@ -38,7 +38,9 @@ def _run_against_mock(tmp_path, clock, duration, extra=()):
         fc.kill()
         fc.communicate(timeout=10)
     assert run.returncode == 0, err
-    return json.loads(out)
+    summary = json.loads(out)
+    summary["_stderr"] = err
+    return summary
 
 
 def test_run_against_mock_fc_lockstep(tmp_path):
@@ -57,6 +59,23 @@ def test_run_against_mock_fc_realtime(tmp_path):
     assert s["messages"]["hil_sensor"] == 500
     assert s["round_trip_ms"]["n"] > 100
     assert 0.5 < s["real_time_factor"] < 1.1
+    # real-time scheduling asked for by default: what was got is said at the start (one
+    # line) and kept in the summary, whether this machine permits it or not
+    got = rt["rt"]
+    assert set(got) == {"sched_fifo_priority", "memory_locked", "cpu", "refused"}
+    lines = [ln for ln in s["_stderr"].splitlines() if "real time: " in ln]
+    assert len(lines) == 1
+    if got["sched_fifo_priority"] is not None:
+        assert f"SCHED_FIFO priority {got['sched_fifo_priority']}" in lines[0]
+    else:
+        assert "not permitted: SCHED_FIFO" in lines[0]
+
+
+def test_no_rt_priority_leaves_the_scheduling_alone(tmp_path):
+    s = _run_against_mock(tmp_path, "realtime", 0.5, extra=("--no-rt-priority",))
+    assert s["ended"] == "completed" and s["realtime"]["ticks"] == 500
+    assert s["realtime"]["rt"] is None
+    assert "real time: " not in s["_stderr"]
 
 
 def test_sigkill_at_20s_leaves_logs_readable_to_19s(tmp_path):

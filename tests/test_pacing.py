@@ -137,3 +137,55 @@ def test_timer_slack_round_trip():
     if old is None:
         pytest.skip("no prctl timer slack on this platform")
     assert set_timer_slack(old) == 1000  # the value set is what it reports back
+
+
+_RT_PROBE = """
+import json, os, sys
+from hil.pacing import acquire_realtime
+before = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
+g = acquire_realtime(priority=int(sys.argv[1]))
+during = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
+g.release()
+after = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
+print(json.dumps({"grant": g.as_dict(), "line": g.describe(), "before": before,
+                  "during": during, "after": after}))
+"""
+
+
+def _rt_probe(priority: int) -> dict:
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _RT_PROBE, str(priority)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    return json.loads(proc.stdout)
+
+
+def test_realtime_grant_is_what_the_thread_got_and_release_restores_it():
+    import os
+
+    r = _rt_probe(20)
+    g = r["grant"]
+    if g["sched_fifo_priority"] == 20:  # permitted here: the thread really is SCHED_FIFO
+        assert r["during"][0] == os.SCHED_FIFO and "SCHED_FIFO priority 20" in r["line"]
+    else:
+        assert r["during"][0] == r["before"][0]
+        assert any(x.startswith("SCHED_FIFO") for x in g["refused"])
+    if g["cpu"] is not None:
+        assert r["during"][1] == [g["cpu"]] and f"pinned to CPU {g['cpu']}" in r["line"]
+    assert r["after"] == r["before"]
+
+
+def test_a_refused_request_is_noted_not_raised():
+    # priority 100 is outside SCHED_FIFO's 1..99: refused on every machine, and said so
+    r = _rt_probe(100)
+    assert r["grant"]["sched_fifo_priority"] is None
+    assert any(x.startswith("SCHED_FIFO: ") for x in r["grant"]["refused"])
+    assert "not permitted: SCHED_FIFO" in r["line"] and "\n" not in r["line"]
+    assert r["after"] == r["before"]

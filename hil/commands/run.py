@@ -67,6 +67,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="host loopback DroneCAN servo nodes on the virtual bus in this process",
     )
+    p.add_argument(
+        "--no-rt-priority",
+        action="store_true",
+        help="realtime clock: do not ask for SCHED_FIFO priority, locked memory and a "
+        "pinned core (asked for by default; refused parts are noted at the start)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON at the end")
     p.add_argument("--quiet", action="store_true", help="no live status line")
 
@@ -98,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         seed=rocket.environment.seed if args.seed is None else args.seed,
         hardware=hw,
         status=not args.quiet,
+        rt_priority=not getattr(args, "no_rt_priority", False),
     )
     if args.duration is not None and args.duration <= 0:
         raise UserError(f"--duration {args.duration}: expected a time > 0 s")
