@@ -249,7 +249,7 @@ def test_bench_reports_the_can_path():
 def test_bench_cli_has_the_can_keys(capsys):
     import json
 
-    rc = main(["bench", "--no-hil", "--steps", "200", "--quick", "--can-duration", "0.3"])
+    rc = main(["bench", "--json", "--no-hil", "--steps", "200", "--quick", "--can-duration", "0.3"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert "p50" in out["can_command_to_status_us"] and out["can_frames_per_s"] > 0

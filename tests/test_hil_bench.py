@@ -19,7 +19,7 @@ OLD_KEYS = (
 
 
 def test_bench_reports_hil_figures():
-    p = cli("bench", "--steps", "200", "--quick", "--hil-duration", "0.5")
+    p = cli("bench", "--json", "--steps", "200", "--quick", "--hil-duration", "0.5")
     out, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     d = json.loads(out)
@@ -30,3 +30,40 @@ def test_bench_reports_hil_figures():
     assert {"p50", "p90", "p99", "max"} <= set(d["hil_realtime_lateness_us"])
     assert {"p50", "p99", "n"} <= set(d["hil_round_trip_ms"])
     assert d["hil_lockstep_tcp"]["ticks"] == 500
+
+
+def test_bench_text_puts_each_figure_once_beside_its_aim_with_progress_on_stderr(capsys):
+    from hil.cli import main
+
+    rc = main(["bench", "--no-hil", "--no-can", "--steps", "200", "--quick"])
+    assert rc == 0
+    cap = capsys.readouterr()
+    lines = cap.out.splitlines()
+    step = [ln for ln in lines if ln.startswith("RK4 step")]
+    fly = [ln for ln in lines if ln.startswith("fly to apogee")]
+    err = [ln for ln in lines if "against the converged run" in ln]
+    assert len(step) == len(fly) == len(err) == 1
+    assert "< 100 us" in step[0] and "< 0.1 s" in fly[0] and "< 0.05 %" in err[0]
+    assert "(met)" in err[0]  # the converged-accuracy aim holds at the bench's step
+    assert lines[-1].startswith(("every aim met", "aims not met"))
+    progress = cap.err.splitlines()
+    assert len(progress) >= 2 and all(p.startswith("rocket-hil bench: ") for p in progress)
+
+
+def test_bench_json_has_each_figure_once():
+    p = cli("bench", "--json", "--no-hil", "--no-can", "--steps", "200", "--quick")
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    d = json.loads(out)
+    assert d["aims"]["fly_apogee_error_pct"] == {"aim": "< 0.05 %", "met": True}
+
+    def leaves(x, prefix=""):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                yield from leaves(v, k)
+        else:
+            yield prefix
+
+    # no figure under two names: the nested tables hold only what the top level does not
+    names = [k for k in leaves({k: v for k, v in d.items() if k not in ("aims", "machine")})]
+    assert len(names) == len(set(names))

@@ -10,12 +10,21 @@ import platform
 import statistics
 import sys
 import time
+from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="rocket file (default: the shipped high-power example)")
     p.add_argument("--steps", type=int, default=20000, help="RK4 steps to time (default 20000)")
     p.add_argument("--dt", type=float, default=0.001, help="real-time step in s (default 1 ms)")
+    p.add_argument(
+        "--fly-dt",
+        type=float,
+        default=0.2,
+        metavar="S",
+        help="largest step of the flight to apogee (default 0.2 s; the step is also bounded "
+        "by the rocket's fastest mode)",
+    )
     p.add_argument(
         "--hil-duration",
         type=float,
@@ -27,6 +36,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-hil", action="store_true", help="skip the HIL loop measurements")
     p.add_argument("--no-can", action="store_true", help="skip the CAN servo path measurement")
     p.add_argument(
+        "--no-rt-priority",
+        action="store_true",
+        help="the real-time HIL measurement without SCHED_FIFO, locked memory, pinned core",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object (keys as above)")
+    p.add_argument(
         "--can-duration",
         type=float,
         default=None,
@@ -35,7 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def hil_loop(path, clock: str, duration_s: float, log_dir: str) -> dict:
+def hil_loop(path, clock: str, duration_s: float, log_dir: str, rt_priority: bool = True) -> dict:
     """One session at 1 kHz physics / 250 Hz sensors against ``mock-fc`` in a subprocess."""
     import io
     import subprocess
@@ -53,6 +68,7 @@ def hil_loop(path, clock: str, duration_s: float, log_dir: str) -> dict:
         duration_s=duration_s,
         log_dir=log_dir,
         status=False,
+        rt_priority=rt_priority,
     )
     log = open_run_log(rocket, opts)
     link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
@@ -208,6 +224,32 @@ def machine() -> dict:
     return info
 
 
+# (key, aim as text, test of the measured value): the README's speed aims
+AIMS = (
+    ("rk4_step_median_us", "< 100 us", lambda v: v < 100.0),
+    ("fly_apogee_wall_s", "< 0.1 s", lambda v: v < 0.1),
+    ("fly_apogee_error_pct", "< 0.05 %", lambda v: v < 0.05),
+    ("hil_realtime_overrun_pct", "<= 0.1 %", lambda v: v <= 0.1),
+    ("hil_realtime_lateness_us", "p99 <= 50 us", lambda v: v["p99"] <= 50.0),
+    ("hil_round_trip_ms", "p99 < 2 ms", lambda v: v["p99"] < 2.0),
+    ("hil_lockstep_steps_per_s", ">= 5000 steps/s", lambda v: v >= 5000.0),
+)
+
+
+def _progress(text: str) -> None:
+    print(f"rocket-hil bench: {text}", file=sys.stderr, flush=True)
+
+
+def aims(out: dict) -> dict:
+    """{key: {"aim": text, "met": bool}} for every measured figure that has an aim."""
+    res = {}
+    for key, text, ok in AIMS:
+        v = out.get(key)
+        if v is not None:
+            res[key] = {"aim": text, "met": bool(ok(v))}
+    return res
+
+
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
@@ -221,7 +263,7 @@ def run(args: argparse.Namespace) -> int:
     rocket = load_rocket(path)
     rocket = replace(rocket, wind=replace(rocket.wind, turbulence_w20=0.0))
 
-    # one RK4 step of the full model in powered free flight with live servos
+    _progress(f"one RK4 step of the full model, {args.steps} steps ...")
     sim = build_simulation(rocket)
     while sim.phase != FREE:
         sim.step(0.001)
@@ -235,18 +277,20 @@ def run(args: argparse.Namespace) -> int:
         samples.append((time.perf_counter() - t0) / batch)
     step_us = statistics.median(samples) * 1e6
 
-    # offline flight to apogee at the default step, and a converged reference
+    runs = 3 if args.quick else 7
+    _progress(f"fly to apogee at dt {args.fly_dt:g} s, {runs} runs, and a converged run ...")
     walls, setups = [], []
-    for _ in range(5):  # the median of five whole runs, setup included
+    for _ in range(runs):  # whole runs, setup included
         t0 = time.perf_counter()
         sim = build_simulation(rocket)
         setups.append(time.perf_counter() - t0)
-        fly(sim, until="apogee", dt=0.05, record=False)
+        fly(sim, until="apogee", dt=args.fly_dt, record=False)
         walls.append(time.perf_counter() - t0)
-    wall, setup = statistics.median(walls), statistics.median(setups)
     apogee = sim.record.apogee_m
+    # the dt -> 0 reference (with --quick a coarser one, itself within 0.001 %)
+    ref_dt = 0.002 if args.quick else 0.001
     ref = build_simulation(rocket)
-    fly(ref, until="apogee", dt=0.001, rail_dt=0.0002, record=False)
+    fly(ref, until="apogee", dt=ref_dt, rail_dt=ref_dt / 5.0, record=False)
     ref_apogee = ref.record.apogee_m
     out = {
         "machine": machine(),
@@ -254,10 +298,14 @@ def run(args: argparse.Namespace) -> int:
         "rk4_step_median_us": step_us,
         "rk4_step_dt_s": args.dt,
         "realtime_core_fraction_at_1khz": step_us * 1e-6 / 0.001,
-        "fly_apogee_wall_s": wall,
-        "fly_apogee_setup_s": setup,
+        "fly_apogee_wall_s": statistics.median(walls),
+        "fly_apogee_wall_spread_s": [min(walls), max(walls)],
+        "fly_apogee_runs": runs,
+        "fly_apogee_dt_s": args.fly_dt,
+        "fly_apogee_setup_s": statistics.median(setups),
         "fly_apogee_m": apogee,
         "fly_apogee_converged_m": ref_apogee,
+        "fly_apogee_converged_dt_s": ref_dt,
         "fly_apogee_error_pct": 100.0 * abs(apogee - ref_apogee) / ref_apogee,
     }
     if not args.no_hil:
@@ -265,18 +313,119 @@ def run(args: argparse.Namespace) -> int:
 
         d = args.hil_duration or (2.0 if args.quick else 10.0)
         with tempfile.TemporaryDirectory(prefix="rocket-hil-bench-") as tmp:
-            out["hil_realtime_1khz"] = hil_loop(path, "realtime", d, tmp)
-            out["hil_lockstep_tcp"] = hil_loop(path, "lockstep", d, tmp)
-        rt = out["hil_realtime_1khz"].get("realtime") or {}
-        out["hil_realtime_lateness_us"] = rt.get("lateness_us")
-        out["hil_realtime_overrun_pct"] = rt.get("overrun_pct")
-        out["hil_lockstep_steps_per_s"] = out["hil_lockstep_tcp"].get("steps_per_s")
-        out["hil_round_trip_ms"] = out["hil_realtime_1khz"].get("round_trip_ms")
-        out["hil_lockstep_round_trip_ms"] = out["hil_lockstep_tcp"].get("round_trip_ms")
+            _progress(f"HIL real time, 1 kHz physics / 250 Hz HIL_SENSOR, {d:g} s ...")
+            rt_run = hil_loop(path, "realtime", d, tmp, rt_priority=not args.no_rt_priority)
+            _progress(f"HIL lockstep over TCP, {d:g} s of simulated time ...")
+            ls_run = hil_loop(path, "lockstep", d, tmp)
+        rt = rt_run.pop("realtime", None) or {}
+        out["hil_realtime_lateness_us"] = rt.pop("lateness_us", None)
+        out["hil_realtime_overrun_pct"] = rt.pop("overrun_pct", None)
+        out["hil_round_trip_ms"] = rt_run.pop("round_trip_ms", None)
+        out["hil_lockstep_steps_per_s"] = ls_run.pop("steps_per_s", None)
+        out["hil_lockstep_round_trip_ms"] = ls_run.pop("round_trip_ms", None)
+        rt_run.pop("steps_per_s", None)  # paced to the clock: 1000 by construction
+        rt_run["realtime"] = rt  # the rest: ticks, overruns, stalls, gc, scheduling got
+        out["hil_realtime_1khz"] = rt_run
+        out["hil_lockstep_tcp"] = ls_run
     if not args.no_can:
-        out["can_path"] = can_path(args.can_duration or (1.0 if args.quick else 3.0))
-        out["can_command_to_status_us"] = out["can_path"]["can_command_to_status_us"]
-        out["can_frames_per_s"] = out["can_path"]["frames_per_s"]
-    json.dump(out, sys.stdout, indent=2)
-    print()
+        d = args.can_duration or (1.0 if args.quick else 3.0)
+        _progress(f"CAN servo path on a virtual bus, {d:g} s ...")
+        can = can_path(d)
+        out["can_command_to_status_us"] = can.pop("can_command_to_status_us")
+        out["can_frames_per_s"] = can.pop("frames_per_s")
+        out["can_path"] = can
+    out["aims"] = aims(out)
+    if args.json:
+        json.dump(out, sys.stdout, indent=2)
+        print()
+    else:
+        print(format_report(out))
     return 0
+
+
+def format_report(out: dict) -> str:
+    """The figures as text, one line each, with the aim and whether it is met beside it."""
+    m = out["machine"]
+    lines = [
+        f"rocket-hil bench: {Path(out['config']).name} on {m.get('cpu', 'an unknown CPU')}, "
+        f"{m['cpus']} CPUs, Python {m['python']}",
+        f"{'figure':<44} {'measured':<38} aim",
+    ]
+    a = out["aims"]
+
+    def row(label: str, value: str, key: str | None = None) -> None:
+        aim = a.get(key) if key else None
+        tail = f"{aim['aim']} ({'met' if aim['met'] else 'NOT met'})" if aim else ""
+        lines.append(f"{label:<44} {value:<38} {tail}".rstrip())
+
+    row("RK4 step, full model", f"{out['rk4_step_median_us']:.0f} us median", "rk4_step_median_us")
+    lo, hi = out["fly_apogee_wall_spread_s"]
+    row(
+        f"fly to apogee, setup included (dt {out['fly_apogee_dt_s']:g} s)",
+        f"{out['fly_apogee_wall_s'] * 1e3:.1f} ms ({lo * 1e3:.1f}..{hi * 1e3:.1f}, "
+        f"{out['fly_apogee_runs']} runs)",
+        "fly_apogee_wall_s",
+    )
+    row(
+        "  its apogee against the converged run",
+        f"{out['fly_apogee_error_pct']:.4f} % ({out['fly_apogee_m']:.1f} m)",
+        "fly_apogee_error_pct",
+    )
+    if out.get("hil_realtime_1khz"):
+        r = out["hil_realtime_1khz"]
+        if "error" in r:
+            row("HIL real time", r["error"])
+        else:
+            lat = out["hil_realtime_lateness_us"] or {}
+            row(
+                f"HIL real time {r['duration_s']:g} s: overruns",
+                f"{out['hil_realtime_overrun_pct']:.3f} %",
+                "hil_realtime_overrun_pct",
+            )
+            row(
+                "  tick lateness",
+                f"p50 {lat.get('p50', 0):.1f} us, p99 {lat.get('p99', 0):.1f} us, "
+                f"max {lat.get('max', 0) / 1e3:.2f} ms",
+                "hil_realtime_lateness_us",
+            )
+            rtt = out["hil_round_trip_ms"] or {}
+            if rtt.get("p50") is not None:
+                row(
+                    "  HIL_SENSOR -> HIL_ACTUATOR_CONTROLS",
+                    f"p50 {rtt['p50']:.2f} ms, p99 {rtt['p99']:.2f} ms",
+                    "hil_round_trip_ms",
+                )
+            got = (r.get("realtime") or {}).get("rt")
+            if got is not None:
+                row("  scheduling", _describe_rt(got))
+        ls = out["hil_lockstep_tcp"]
+        if "error" in ls:
+            row("HIL lockstep", ls["error"])
+        else:
+            row(
+                "HIL lockstep over TCP",
+                f"{out['hil_lockstep_steps_per_s']:.0f} steps/s",
+                "hil_lockstep_steps_per_s",
+            )
+    if "can_command_to_status_us" in out:
+        c = out["can_command_to_status_us"]
+        if c.get("p50") is not None:
+            row(
+                "CAN ArrayCommand -> Status (virtual bus)",
+                f"p50 {c['p50'] / 1e3:.2f} ms, p99 {c['p99'] / 1e3:.2f} ms",
+            )
+        row("  CAN frames", f"{out['can_frames_per_s']:.0f} /s")
+    missed = [k for k, v in a.items() if not v["met"]]
+    lines.append("every aim met" if not missed else f"aims not met: {', '.join(missed)}")
+    return "\n".join(lines)
+
+
+def _describe_rt(got: dict) -> str:
+    parts = []
+    if got.get("sched_fifo_priority") is not None:
+        parts.append(f"SCHED_FIFO {got['sched_fifo_priority']}")
+    if got.get("memory_locked"):
+        parts.append("memory locked")
+    if got.get("cpu") is not None:
+        parts.append(f"CPU {got['cpu']}")
+    return ", ".join(parts) or "normal (not permitted)"
