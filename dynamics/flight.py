@@ -30,7 +30,9 @@ class Inputs:
     """What is held constant over one step: control surfaces, TVC, gust, chute drag area.
 
     ``wind_*`` is the turbulent part only (held over the step); the mean wind profile is
-    evaluated at every stage's altitude through ``FlightModel.mean_wind``.
+    evaluated at every stage's altitude through ``FlightModel.mean_wind``. A chute that is
+    inflating grows linearly in time: its drag area at stage time t is ``chute_cd_area +
+    chute_cd_rate (t - t_start)`` (steps end where an inflation ends, so this is exact).
     """
 
     deflections: tuple[float, ...]
@@ -41,6 +43,8 @@ class Inputs:
     wind_d: float = 0.0
     chute_cd_area: float = 0.0
     phase: str = RAIL
+    chute_cd_rate: float = 0.0  # m^2/s while a chute inflates
+    t_start: float = 0.0  # the step's start time, where chute_cd_area holds
 
 
 @dataclass(slots=True)
@@ -108,11 +112,15 @@ class FlightModel:
         self.mean_wind = None  # callable h_agl -> (n, e, d), set by the simulation
         self._mass_t = float("nan")
         self._mass_val = None
+        self._burnout = self.motor.burnout_time
+        self._mass_burnt = None  # mass, CG and inertia after burnout: constant
 
     def _mass_at(self, t: float):
         """Mass, CG, inertia (6 unique entries) and its inverse, cached for the last t."""
         if t == self._mass_t:
             return self._mass_val
+        if t >= self._burnout and self._mass_burnt is not None:
+            return self._mass_burnt
         m, x_cg, ixx, iyy, izz, ixy, ixz, iyz = self.mass.state(t)
         # symmetric 3x3 inverse by cofactors
         c00 = iyy * izz - iyz * iyz
@@ -125,6 +133,8 @@ class FlightModel:
         inv = (c00 / det, c01 / det, c02 / det, c11 / det, c12 / det, c22 / det)
         val = (m, x_cg, (ixx, ixy, ixz, iyy, iyz, izz), inv)
         self._mass_t, self._mass_val = t, val
+        if t >= self._burnout:
+            self._mass_burnt = val
         return val
 
     # -- the physics function -----------------------------------------------------------
@@ -174,7 +184,10 @@ class FlightModel:
             re_m = rho * vair / mu
             cd0 = self.drag.cd0(mach, re_m, False)
             body_cda = cd0 * self.sref if self.options.aerodynamics else 0.0
-            k = -0.5 * rho * vair * (inp.chute_cd_area + body_cda)
+            chute = inp.chute_cd_area
+            if inp.chute_cd_rate != 0.0:
+                chute += inp.chute_cd_rate * (t - inp.t_start)
+            k = -0.5 * rho * vair * (chute + body_cda)
             fx, fy, fz = k * ur, k * vr, k * wr
             diag.fx, diag.fy, diag.fz = fx, fy, fz
             du = fx / mass + gx

@@ -20,7 +20,7 @@ from dynamics.rocket import Matrix3, MotorSpec, StructureMass
 class MassModel:
     """Mass, CG station and inertia tensor about the CG, as functions of time."""
 
-    __slots__ = ("structure", "motor", "_ms", "_xs", "_is", "_last_t", "_last")
+    __slots__ = ("structure", "motor", "_ms", "_xs", "_is", "_last_t", "_last", "_burnt")
 
     def __init__(self, structure: StructureMass, motor: MotorSpec) -> None:
         self.structure = structure
@@ -30,11 +30,15 @@ class MassModel:
         self._is = tuple(tuple(float(v) for v in row) for row in structure.inertia)
         self._last_t = float("nan")
         self._last: tuple[float, ...] = ()
+        self._burnt: tuple[float, ...] | None = None  # the state after burnout (constant)
 
     def state(self, t: float) -> tuple[float, float, float, float, float, float, float, float]:
         """(mass, x_cg, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) at ``t``: the hot-path accessor."""
         if t == self._last_t:
             return self._last  # type: ignore[return-value]
+        burnt = t >= self.motor.burnout_time
+        if burnt and self._burnt is not None:
+            return self._burnt  # type: ignore[return-value]
         mm, m_ixx, m_iyy = self.motor.inertia(t)
         ms, xs, ist = self._ms, self._xs, self._is
         xm = self.motor.position
@@ -55,6 +59,8 @@ class MassModel:
         )
         self._last_t = t
         self._last = out
+        if burnt:  # no propellant left from here on: the same numbers at every later t
+            self._burnt = out
         return out
 
     def at(self, t: float) -> tuple[float, float, Matrix3]:

@@ -23,14 +23,16 @@ def breakpoints(sim: Simulation) -> list[float]:
     return sorted(set(motor.breakpoints) | {motor.burnout_time})
 
 
-STABILITY = 0.8  # largest |lambda| h allowed: well inside RK4's region (2.8), and accurate
+STABILITY = 1.6  # largest |lambda| h: inside RK4's region (2.8); apogee within 0.004 % (3 rockets)
 
 
 class StepBound:
     """Largest safe step from the rocket's fastest rigid-body modes at the current flight
     condition: pitch/yaw oscillation sqrt(qbar S d C_N_alpha SM / I_y), pitch damping
     qbar S d^2 |C_m_q| / (2 V I_y) and roll damping qbar S d^2 |C_l_p| / (2 V I_x).
-    Coefficients are tabulated against Mach once (damping about the lift-off CG).
+    Coefficients are tabulated against Mach once (damping about the lift-off CG), C_N_alpha
+    and X_cp as the flight reaches each 0.01 of Mach (the bound is a safety margin, not a
+    load: the nearest tabulated Mach is close enough).
     """
 
     def __init__(self, sim: Simulation) -> None:
@@ -41,6 +43,7 @@ class StepBound:
         self.d = model.airframe.diameter
         x_cg0 = model.mass.state(0.0)[1]
         self.step_m = 0.25
+        self._static: dict[int, tuple[float, float]] = {}  # Mach / 0.01 -> (CN_alpha, X_cp)
         self.damping = []
         for i in range(17):
             der = aero_derivatives(model.airframe, i * self.step_m, x_cg0)
@@ -53,7 +56,12 @@ class StepBound:
         i = min(int(row.mach / self.step_m + 0.5), len(self.damping) - 1)
         cmq, clp = self.damping[i]
         qsd = row.qbar * self.sd
-        k = qsd * self.aero.cn_alpha_total(row.mach) * abs(self.aero.static_margin(row.mach, x_cg))
+        j = int(row.mach * 100.0 + 0.5)
+        static = self._static.get(j)
+        if static is None:
+            m = 0.01 * j
+            static = self._static[j] = (self.aero.cn_alpha_total(m), self.aero.x_cp(m))
+        k = qsd * static[0] * abs((static[1] - x_cg) / self.d)
         half_v = 2.0 * row.airspeed
         lam = max(
             math.sqrt(k / iyy),

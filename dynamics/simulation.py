@@ -73,6 +73,7 @@ class Simulation:
     ) -> None:
         self.model = model
         self.recovery = recovery
+        self._chutes = recovery.chutes()
         self.set_wind(wind)
         self.t = 0.0
         site = model.site
@@ -185,15 +186,29 @@ class Simulation:
             mn, me, md = self.wind.mean(h)
             self._wind = (wn - mn, we - me, wd - md)  # the gust; the mean goes per stage
         cda = self._chute_cd_area()
-        inp = Inputs(self.deflections, tvc[0], tvc[1], *self._wind, cda, self.phase)
+        rate = self._chute_cd_rate()
+        inp = Inputs(self.deflections, tvc[0], tvc[1], *self._wind, cda, self.phase, rate, self.t)
         self._advance(dt, inp)
 
     def _chute_cd_area(self) -> float:
         """Drag area of every chute out now, as far as each has inflated (m^2)."""
+        if not self._chute_t:
+            return 0.0
         return sum(
             c.cd_area * open_fraction(self.t, self._chute_t.get(c.name), c.open_time)
-            for c in self.recovery.chutes()
+            for c in self._chutes
         )
+
+    def _chute_cd_rate(self) -> float:
+        """How fast the chutes' drag area grows now (m^2/s): those still inflating."""
+        rate = 0.0
+        if not self._chute_t:
+            return rate
+        for c in self._chutes:
+            fired = self._chute_t.get(c.name)
+            if fired is not None and c.open_time > 0.0 and fired <= self.t < fired + c.open_time:
+                rate += c.cd_area / c.open_time
+        return rate
 
     def _hinge_moments(self) -> tuple[float, ...]:
         """Aerodynamic hinge moment on every fin (N m) at the current state and wind."""
@@ -296,14 +311,14 @@ class Simulation:
     def pending_times(self) -> list[float]:
         """Known future times of timed events (chute timers), for step alignment."""
         rec, out = self.record, []
-        for chute in self.recovery.chutes():
+        for chute in self._chutes:
             if chute.name in self._chute_t:
                 continue
             if chute.trigger == "apogee" and rec.t_apogee is not None:
                 out.append(rec.t_apogee + chute.delay)
             elif chute.trigger == "burnout" and rec.t_burnout is not None:
                 out.append(rec.t_burnout + chute.delay)
-        for chute in self.recovery.chutes():
+        for chute in self._chutes:
             fired = self._chute_t.get(chute.name)
             if fired is not None:
                 out.append(fired + chute.open_time)  # end of inflation: a kink in the drag
@@ -315,7 +330,7 @@ class Simulation:
 
     def _triggers(self) -> None:
         rec = self.record
-        for chute in self.recovery.chutes():
+        for chute in self._chutes:
             if chute.name in self._chute_t:
                 continue
             if chute.trigger == "apogee" and rec.t_apogee is not None:

@@ -110,6 +110,8 @@ class WindField:
         "_speeds",
         "_dirs",
         "_log_ref",
+        "_toward_n",
+        "_toward_e",
         "_xu",
         "_v1",
         "_v2",
@@ -130,6 +132,8 @@ class WindField:
         self._log_ref = (
             math.log(model.ref_height / model.roughness) if model.profile == "log" else 1.0
         )
+        r = math.radians(model.direction_deg)  # as _toward, for the profiles of one direction
+        self._toward_n, self._toward_e = -math.cos(r), -math.sin(r)
         # start in the stationary distribution: x_u ~ N(0,1); (x1, x2) ~ N(0, [[1,.5],[.5,.5]])
         n = self._normal
         self._xu = n()
@@ -153,17 +157,15 @@ class WindField:
         m = self.model
         p = m.profile
         if p == "constant":
-            s, d = m.speed, m.direction_deg
+            s = m.speed
         elif p == "log":
             s = (
                 m.speed * math.log(h_agl / m.roughness) / self._log_ref
                 if h_agl > m.roughness
                 else 0.0
             )
-            d = m.direction_deg
         elif p == "power":
             s = m.speed * (h_agl / m.ref_height) ** m.exponent if h_agl > 0.0 else 0.0
-            d = m.direction_deg
         else:
             hs = self._hs
             if h_agl <= hs[0]:
@@ -176,8 +178,9 @@ class WindField:
                 s = self._speeds[i] + f * (self._speeds[i + 1] - self._speeds[i])
                 dd = (self._dirs[i + 1] - self._dirs[i] + 180.0) % 360.0 - 180.0
                 d = self._dirs[i] + f * dd
-        wn, we = _toward(s, d)
-        return wn, we, 0.0
+            wn, we = _toward(s, d)
+            return wn, we, 0.0
+        return s * self._toward_n, s * self._toward_e, 0.0
 
     def velocity(
         self, h_agl: float, t: float, airspeed: float, dt: float
