@@ -59,10 +59,17 @@ class FlightRecord:
     t_landing: float | None = None
     landing_ne: tuple[float, float] = (0.0, 0.0)
     chute_fired: dict[str, float] = field(default_factory=dict)
+    chute_fired_by: dict[str, str] = field(default_factory=dict)  # see Simulation.fire_chute
 
 
 class Simulation:
-    """The flight of one rocket from the pad. Deterministic: same inputs, same states."""
+    """The flight of one rocket from the pad. Deterministic: same inputs, same states.
+
+    ``fallback_hold``: chutes the flight computer deploys (name -> hold in s). A held
+    chute's own trigger becomes a fallback: it fires ``hold`` s after the trigger would
+    have (apogee + delay, burnout + delay, or the altitude crossing), only if no command
+    has deployed it by then. The hold counts in flight time, so replays stay exact.
+    """
 
     def __init__(
         self,
@@ -70,6 +77,7 @@ class Simulation:
         recovery: Recovery = Recovery(),  # noqa: B008 (frozen, immutable default)
         servos: dict[int, ServoParams] | None = None,
         wind=None,
+        fallback_hold: dict[str, float] | None = None,
     ) -> None:
         self.model = model
         self.recovery = recovery
@@ -95,6 +103,8 @@ class Simulation:
         self.tvc = (0.0, 0.0)
         self.last: Sample | None = None
         self._chute_t: dict[str, float] = {}
+        self.fallback_hold = dict(fallback_hold or {})
+        self._trigger_met: dict[str, float] = {}  # altitude triggers: first time met
         self._wind = (0.0, 0.0, 0.0)
         self._burnout_t = model.motor.burnout_time
         self._burned = False
@@ -107,12 +117,18 @@ class Simulation:
         self.wind = wind
         self.model.mean_wind = wind.mean if wind is not None else None
 
-    def fire_chute(self, name: str, reason: str = "command") -> bool:
-        """Deploy a chute now (a flight-computer command or a timer). False if already out."""
+    def fire_chute(self, name: str, reason: str = "command", by: str = "flight computer") -> bool:
+        """Deploy a chute now. False if already out.
+
+        ``by`` is recorded in ``record.chute_fired_by``: "flight computer" (a command),
+        "fallback" (the own trigger of a chute the flight computer deploys, after its
+        hold) or "simulator" (the own trigger of a chute no flight computer deploys).
+        """
         if name in self._chute_t or self.phase in (RAIL, LANDED):
             return False
         self._chute_t[name] = self.t
         self.record.chute_fired[name] = self.t
+        self.record.chute_fired_by[name] = by
         self.events.append(Event(self.t, f"{name}_deploy", reason))
         if self.phase == FREE:
             self.phase = DESCENT
@@ -295,14 +311,13 @@ class Simulation:
 
     def pending_times(self) -> list[float]:
         """Known future times of timed events (chute timers), for step alignment."""
-        rec, out = self.record, []
+        out: list[float] = []
         for chute in self.recovery.chutes():
             if chute.name in self._chute_t:
                 continue
-            if chute.trigger == "apogee" and rec.t_apogee is not None:
-                out.append(rec.t_apogee + chute.delay)
-            elif chute.trigger == "burnout" and rec.t_burnout is not None:
-                out.append(rec.t_burnout + chute.delay)
+            due = self._trigger_time(chute)
+            if due is not None:
+                out.append(due + self.fallback_hold.get(chute.name, 0.0))
         for chute in self.recovery.chutes():
             fired = self._chute_t.get(chute.name)
             if fired is not None:
@@ -313,21 +328,42 @@ class Simulation:
         r = dcm(s[6], s[7], s[8], s[9])
         return r[6] * s[3] + r[7] * s[4] + r[8] * s[5]
 
+    def _trigger_time(self, chute) -> float | None:
+        """When a chute's own trigger is (or was) met, if known yet."""
+        rec = self.record
+        if chute.trigger == "apogee" and rec.t_apogee is not None:
+            return rec.t_apogee + chute.delay
+        if chute.trigger == "burnout" and rec.t_burnout is not None:
+            return rec.t_burnout + chute.delay
+        if chute.trigger == "altitude":
+            return self._trigger_met.get(chute.name)
+        return None
+
     def _triggers(self) -> None:
         rec = self.record
         for chute in self.recovery.chutes():
             if chute.name in self._chute_t:
                 continue
-            if chute.trigger == "apogee" and rec.t_apogee is not None:
-                due = self.t >= rec.t_apogee + chute.delay
-            elif chute.trigger == "burnout" and rec.t_burnout is not None:
-                due = self.t >= rec.t_burnout + chute.delay
-            elif chute.trigger == "altitude" and rec.t_apogee is not None:
-                due = self.altitude() <= chute.altitude
+            if (
+                chute.trigger == "altitude"
+                and rec.t_apogee is not None
+                and chute.name not in self._trigger_met
+                and self.altitude() <= chute.altitude
+            ):
+                self._trigger_met[chute.name] = self.t
+            due = self._trigger_time(chute)
+            hold = self.fallback_hold.get(chute.name)
+            if due is None or self.t < due + (hold or 0.0):
+                continue
+            if hold is None:
+                self.fire_chute(chute.name, chute.trigger, by="simulator")
             else:
-                due = False
-            if due:
-                self.fire_chute(chute.name, chute.trigger)
+                self.fire_chute(
+                    chute.name,
+                    f"fallback: {chute.trigger} trigger + {hold:g} s without a "
+                    "flight-computer command",
+                    by="fallback",
+                )
 
 
 def _hermite_extremum(t0, x0, v0, t1, x1, v1) -> tuple[float, float]:

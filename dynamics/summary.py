@@ -80,6 +80,8 @@ class FlightStats:
             "max_alpha_deg": self.max_alpha,
             "min_static_margin_cal": min_sm,
             "chutes_deployed_s": dict(rec.chute_fired),
+            "chutes_fired_by": dict(rec.chute_fired_by),
+            "t_end_s": sim.t,
             "events": [{"t_s": e.t, "event": e.name, "detail": e.detail} for e in sim.events],
             "validity_warnings": list(self.warnings),
             "outside_envelope": self.validity.summary(),

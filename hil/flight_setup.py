@@ -23,14 +23,30 @@ def build_model(rocket: RocketFile, options: PhysicsOptions = PhysicsOptions()) 
     )
 
 
-def build_simulation(rocket: RocketFile, seed: int | None = None, wind=None) -> Simulation:
-    """The simulation of a rocket file on its pad, in its (or the given) wind."""
+def fallback_holds(rocket: RocketFile) -> dict[str, float]:
+    """Chutes the flight computer deploys ([events.drogue]/[events.main]) and how long
+    their own trigger waits as a fallback (``fallback_delay_s``)."""
+    chutes = {c.name for c in rocket.recovery.chutes()}
+    return {e.name: e.fallback_delay_s for e in rocket.hil.events if e.name in chutes}
+
+
+def build_simulation(
+    rocket: RocketFile,
+    seed: int | None = None,
+    wind=None,
+    fallback_hold: dict[str, float] | None = None,
+) -> Simulation:
+    """The simulation of a rocket file on its pad, in its (or the given) wind.
+
+    ``fallback_hold``: see ``Simulation``; a flight-computer run passes
+    ``fallback_holds(rocket)``, an offline flight none (its chutes fire on their own).
+    """
     model = build_model(rocket)
     wind_model = wind if wind is not None else rocket.wind
     field = None
     if wind_model.speed > 0.0 or wind_model.turbulence_w20 > 0.0 or wind_model.table:
         field = WindField(wind_model, rocket.environment.seed if seed is None else seed)
-    return Simulation(model, rocket.recovery, rocket.servo_map(), field)
+    return Simulation(model, rocket.recovery, rocket.servo_map(), field, fallback_hold)
 
 
 def build_controller(rocket: RocketFile, law: str | None = None):

@@ -187,9 +187,12 @@ def load_snapshot(path: Path, config_dir: Path) -> RocketFile:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def new_simulation(rocket: RocketFile, seed: int) -> Simulation:
-    """The simulation exactly as a session builds it (wind wrapped for overlays)."""
-    sim = build_simulation(rocket, seed=seed)
+def new_simulation(
+    rocket: RocketFile, seed: int, fallback_hold: dict[str, float] | None = None
+) -> Simulation:
+    """The simulation exactly as a session builds it (wind wrapped for overlays);
+    ``fallback_hold`` as the run held its chute fallbacks (run.json)."""
+    sim = build_simulation(rocket, seed=seed, fallback_hold=fallback_hold)
     sim.set_wind(OverlaidWind(sim.wind))
     return sim
 
@@ -231,7 +234,8 @@ def replay(
             f"config mismatch: {rocket.path} has {n} fins, the run logged commands for "
             f"{rec.n_fins}; the recorded inputs cannot drive it"
         )
-    sim = new_simulation(rocket, int(rec.meta.get("seed", 1)))
+    holds = rec.meta.get("chute_fallback_delay_s") or {}
+    sim = new_simulation(rocket, int(rec.meta.get("seed", 1)), holds)
     stats = FlightStats(sim)
     chutes, overlays = _inputs_by_tick(rec)
     c = rec.col

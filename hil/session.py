@@ -23,7 +23,7 @@ from dynamics.summary import FlightStats
 from hil.actuator_map import ActuatorMap, EventWatch
 from hil.config import RocketFile
 from hil.errors import UserError
-from hil.flight_setup import build_simulation
+from hil.flight_setup import build_simulation, fallback_holds
 from hil.pacing import Pacer, QuietGc, set_timer_slack
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
@@ -124,6 +124,8 @@ def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] 
         "launch_on": options.launch_on,
         "duration_s": options.duration_s,
         "rocket_file": Path(rocket.path).name,
+        # replays hold the chute fallbacks as the run did (absent in older runs: none)
+        "chute_fallback_delay_s": fallback_holds(rocket),
     }
     return RunLog(options.log_dir, rocket.airframe.name, state_columns(n_fins), meta, configs)
 
@@ -172,7 +174,9 @@ class Session:
         self.launch_kind, self.launch_t = parse_launch(options.launch_on)
         self.dt_us = round(1e6 / options.rate_hz)
         self.dt = self.dt_us / 1e6
-        self.sim: Simulation = build_simulation(rocket, seed=options.seed)
+        self.sim: Simulation = build_simulation(
+            rocket, seed=options.seed, fallback_hold=fallback_holds(rocket)
+        )
         x_cg0 = self.sim.model.mass.state(0.0)[1]
         self.map = ActuatorMap(rocket.hil, rocket.airframe, x_cg0)
         self.events = EventWatch(rocket.hil.events)

@@ -109,7 +109,10 @@ def fly_tlog(
         raise UserError(f"--launch-at {launch_at:g}: outside the log (0..{log.times[-1]:g} s)")
     dt_us = round(1e6 / rate_hz)
     dt = dt_us / 1e6
-    sim = new_simulation(rocket, rocket.environment.seed if seed is None else seed)
+    from hil.flight_setup import fallback_holds
+
+    seed = rocket.environment.seed if seed is None else seed
+    sim = new_simulation(rocket, seed, fallback_holds(rocket))  # the FC fired, as in a run
     x_cg0 = sim.model.mass.state(0.0)[1]
     amap = ActuatorMap(rocket.hil, rocket.airframe, x_cg0)
     watch = EventWatch(rocket.hil.events)

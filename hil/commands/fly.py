@@ -111,9 +111,11 @@ def format_summary(s: dict) -> str:
         f"  max accel      {f('max_accel_mps2', '.1f', ' m/s^2')}",
         f"  max alpha      {f('max_alpha_deg', '.2f', ' deg')}",
         f"  min margin     {f('min_static_margin_cal', '.2f', ' cal')}",
-        f"  landing        {f('t_landing_s', '.1f', ' s')}, {f('landing_north_m', '.1f', ' m')} N "
-        f"{f('landing_east_m', '.1f', ' m')} E",
+        f"  landing        {_landing(s)}",
     ]
+    by = s.get("chutes_fired_by") or {}
+    for name, t in (s.get("chutes_deployed_s") or {}).items():
+        lines.append(f"  {name:14s} {t:.2f} s, {_fired_by(by.get(name))}")
     for e in s.get("events", []):
         lines.append(f"    {e['t_s']:9.3f} s  {e['event']} {e['detail']}")
     for w in s.get("validity_warnings", []):
@@ -125,3 +127,26 @@ def format_summary(s: dict) -> str:
             f"({', '.join(s['outside_envelope']['by_condition_s'])})"
         )
     return "\n".join(lines)
+
+
+def _landing(s: dict) -> str:
+    if s.get("t_landing_s") is not None and s.get("landing_north_m") is not None:
+        return (
+            f"{s['t_landing_s']:.1f} s, {s['landing_north_m']:.1f} m N "
+            f"{s['landing_east_m']:.1f} m E of the pad"
+        )
+    if "t_launch_s" in s and s["t_launch_s"] is None:
+        return "not launched"
+    what = "run" if "ended" in s else "flight"
+    end = s.get("t_end_s")
+    if end is None:
+        return "did not land"
+    return f"did not land (the {what} ended at {end:.1f} s flight time)"
+
+
+def _fired_by(by: str | None) -> str:
+    return {
+        "flight computer": "deployed by the flight computer",
+        "fallback": "deployed by the simulator's fallback (no flight-computer command in time)",
+        "simulator": "deployed by its own trigger",
+    }.get(by or "", "deployed")

@@ -120,7 +120,10 @@ def _exact(args, rec) -> int:
         f"  rows        {res.rows_recorded} recorded, {res.rows_replayed} flown and compared "
         f"(inputs: {res.inputs}){cut}"
     )
-    print(f"  inputs      {res.chute_fires} chute fires, {res.wind_overlays} wind overlays")
+    print(
+        f"  inputs      {_count(res.chute_fires, 'chute command')} from the flight "
+        f"computer, {_count(res.wind_overlays, 'wind overlay')}"
+    )
     if res.identical:
         print("  identical   yes: every recorded state matches to the bit")
     else:
@@ -244,6 +247,11 @@ def _compare(args, a, b, closed_loop: bool | None = None) -> int:
     if args.plot:
         print(f"plot: {args.plot}")
     return 0
+
+
+def _count(n: int, noun: str) -> str:
+    """'no chute command', '1 chute command', '2 chute commands'."""
+    return f"no {noun}s" if n == 0 else f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _figures(s: dict) -> dict:

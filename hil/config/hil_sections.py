@@ -45,6 +45,8 @@ class FcEventMap:
     threshold: float = 0.5
     command: str = ""  # "parachute" (MAV_CMD_DO_PARACHUTE) | "servo:N" (DO_SET_SERVO N)
     pwm_threshold: float = 1700.0
+    # a chute's own trigger waits this much longer, so it fires only if the FC has not
+    fallback_delay_s: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -159,6 +161,7 @@ def _event(name: str, t: Table) -> FcEventMap:
         threshold=t.get("threshold", float, 0.5, lo=-1.0, hi=1.0),
         command=command,
         pwm_threshold=t.get("pwm_threshold", float, 1700.0, lo=800.0, hi=2200.0),
+        fallback_delay_s=t.get("fallback_delay_s", float, 5.0, nonneg=True, unit="s"),
     )
     if ev.channel < 0 and not ev.command:
         raise t.error(
