@@ -77,9 +77,13 @@ class CanServos:
                 self._host_mocks(servo, mock_seed)
         except Exception:
             self.bus.shutdown()
+            if self.mock_bus is not None:
+                self.mock_bus.shutdown()
             raise
         self._events_seen = 0
         self.last = [0.0] * self.n_fins
+        self._readings: tuple = ()
+        self._closed = False
 
     def now(self) -> float:
         """The run's time (s): the last tick's time plus the wall time since that tick.
@@ -126,6 +130,7 @@ class CanServos:
             readings = self.link.poll(t)
         except ServoFaultAbort as exc:
             raise ServoAbort(f'servo fault with can.on_fault = "abort": {exc}') from None
+        self._readings = readings
         out = list(self.last)
         for i, model in self.models.items():  # fins without a CAN servo: the model
             out[i] = model.step(commands[i], dt) if dt > 0.0 else model.position
@@ -150,8 +155,22 @@ class CanServos:
         self._events_seen = len(self.link.events)
         return new
 
+    def health(self) -> tuple[float, dict[int, frozenset[str]]]:
+        """At the last poll: (the oldest servo feedback age in s, inf before any Status;
+        {fin index: active faults} of the servos in fault)."""
+        rs = self._readings
+        if not rs:
+            return math.inf, {}
+        faults = {slot: r.faults for slot, r in zip(self.slots, rs, strict=True) if r.faults}
+        return max(r.age_s for r in rs), faults
+
     def status_line(self, t: float) -> str:
-        return self.link.status_line(t)
+        """A short text of the servos' health for a live display."""
+        age, faults = self.health()
+        if math.isinf(age):
+            return "CAN no feedback yet"
+        kinds = sorted({k for ks in faults.values() for k in ks})
+        return f"CAN fault: {', '.join(kinds)}" if kinds else "CAN ok"
 
     def summary(self) -> dict:
         link = self.link
@@ -171,15 +190,21 @@ class CanServos:
         }
 
     def close(self) -> None:
-        """Neutral on the bus (every exit path), flush the capture, release the bus."""
+        """Neutral on the bus (every exit path), flush the capture, release the buses.
+        Idempotent; the buses are shut down whatever fails before."""
+        if self._closed:
+            return
+        self._closed = True
         try:
             t_end = self.now()
             self.link.close()
             if self.mock is not None and self._t_prev is not None:
                 self.mock.step(t_end + 0.01)
         finally:
-            if self.capture is not None:
-                self.capture.close()
-            self.bus.shutdown()
-            if self.mock_bus is not None:
-                self.mock_bus.shutdown()
+            try:
+                if self.capture is not None:
+                    self.capture.close()
+            finally:
+                self.bus.shutdown()
+                if self.mock_bus is not None:
+                    self.mock_bus.shutdown()

@@ -238,6 +238,8 @@ class MissionRunner:
                 thread.join(5.0)
             if mock is not None:
                 mock.close()
+            if servos is not None:
+                servos.close()  # the session closed them, unless it never started
         if any(ev["do"] == "end" for ev in self.fired) and summary["ended"] == "terminated":
             summary["ended"] = "completed (mission end event)"
         summary["mission"] = m.name

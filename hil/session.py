@@ -27,6 +27,7 @@ from hil.flight_setup import build_simulation, fallback_holds
 from hil.pacing import Pacer, QuietGc, set_timer_slack
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
+from hil.status_line import StatusFields, format_status
 
 CLOCKS = ("realtime", "lockstep", "fast")
 TIME_FLOOR_FILE = ".time_usec_floor"
@@ -220,6 +221,7 @@ class Session:
         self._flush_every = max(1, round(0.5 / self.dt))
         self._fresh = 0  # fields_updated bits of samples that arrived since the last send
         self._last_status = 0.0
+        self._status_prev = (0.0, 0)  # (t, FC messages) at the last status line
         self.wall0 = time.perf_counter()
         self._sim_events_logged = 0
         self._texts_seen = 0
@@ -620,19 +622,49 @@ class Session:
         self._last_status = now
         sim = self.sim
         wall = now - self.wall0
-        rtf = self.t() / wall if wall > 0 else 0.0
+        t = self.t()
+        n_in = self.messages["hil_actuator_controls"]
+        t0, n0 = self._status_prev
+        self._status_prev = (t, n_in)
         d = sim.model.diag
-        defl = " ".join(f"{math.degrees(x):+.1f}" for x in sim.deflections[:8])
-        phase = sim.phase if self.launched else "pad"
-        line = (
-            f"t {self.t():7.2f} s  x{rtf:5.2f}  {phase:7s} alt {sim.altitude():8.1f} m  "
-            f"V {d.airspeed:6.1f} m/s  M {d.mach:4.2f}  a {math.degrees(d.alpha):+5.1f} deg  "
-            f"fins [{defl}]  FC in {self.messages['hil_actuator_controls']} "
-            f"out {self.messages['hil_sensor']}  overruns {self.pacer.overruns}"
+        fields = StatusFields(
+            t=t,
+            real_time_factor=t / wall if wall > 0 else None,
+            phase=sim.phase if self.launched else "pad",
+            altitude_m=sim.altitude(),
+            airspeed_mps=d.airspeed,
+            mach=d.mach,
+            alpha_deg=math.degrees(d.alpha) if sim.phase == FREE else None,
+            fc_rate=(n_in - n0) / (t - t0) if t > t0 else 0.0,
+            overruns=self.pacer.overruns if self.opt.clock == "realtime" else 0,
         )
+        faults: dict[int, frozenset[str]] = {}
         if self.servos is not None:
-            line += "  " + self.servos.status_line(self.t())
-        print(line, file=self.out, flush=True)
+            fields.can = True
+            fields.can_age_s, faults = self.servos.health()
+            fields.can_faults = sorted({k for ks in faults.values() for k in ks})
+        start = 0
+        shown = self._status_sets()
+        for fin_set in self.rocket.airframe.fins:
+            idx = range(start, start + fin_set.count)
+            start += fin_set.count
+            if fin_set.name in shown:
+                fields.fins.append(
+                    (
+                        fin_set.name,
+                        tuple(math.degrees(sim.deflections[i]) for i in idx),
+                        tuple(i in faults for i in idx),
+                    )
+                )
+        print(format_status(fields), file=self.out, flush=True)
+
+    def _status_sets(self) -> set[str]:
+        """The fin sets the status line shows: those the flight computer or CAN servos
+        drive, else every movable one."""
+        driven = {s.fins for s in self.rocket.hil.surfaces}
+        if self.servos is not None:
+            driven |= {s.fins for s in self.servos.config.servos}
+        return driven or {f.name for f in self.rocket.airframe.fins if f.movable}
 
     # -- the time base --------------------------------------------------------------------
     def _floor_tick(self) -> None:

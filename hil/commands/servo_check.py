@@ -100,26 +100,27 @@ def run(args: argparse.Namespace) -> int:
     cfg, params = check_config(args)
     servos = cfg.servos
     bus = open_config_bus(cfg)
-    mock = mock_bus = None
+    mock = mock_bus = capture = link = None
     sim_t = [0.0]
-    if args.with_mock:
-        from links.mocks.mock_servos import MockServoNodes
+    verdicts: list[list[str]] = [[] for _ in servos]
+    answered = [False] * len(servos)
+    try:  # from here on every exit shuts the buses down
+        if args.with_mock:
+            from links.mocks.mock_servos import MockServoNodes
 
-        mock_bus = open_bus_url(cfg.url)
-        mock = MockServoNodes(
-            mock_bus,
-            [(s.node_id, s.actuator_id, params) for s in servos],
-            unitless_full_scale_deg=max(s.max_deflection_deg for s in servos),
-        )
-        clock = lambda: sim_t[0]  # noqa: E731
-    else:
-        t0 = time.monotonic()
-        clock = lambda: time.monotonic() - t0  # noqa: E731
-    capture = BusCapture(args.capture, clock) if args.capture else None
-    link = CanServoLink(cfg, bus, clock, capture)
-    n = len(servos)
-    failures = 0
-    try:
+            mock_bus = open_bus_url(cfg.url)
+            mock = MockServoNodes(
+                mock_bus,
+                [(s.node_id, s.actuator_id, params) for s in servos],
+                unitless_full_scale_deg=max(s.max_deflection_deg for s in servos),
+            )
+            clock = lambda: sim_t[0]  # noqa: E731
+        else:
+            t0 = time.monotonic()
+            clock = lambda: time.monotonic() - t0  # noqa: E731
+        capture = BusCapture(args.capture, clock) if args.capture else None
+        link = CanServoLink(cfg, bus, clock, capture)
+        n = len(servos)
         print(f"{'fin':10} {'node:act':>8} {'commanded':>10} {'measured':>10}  result")
         for i, s in enumerate(servos):
             for a in angles:
@@ -133,34 +134,103 @@ def run(args: argparse.Namespace) -> int:
                     if mock is not None:
                         mock.step(t)
                     readings = link.poll(t)
+                    answered[i] = answered[i] or math.isfinite(readings[i].age_s)
                     if mock is not None:
                         sim_t[0] += _STEP_S
                     else:
                         time.sleep(_STEP_S)
                 r = readings[i]
-                meas = math.degrees(r.deflection) if r.source == "measured" else math.nan
-                if math.isnan(meas):
-                    verdict = "NO FEEDBACK"
-                elif abs(meas - a) <= args.tolerance:
-                    verdict = "ok"
-                elif a != 0.0 and abs(meas + a) <= args.tolerance:
-                    verdict = "REVERSED (check sign)"
-                else:
-                    verdict = "MISMATCH"
-                failures += verdict != "ok"
+                # a measurement only once a Status has come (before, the link reads 0)
+                fresh = r.source == "measured" and math.isfinite(r.age_s)
+                meas = math.degrees(r.deflection) if fresh else math.nan
+                verdict = _verdict(a, meas, args.tolerance)
+                verdicts[i].append(verdict)
+                shown = f"{meas:>+9.2f}d" if math.isfinite(meas) else f"{'--':>10}"
                 print(
-                    f"{s.name:10} {s.node_id:>4}:{s.actuator_id:<3} {a:>+9.2f}d {meas:>+9.2f}d  "
-                    f"{verdict}",
+                    f"{s.name:10} {s.node_id:>4}:{s.actuator_id:<3} {a:>+9.2f}d {shown}  {verdict}",
                     flush=True,
                 )
         for e in link.events:
-            print(f"  health: {e}")
+            if e.kind != "policy":  # what a run would fly on: nothing flies here
+                print(f"  health: {e}")
     finally:
-        link.close()
+        if link is not None:
+            link.close()
         if capture is not None:
             capture.close()
         bus.shutdown()
         if mock_bus is not None:
             mock_bus.shutdown()
-    print("servo-check: all servos follow" if not failures else f"servo-check: {failures} failed")
-    return 0 if not failures else 1
+    print(outcome(cfg, verdicts, answered, link.frames_received))
+    return 0 if all(v == "ok" for vs in verdicts for v in vs) else 1
+
+
+def _verdict(commanded: float, measured: float, tolerance: float) -> str:
+    if math.isnan(measured):
+        return "NO FEEDBACK"
+    if abs(measured - commanded) <= tolerance:
+        return "ok"
+    if commanded != 0.0 and abs(measured + commanded) <= tolerance:
+        return "REVERSED (check sign)"
+    return "MISMATCH"
+
+
+def outcome(
+    cfg: CanConfig, verdicts: list[list[str]], answered: list[bool], frames_received: int
+) -> str:
+    """The closing lines: every servo follows, which servos failed and how, or, when none
+    answered, which node IDs were expected and what to check."""
+    servos = cfg.servos
+    if not any(answered):
+        nodes = ", ".join(f"{s.node_id} ({s.name}, actuator {s.actuator_id})" for s in servos)
+        heard = (
+            f"{frames_received} frames were received, none an actuator Status from these "
+            "servos: check their node and actuator IDs"
+            if frames_received
+            else "nothing at all was received on the bus"
+        )
+        return "\n".join(
+            [
+                f"servo-check: no servo answered on {cfg.url}; expected actuator Status "
+                f"from node {nodes}",
+                f"  {heard}",
+                "  check:",
+                *(f"  - {h}" for h in _hints(cfg)),
+            ]
+        )
+    failed = [
+        (s, vs, ok)
+        for s, vs, ok in zip(servos, verdicts, answered, strict=True)
+        if any(v != "ok" for v in vs)
+    ]
+    if not failed:
+        return f"servo-check: all servos follow ({len(servos)} of {len(servos)})"
+    parts = []
+    for s, vs, ok in failed:
+        why = "no feedback at all" if not ok else ", ".join(sorted({v for v in vs if v != "ok"}))
+        parts.append(f"{s.name} (node {s.node_id}): {why}")
+    steps = sum(v != "ok" for vs in verdicts for v in vs)
+    total = sum(len(vs) for vs in verdicts)
+    return (
+        f"servo-check: {len(failed)} of {len(servos)} servos failed "
+        f"({steps} of {total} steps): " + "; ".join(parts)
+    )
+
+
+def _hints(cfg: CanConfig) -> list[str]:
+    if cfg.interface == "virtual":
+        return [
+            "nothing answers on a virtual bus by itself: add --with-mock (loopback servos "
+            "in this process)",
+            "virtual buses do not cross processes: for `rocket-hil mock-servos` in another "
+            "process use a udp_multicast bus for both",
+        ]
+    hints = [
+        "the servos are powered and wired to this bus (CAN_H/CAN_L, 120 ohm termination "
+        "at both ends)",
+        f"their bitrate matches the bus ({cfg.bitrate} bit/s configured)",
+        "their node IDs and actuator IDs match [[can.servos]] (or --servo)",
+    ]
+    if cfg.interface == "socketcan":
+        hints.append(f"`ip -details link show {cfg.channel}` shows it UP and ERROR-ACTIVE")
+    return hints

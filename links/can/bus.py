@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
+import logging
 import re
 import subprocess
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import can
@@ -48,6 +51,37 @@ def socketcan_bitrate(channel: str, sysfs: Path = Path("/sys/class/net")) -> int
     return int(m.group(1)) if m else None
 
 
+class DropMessages(logging.Filter):
+    """Drops a library logger's records whose message holds one of ``fragments``."""
+
+    def __init__(self, *fragments: str) -> None:
+        super().__init__()
+        self.fragments = fragments
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        return not any(f in text for f in self.fragments)
+
+
+# python-can's PCAN module warns at import that an optional package it never needs here is
+# missing; it says nothing about the bus the user asked for
+logging.getLogger("can.pcan").addFilter(DropMessages("uptime library not available"))
+
+
+@contextlib.contextmanager
+def _half_built_bus_quiet() -> Iterator[None]:
+    """A bus whose constructor failed half-way is collected unshut, and python-can warns
+    "... was not properly shut down" about an object we never had; keep that warning out
+    of the way while it goes (a bus we did open and forget still warns)."""
+    drop = DropMessages("was not properly shut down")
+    logger = logging.getLogger("can.bus")
+    logger.addFilter(drop)
+    try:
+        yield
+    finally:
+        logger.removeFilter(drop)
+
+
 def _stderr(text: str) -> None:
     print(f"warning: {text}", file=sys.stderr)
 
@@ -67,10 +101,15 @@ def open_bus(
     kwargs = dict(options)
     if bitrate and interface not in ("socketcan", "virtual"):
         kwargs["bitrate"] = bitrate
-    try:
-        bus = can.Bus(interface=interface, channel=channel, **kwargs)
-    except (can.CanError, OSError, ImportError, ValueError, TypeError) as exc:
-        detail = str(exc) or type(exc).__name__
+    detail = None
+    with _half_built_bus_quiet():
+        try:
+            bus = can.Bus(interface=interface, channel=channel, **kwargs)
+        except (can.CanError, OSError, ImportError, ValueError, TypeError) as exc:
+            detail = str(exc) or type(exc).__name__
+        if detail is not None:
+            gc.collect()  # the half-built bus goes now, while its warning is dropped
+    if detail is not None:
         hint = ""
         if interface == "socketcan":
             hint = (
@@ -81,7 +120,7 @@ def open_bus(
         raise UserError(
             f"cannot open CAN interface {interface!r} channel {channel!r}: {detail}{hint};"
             " for a loopback bench without hardware use --can virtual:NAME"
-        ) from exc
+        )
     if interface == "socketcan" and bitrate:
         actual = socketcan_bitrate(channel)
         if actual is not None and actual != bitrate:
