@@ -16,7 +16,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dynamics.flight import LANDED
+from dynamics.flight import FREE, LANDED
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
 from dynamics.wind_overlay import OverlaidWind, Overlay
@@ -54,8 +54,10 @@ class Trace:
     t: list[float] = field(default_factory=list)
     alt: list[float] = field(default_factory=list)
     mach: list[float] = field(default_factory=list)
-    alpha_deg: list[float] = field(default_factory=list)
+    alpha_deg: list[float] = field(default_factory=list)  # total angle of attack
     defl_deg: list[tuple[float, ...]] = field(default_factory=list)
+    free: list[bool] = field(default_factory=list)  # in free flight (not rail, not chute)
+    events: list[tuple[float, str]] = field(default_factory=list)  # (flight time, name)
 
 
 @dataclass
@@ -282,6 +284,7 @@ def replay(
         frozenset({True}): "measured servo positions",
     }.get(frozenset(kinds), "commands and measured servo positions")
     res.summary = stats.result()
+    res.trace.events = [(e.t, e.name) for e in sim.events]
     return res
 
 
@@ -296,8 +299,10 @@ def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> 
     tr.alt.append(-s[2])
     d = sim.model.diag if last is None else last
     tr.mach.append(d.mach)
-    tr.alpha_deg.append(math.degrees(d.alpha))
+    ca = math.cos(d.alpha) * math.cos(d.beta)
+    tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))
     tr.defl_deg.append(tuple(math.degrees(x) for x in sim.deflections))
+    tr.free.append(sim.phase == FREE)
 
 
 def _compare(res: ReplayResult, s: list[float], row: list[float], i: int, tick: int) -> None:

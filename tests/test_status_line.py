@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import math
 
 from hil.commands.run import open_can_servos
 from hil.config import load_rocket
@@ -70,7 +71,9 @@ def test_a_run_with_can_servos_prints_lines_within_120_columns(tmp_path):
     servos = open_can_servos(rocket, args, log, opts.seed)
     link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
     fc = MockFcConfig(
-        fins=[FinChannel(k, k * 90.0, 1) for k in range(4)], placement="canard", arm_after_s=0.0
+        fins=[FinChannel(k, math.radians(90.0 * k)) for k in range(4)],
+        placement="canard",
+        arm_after_s=0.0,
     )
     peer = MockPeer(link.conn.local_port, fc)
     try:

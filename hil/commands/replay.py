@@ -170,15 +170,10 @@ def _against(args, rec) -> int:
         "difference": diff,
     }
     if args.plot:
-        from hil.replay_plots import plot_two, run_trace
+        from hil.replay_plots import open_loop_labels, plot_two, run_trace
 
-        plot_two(
-            run_trace(rec),
-            res.trace,
-            ("recorded", Path(args.against).name),
-            args.plot,
-            f"{rocket2.airframe.name}: recorded commands, open loop",
-        )
+        la, lb, title = open_loop_labels(rec, rocket2, Path(args.against).name)
+        plot_two(run_trace(rec), res.trace, (la, lb), args.plot, title)
         out["plot"] = args.plot
     if args.json:
         _dump(out)
@@ -229,9 +224,10 @@ def _compare(args, a, b, closed_loop: bool | None = None) -> int:
     if closed_loop is not None:
         out["closed_loop"] = closed_loop
     if args.plot:
-        from hil.replay_plots import plot_two, run_trace
+        from hil.replay_plots import compare_labels, plot_two, run_trace
 
-        plot_two(run_trace(a), run_trace(b), (a.dir.name, b.dir.name), args.plot, "two runs")
+        la, lb, title = compare_labels(a, b, closed_loop=bool(closed_loop))
+        plot_two(run_trace(a), run_trace(b), (la, lb), args.plot, title)
         out["plot"] = args.plot
     if args.json:
         _dump(out)
