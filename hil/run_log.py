@@ -55,7 +55,10 @@ class RunLog:
             **meta,
         }
         _write_json(self.dir / "run.json", info)
-        _write_json(self.dir / "state.json", {"columns": columns, "dtype": "<f8"})
+        _write_json(
+            self.dir / "state.json",
+            {"columns": columns, "dtype": "<f8", "units": column_units(columns)},
+        )
         self._state = open(self.dir / "state.f64", "wb")  # noqa: SIM115 (held open)
         self._events = open(self.dir / "events.jsonl", "w")  # noqa: SIM115
         self._last_flush = clock()
@@ -88,6 +91,56 @@ class RunLog:
         self._state.close()
         self._events.close()
         _write_json(self.dir / "summary.json", summary)
+
+
+# the unit (or meaning, for codes and flags) of each state-log column
+_UNITS = {
+    "tick": "count (physics ticks since the session started)",
+    "t_s": "s (session time since the first tick)",
+    "t_flight_s": "s (flight time since launch)",
+    "phase": "code: -1 pad, 0 rail, 1 free flight, 2 descent under a chute, 3 landed",
+    "n": "m (north of the pad, NED)",
+    "e": "m (east of the pad, NED)",
+    "d": "m (down from the pad, NED; altitude above the pad is -d)",
+    "u": "m/s (body-frame velocity, x forward)",
+    "v": "m/s (body-frame velocity, y right)",
+    "w": "m/s (body-frame velocity, z down)",
+    "q0": "1 (attitude quaternion body to NED, scalar first)",
+    "q1": "1 (attitude quaternion)",
+    "q2": "1 (attitude quaternion)",
+    "q3": "1 (attitude quaternion)",
+    "p": "rad/s (body roll rate)",
+    "q": "rad/s (body pitch rate)",
+    "r": "rad/s (body yaw rate)",
+    "tvc_pitch": "rad (thrust-vector deflection)",
+    "tvc_yaw": "rad (thrust-vector deflection)",
+    "mach": "1 (Mach number)",
+    "alpha": "rad (angle of attack)",
+    "beta": "rad (sideslip angle)",
+    "airspeed": "m/s (true airspeed)",
+    "mass": "kg",
+    "x_cg": "m (CG station from the nose tip)",
+    "thrust": "N",
+    "fx": "N (non-gravitational force on the body: aerodynamic and thrust, body x)",
+    "fy": "N (non-gravitational force, body y)",
+    "fz": "N (non-gravitational force, body z)",
+    "launched": "flag: 1 after the launch trigger",
+    "measured": "flag: 1 when defl_* are servo-measured positions (CAN), 0 the servo model",
+    "mono_s": "s (the machine's monotonic clock: the time base of the tlog and CAN log)",
+}
+
+
+def column_units(columns: list[str]) -> dict[str, str]:
+    """The unit of every state-log column (fin columns by their prefix)."""
+    out = {}
+    for c in columns:
+        if c.startswith("cmd_"):
+            out[c] = "rad (fin deflection commanded, fins in rocket-file order)"
+        elif c.startswith("defl_"):
+            out[c] = "rad (fin deflection flown: measured or the servo model)"
+        else:
+            out[c] = _UNITS.get(c, "")
+    return out
 
 
 def _write_json(path: Path, data: dict) -> None:
