@@ -16,7 +16,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dynamics.flight import LANDED
+from dynamics.flight import FREE, LANDED
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
 from dynamics.wind_overlay import OverlaidWind, Overlay
@@ -54,8 +54,10 @@ class Trace:
     t: list[float] = field(default_factory=list)
     alt: list[float] = field(default_factory=list)
     mach: list[float] = field(default_factory=list)
-    alpha_deg: list[float] = field(default_factory=list)
+    alpha_deg: list[float] = field(default_factory=list)  # total angle of attack
     defl_deg: list[tuple[float, ...]] = field(default_factory=list)
+    free: list[bool] = field(default_factory=list)  # in free flight (not rail, not chute)
+    events: list[tuple[float, str]] = field(default_factory=list)  # (flight time, name)
 
 
 @dataclass
@@ -243,9 +245,12 @@ def load_snapshot(path: Path, config_dir: Path) -> RocketFile:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def new_simulation(rocket: RocketFile, seed: int) -> Simulation:
-    """The simulation exactly as a session builds it (wind wrapped for overlays)."""
-    sim = build_simulation(rocket, seed=seed)
+def new_simulation(
+    rocket: RocketFile, seed: int, fallback_hold: dict[str, float] | None = None
+) -> Simulation:
+    """The simulation exactly as a session builds it (wind wrapped for overlays);
+    ``fallback_hold`` as the run held its chute fallbacks (run.json)."""
+    sim = build_simulation(rocket, seed=seed, fallback_hold=fallback_hold)
     sim.set_wind(OverlaidWind(sim.wind))
     return sim
 
@@ -293,7 +298,8 @@ def replay(
             f"config mismatch: {rocket.path} has {n} fins, the run logged commands for "
             f"{rec.n_fins}; the recorded inputs cannot drive it"
         )
-    sim = new_simulation(rocket, int(rec.meta.get("seed", 1)))
+    holds = rec.meta.get("chute_fallback_delay_s") or {}
+    sim = new_simulation(rocket, int(rec.meta.get("seed", 1)), holds)
     stats = FlightStats(sim)
     chutes, overlays = _inputs_by_tick(rec)
     c = rec.col
@@ -340,6 +346,7 @@ def replay(
         frozenset({True}): "measured servo positions",
     }.get(frozenset(kinds), "commands and measured servo positions")
     res.summary = stats.result()
+    res.trace.events = [(e.t, e.name) for e in sim.events]
     return res
 
 
@@ -354,8 +361,10 @@ def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> 
     tr.alt.append(-s[2])
     d = sim.model.diag if last is None else last
     tr.mach.append(d.mach)
-    tr.alpha_deg.append(math.degrees(d.alpha))
+    ca = math.cos(d.alpha) * math.cos(d.beta)
+    tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))
     tr.defl_deg.append(tuple(math.degrees(x) for x in sim.deflections))
+    tr.free.append(sim.phase == FREE)
 
 
 def _compare(res: ReplayResult, s: list[float], row: list[float], i: int, tick: int) -> None:

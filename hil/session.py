@@ -24,7 +24,7 @@ from dynamics.summary import FlightStats
 from hil.actuator_map import ActuatorMap, EventWatch
 from hil.config import RocketFile
 from hil.errors import UserError
-from hil.flight_setup import build_simulation
+from hil.flight_setup import build_simulation, fallback_holds
 from hil.pacing import (
     Pacer,
     QuietGc,
@@ -35,6 +35,7 @@ from hil.pacing import (
 )
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
+from hil.status_line import StatusFields, format_status
 from links.mavlink.inbound import InboundCheck
 
 if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not by replay
@@ -167,6 +168,8 @@ def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] 
         "launch_on": options.launch_on,
         "duration_s": options.duration_s,
         "rocket_file": Path(rocket.path).name,
+        # replays hold the chute fallbacks as the run did (absent in older runs: none)
+        "chute_fallback_delay_s": fallback_holds(rocket),
     }
     return RunLog(options.log_dir, rocket.airframe.name, state_columns(n_fins), meta, configs)
 
@@ -244,7 +247,9 @@ class Session:
         self.launch_kind, self.launch_t = parse_launch(options.launch_on)
         self.dt_us = round(1e6 / options.rate_hz)
         self.dt = self.dt_us / 1e6
-        self.sim: Simulation = build_simulation(rocket, seed=options.seed)
+        self.sim: Simulation = build_simulation(
+            rocket, seed=options.seed, fallback_hold=fallback_holds(rocket)
+        )
         x_cg0 = self.sim.model.mass.state(0.0)[1]
         self.map = ActuatorMap(rocket.hil, rocket.airframe, x_cg0)
         self.events = EventWatch(rocket.hil.events)
@@ -288,6 +293,7 @@ class Session:
         self._flush_every = max(1, round(0.5 / self.dt))
         self._fresh = 0  # fields_updated bits of samples that arrived since the last send
         self._last_status = 0.0
+        self._status_prev = (0.0, 0)  # (t, FC messages) at the last status line
         self.wall0 = time.perf_counter()
         self._sim_events_logged = 0
         fc.set_event_handler(self._link_event)
@@ -627,22 +633,52 @@ class Session:
         self._last_status = now
         sim = self.sim
         wall = now - self.wall0
-        rtf = self.t() / wall if wall > 0 else 0.0
+        t = self.t()
+        n_in = self.messages["hil_actuator_controls"]
+        t0, n0 = self._status_prev
+        self._status_prev = (t, n_in)
         d = sim.model.diag
-        defl = " ".join(f"{math.degrees(x):+.1f}" for x in sim.deflections[:8])
-        phase = sim.phase if self.launched else "pad"
-        line = (
-            f"t {self.t():7.2f} s  x{rtf:5.2f}  {phase:7s} alt {sim.altitude():8.1f} m  "
-            f"V {d.airspeed:6.1f} m/s  M {d.mach:4.2f}  a {math.degrees(d.alpha):+5.1f} deg  "
-            f"fins [{defl}]  FC in {self.messages['hil_actuator_controls']} "
-            f"out {self.messages['hil_sensor']}  overruns {self.pacer.overruns}"
+        fields = StatusFields(
+            t=t,
+            real_time_factor=t / wall if wall > 0 else None,
+            phase=sim.phase if self.launched else "pad",
+            altitude_m=sim.altitude(),
+            airspeed_mps=d.airspeed,
+            mach=d.mach,
+            alpha_deg=math.degrees(d.alpha) if sim.phase == FREE else None,
+            fc_rate=(n_in - n0) / (t - t0) if t > t0 else 0.0,
+            overruns=self.pacer.overruns if self.opt.clock == "realtime" else 0,
         )
-        refused = self.map.stats.nan + self.map.stats.inf + sum(self.inbound.rejected.values())
-        if refused:
-            line += f"  FC refused {refused}"
+        fields.fc_refused = (
+            self.map.stats.nan + self.map.stats.inf + sum(self.inbound.rejected.values())
+        )
+        faults: dict[int, frozenset[str]] = {}
         if self.servos is not None:
-            line += "  " + self.servos.status_line(self.t())
-        print(line, file=self.out, flush=True)
+            fields.can = True
+            fields.can_age_s, faults = self.servos.health()
+            fields.can_faults = sorted({k for ks in faults.values() for k in ks})
+        start = 0
+        shown = self._status_sets()
+        for fin_set in self.rocket.airframe.fins:
+            idx = range(start, start + fin_set.count)
+            start += fin_set.count
+            if fin_set.name in shown:
+                fields.fins.append(
+                    (
+                        fin_set.name,
+                        tuple(math.degrees(sim.deflections[i]) for i in idx),
+                        tuple(i in faults for i in idx),
+                    )
+                )
+        print(format_status(fields), file=self.out, flush=True)
+
+    def _status_sets(self) -> set[str]:
+        """The fin sets the status line shows: those the flight computer or CAN servos
+        drive, else every movable one."""
+        driven = {s.fins for s in self.rocket.hil.surfaces}
+        if self.servos is not None:
+            driven |= {s.fins for s in self.servos.config.servos}
+        return driven or {f.name for f in self.rocket.airframe.fins if f.movable}
 
     # -- the time base --------------------------------------------------------------------
     def _floor_tick(self) -> None:

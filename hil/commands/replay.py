@@ -120,7 +120,10 @@ def _exact(args, rec) -> int:
         f"  rows        {res.rows_recorded} recorded, {res.rows_replayed} flown and compared "
         f"(inputs: {res.inputs}){cut}"
     )
-    print(f"  inputs      {res.chute_fires} chute fires, {res.wind_overlays} wind overlays")
+    print(
+        f"  inputs      {_count(res.chute_fires, 'chute command')} from the flight "
+        f"computer, {_count(res.wind_overlays, 'wind overlay')}"
+    )
     if res.identical:
         print("  identical   yes: every recorded state matches to the bit")
     else:
@@ -167,15 +170,10 @@ def _against(args, rec) -> int:
         "difference": diff,
     }
     if args.plot:
-        from hil.replay_plots import plot_two, run_trace
+        from hil.replay_plots import open_loop_labels, plot_two, run_trace
 
-        plot_two(
-            run_trace(rec),
-            res.trace,
-            ("recorded", Path(args.against).name),
-            args.plot,
-            f"{rocket2.airframe.name}: recorded commands, open loop",
-        )
+        la, lb, title = open_loop_labels(rec, rocket2, Path(args.against).name)
+        plot_two(run_trace(rec), res.trace, (la, lb), args.plot, title)
         out["plot"] = args.plot
     if args.json:
         _dump(out)
@@ -226,9 +224,10 @@ def _compare(args, a, b, closed_loop: bool | None = None) -> int:
     if closed_loop is not None:
         out["closed_loop"] = closed_loop
     if args.plot:
-        from hil.replay_plots import plot_two, run_trace
+        from hil.replay_plots import compare_labels, plot_two, run_trace
 
-        plot_two(run_trace(a), run_trace(b), (a.dir.name, b.dir.name), args.plot, "two runs")
+        la, lb, title = compare_labels(a, b, closed_loop=bool(closed_loop))
+        plot_two(run_trace(a), run_trace(b), (la, lb), args.plot, title)
         out["plot"] = args.plot
     if args.json:
         _dump(out)
@@ -244,6 +243,11 @@ def _compare(args, a, b, closed_loop: bool | None = None) -> int:
     if args.plot:
         print(f"plot: {args.plot}")
     return 0
+
+
+def _count(n: int, noun: str) -> str:
+    """'no chute command', '1 chute command', '2 chute commands'."""
+    return f"no {noun}s" if n == 0 else f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _figures(s: dict) -> dict:
