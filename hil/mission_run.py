@@ -245,7 +245,9 @@ class MissionRunner:
                     stage = f"waiting for the flight computer on {url}" if link else "at start"
                     log.close(unflown_summary(*unflown_reason(exc, stage), log.dir))
                     raise
-                session = MissionSession(rocket, link, options, servos=servos, out=self.out, log=log)
+                session = MissionSession(
+                    rocket, link, options, servos=servos, out=self.out, log=log
+                )
                 session.attach(m, self)
                 summary = session.run()
         finally:
