@@ -130,3 +130,20 @@ def test_repeated_short_period_and_weathercock_split_by_plane():
     assert len(sp) == 1 and len(wc) == 1
     assert sp[0].subsystem == "longitudinal" and wc[0].subsystem == "lateral"
     assert sp[0].eigenvalue == pytest.approx(wc[0].eigenvalue, rel=1e-9)
+
+
+def test_pitch_drift_is_the_gravity_turn_g_sin_gamma_over_v():
+    # in coast the flight path turns over at gamma' = -g cos(gamma)/V; perturbing the
+    # attitude in the pitch plane, gravity's component across the body axis changes by
+    # g sin(gamma) dtheta, which the normal force does not restore fast: a slow real
+    # eigenvalue lambda ~ g sin(gamma)/V (> 0, divergent), and its twin in the yaw plane
+    rocket, model, rows = plant()
+    lin = numerical_model(model, reference_at_time(rows, 8.0), control_inputs(rocket.airframe))
+    c = lin.condition
+    closed = c.gravity * math.sin(c.pitch - c.alpha) / c.airspeed
+    found = modes(lin)
+    for name in ("pitch drift", "spiral"):
+        m = find_mode(found, name)
+        assert m.eigenvalue.imag == 0.0
+        assert m.eigenvalue.real == pytest.approx(closed, rel=0.03)
+        assert m.approx_eigenvalue.real == pytest.approx(closed, rel=1e-12)

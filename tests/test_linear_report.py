@@ -99,3 +99,40 @@ def test_plots_leave_out_channels_without_a_path(capsys, tmp_path):
     # vertical flight: aileron to heading and rudder to roll are round-off
     assert not (tmp_path / "rlocus_psi_da.png").exists()
     assert not (tmp_path / "bode_p_dr.png").exists()
+
+
+def test_every_gain_crossover_is_found():
+    # G = 10 s / (s^2 + 0.2 s + 1): |G(jw)| = 1 where 100 w^2 = (1 - w^2)^2 + 0.04 w^2,
+    # i.e. w^4 - 101.96 w^2 + 1 = 0: w^2 = (101.96 -+ sqrt(101.96^2 - 4)) / 2, two
+    # crossovers (rising below the resonance, falling above it)
+    from dynamics.linear.margins import crossovers
+
+    poles = np.roots([1.0, 0.2, 1.0])
+    tf = TransferFunction(
+        "q", "de", np.array([0j]), poles, 10.0, np.array([10.0, 0.0]), np.array([1, 0.2, 1.0])
+    )
+    root = math.sqrt(101.96**2 - 4.0)
+    expected = [math.sqrt((101.96 - root) / 2.0), math.sqrt((101.96 + root) / 2.0)]
+    gains, _ = crossovers(tf, 1.0)
+    assert gains == pytest.approx(expected, rel=1e-9)
+
+
+def test_locus_gain_grid_has_no_jumps_through_a_break_away():
+    # G = 1 / (s (s + 2)): the poles meet at s = -1 for k = 1 and leave the axis there;
+    # the refined grid must step the branches by less than the requested size throughout
+    from dynamics.linear.margins import locus_gains, root_locus
+
+    tf = TransferFunction(
+        "y",
+        "u",
+        np.array([]),
+        np.array([0j, -2 + 0j]),
+        1.0,
+        np.array([1.0]),
+        np.array([1.0, 2.0, 0.0]),
+    )
+    gains = locus_gains(tf, 10.0, max_step=0.02)
+    locus = root_locus(tf, gains)
+    steps = np.abs(np.diff(locus, axis=0))
+    assert gains[0] == 0.0 and gains[-1] == pytest.approx(10.0)
+    assert np.max(steps) <= 0.02 + 1e-12
