@@ -230,8 +230,20 @@ def root_locus(tf: TransferFunction, gains: np.ndarray) -> np.ndarray:
 
 
 # the loops a designer closes first: rates (inner) and attitudes (outer), by plane
-RATE_LOOPS = {"q/de": "short period", "r/dr": "weathercock", "p/da": "roll"}
-ATTITUDE_LOOPS = {"theta/de": "q/de", "psi/dr": "r/dr", "phi/da": "p/da"}
+RATE_LOOPS = {
+    "q/de": "short period",
+    "r/dr": "weathercock",
+    "p/da": "roll",
+    "q/tvc_pitch": "short period",
+    "r/tvc_yaw": "weathercock",
+}
+ATTITUDE_LOOPS = {
+    "theta/de": "q/de",
+    "psi/dr": "r/dr",
+    "phi/da": "p/da",
+    "theta/tvc_pitch": "q/tvc_pitch",
+    "psi/tvc_yaw": "r/tvc_yaw",
+}
 RATE_BANDWIDTH = 2.0  # rate-loop crossover at this multiple of its plane's fast-mode wn
 OUTER_SEPARATION = 3.0  # attitude-loop crossover this many times below the rate loop's
 
@@ -246,9 +258,8 @@ class DesignGain:
 
 
 def design_gain(tf: TransferFunction, w_c: float) -> float:
-    """The gain k (sign: negative feedback at high frequency) with |k G(j w_c)| = 1."""
-    sign = 1.0 if tf.gain >= 0.0 else -1.0
-    return sign / _magnitude_at(tf, w_c, 1.0)
+    """The gain k (of the sign ``feedback_sign``) with |k G(j w_c)| = 1."""
+    return feedback_sign(tf) / _magnitude_at(tf, w_c, 1.0)
 
 
 def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, DesignGain]:
