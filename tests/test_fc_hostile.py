@@ -5,16 +5,18 @@ characters and bytes that are not UTF-8, a flood of both; and a corrupt time flo
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil.event_log import BURST, RATE, REPORT_S
 from hil.session import MAX_FLOOR_US, TIME_FLOOR_FILE, time_base
 from links.mavlink.wire import mavlink, new_codec
 from links.mocks.mock_fc import MockFcConfig
-from tests.hil_helpers import fly_session, rocket_copy
+from tests.hil_helpers import fly_session, rocket_copy, state
 
 NAN = float("nan")
 INF = float("inf")
@@ -221,3 +223,36 @@ def test_run_in_a_folder_with_a_floor_near_2_64_completes_and_rewrites_it(tmp_pa
         assert ev[0]["time_base_us"] < value  # the floor kept ahead of what this run sent
     assert len(said[0]) == 1 and "out of range" in said[0][0]
     assert said[1] == []  # replaced by a sane floor: the next run takes it silently
+
+
+def test_nan_inf_and_huge_actuator_controls_never_reach_the_physics(tmp_path):
+    path = rocket_copy(tmp_path, "canard-controlled.toml")
+    codec = new_codec(1, 1)
+    hostile = [INF, -INF, NAN, 3.4e38] + [0.0] * 12
+
+    def hook(peer, session):
+        when_tick(session, 200)
+        frames = [
+            mavlink.MAVLink_hil_actuator_controls_message(
+                int(time.monotonic() * 1e6), hostile, 0x80, 1
+            ).pack(codec)
+            for _ in range(5)
+        ]
+        peer.fc.inject(b"".join(frames))
+
+    summary, run = fly_session(
+        path, tmp_path / "runs", FC, peer_hook=hook, clock="lockstep", duration_s=1.0
+    )
+    assert summary["ended"] == "completed"
+    amap = summary["actuator_map"]
+    # each hostile message seen at least once (a message in force counts each tick it maps)
+    assert amap["nan"] >= 1 and amap["inf"] >= 2 and amap["clamped"] >= 1
+    assert set(amap["nonfinite_by_channel"]) == {"0", "1", "2"}
+    st = state(run)
+    full = math.radians(10.0)  # the canards' max_deflection_deg: the largest command
+    stop = math.radians(15.0)  # the [servo] travel: what an overshoot can reach
+    for i in range(8):
+        assert np.all(np.isfinite(st[f"cmd_{i}"])) and np.all(np.abs(st[f"cmd_{i}"]) <= full)
+        assert np.all(np.isfinite(st[f"defl_{i}"])) and np.all(np.abs(st[f"defl_{i}"]) <= stop)
+    for col in ("p", "q", "r", "u", "v", "w"):
+        assert np.all(np.isfinite(st[col]))
