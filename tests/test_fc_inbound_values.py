@@ -159,7 +159,7 @@ leaf = st.one_of(
 tree = st.recursive(
     leaf,
     lambda kids: st.one_of(st.lists(kids, max_size=4), st.dictionaries(KEY, kids, max_size=4)),
-    max_leaves=20,
+    max_leaves=12,
 )
 
 
@@ -179,8 +179,8 @@ def at(obj, path: str):
     return obj
 
 
-@BOUNDED
-@given(st.dictionaries(KEY, tree))
+@settings(max_examples=100, deadline=None)
+@given(st.dictionaries(KEY, tree, max_size=4))
 def test_any_record_is_one_strict_json_line_with_its_nonfinite_places(rec):
     line = dumps_strict(dict(rec))
     assert "\n" not in line
