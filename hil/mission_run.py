@@ -231,6 +231,12 @@ class MissionRunner:
                     from links.mavlink.link import MavlinkLink
 
                     link = MavlinkLink(url, tlog_path=str(log.path("telemetry.tlog")))
+                    fc = FaultyLink(link, lockstep=m.clock != "realtime")
+                    # built before the wait: whatever the session refuses is refused now
+                    session = MissionSession(
+                        rocket, fc, options, servos=servos, out=self.out, log=log
+                    )
+                    session.attach(m, self)
                     if m.fc.url == "mock":
                         mock, thread = self._start_mock(link, stop)
                     if not link.wait_for_peer(30.0):
@@ -243,9 +249,6 @@ class MissionRunner:
                     stage = f"waiting for the flight computer on {url}" if link else "at start"
                     log.close(unflown_summary(*unflown_reason(exc, stage), log.dir))
                     raise
-                fc = FaultyLink(link, lockstep=m.clock != "realtime")
-                session = MissionSession(rocket, fc, options, servos=servos, out=self.out, log=log)
-                session.attach(m, self)
                 summary = session.run()
         finally:
             stop.set()

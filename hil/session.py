@@ -256,6 +256,10 @@ class Session:
     # -- the loop ----------------------------------------------------------------------------
     def run(self) -> dict:
         """Run to landing, the duration, or Ctrl-C/SIGTERM; always writes the summary."""
+        # the clocks start now, not when the session was built (before a wait for the peer)
+        self.wall0 = time.perf_counter()
+        if self.k == 0:
+            self.time_base_us = time_base_us(self._floor_path, self.dt_us)
         self.log.event(0.0, "time_base", time_base_us=self.time_base_us, dt_us=self.dt_us)
         old = signal.getsignal(signal.SIGTERM)
         try:

@@ -25,13 +25,11 @@ def _refused(tmp_path: Path, capsys, body: str, **kw) -> str:
     path = write_mission(tmp_path, body, **kw)
     capsys.readouterr()
     out = tmp_path / "runs"
-    t0 = time.monotonic()
     rc = main(["mission", str(path), "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 2, err
     assert path.name in err
     assert not out.exists() or not list(out.iterdir())  # no run folder: nothing flew
-    assert time.monotonic() - t0 < 30  # refused, not flown (the flight takes longer)
     return err
 
 

@@ -127,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
             fc = MavlinkLink(
                 args.fc, tlog_path=str(log.path("telemetry.tlog")), gcs_url=args.gcs or None
             )
+            # built before the wait: whatever the session refuses is refused now
+            session = Session(rocket, fc, options, servos=servos, log=log)
             if fc.gcs is not None:
                 print(f"rocket-hil run: ground station forwarded on {args.gcs}", file=sys.stderr)
             print(f"rocket-hil run: logging to {log.dir}", file=sys.stderr)
@@ -150,7 +152,6 @@ def run(args: argparse.Namespace) -> int:
             return EXIT_CODES["terminated"]
         raise
     with sigterm_as_stop():  # the session installs its own while it runs
-        session = Session(rocket, fc, options, servos=servos, log=log)
         summary = session.run()
     if args.json:
         json.dump(summary, sys.stdout, indent=2, default=str)
