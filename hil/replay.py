@@ -205,6 +205,8 @@ def _json(path: Path) -> dict:
 def recorded_rocket(rec: RunRecord) -> RocketFile:
     """The rocket the run flew, from its snapshot (the effective rocket of a mission)."""
     eff = rec.meta.get("effective_rocket")
+    if eff is not None and not isinstance(eff, str):
+        raise UserError(f"{rec.dir}/run.json: effective_rocket = {eff!r}; expected a path")
     if eff:
         return load_snapshot(rec.dir / eff, rec.dir / "config")
     name = rec.meta.get("rocket_file")

@@ -158,6 +158,7 @@ def _corrupt(flown: Path, tmp_path: Path, name: str, content: bytes | None) -> P
         ("events.jsonl", b'{"event": "fc_event", "what": "drogue", "tick": "x"}\n', "corrupt"),
         ("run.json", b"[1, 2, 3]\n", "expected a JSON object, got list"),
         ("run.json", b'{"seed": "one"}\n', "seed"),
+        ("run.json", b'{"seed": 1, "effective_rocket": 5}\n', "effective_rocket"),
         ("run.json", b"\xff\xfe{}", "unreadable"),
         ("summary.json", b"[]", "expected a JSON object"),
         ("state.json", b'{"columns": 5}', "not a list"),
