@@ -75,6 +75,10 @@ def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -
             verdict = "----" if cut is not None else ("PASS" if o.passed else "FAIL")
             print(f"  {verdict}  {o.name}: {value}  (expected {o.detail})")
         print(format_summary(summary))
+        if summary.get("realtime_held") is False:
+            from hil.commands.run import realtime_line
+
+            print(realtime_line(summary["realtime"]))
         print(f"logs: {summary['run_dir']}")
         print("interrupted" if cut is not None else ("passed" if passed else "FAILED"))
     if cut is not None:
