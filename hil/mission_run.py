@@ -233,6 +233,11 @@ class MissionRunner:
                         lockstep=m.clock != "realtime",
                         tlog_path=str(log.path("telemetry.tlog")),
                     )
+                    # built before the wait: whatever the session refuses is refused now
+                    session = MissionSession(
+                        rocket, link, options, servos=servos, out=self.out, log=log
+                    )
+                    session.attach(m, self)
                     if m.fc.url == "mock":
                         mock, thread = self._start_mock(link, stop)
                     if not link.wait_for_peer(30.0):
@@ -245,10 +250,6 @@ class MissionRunner:
                     stage = f"waiting for the flight computer on {url}" if link else "at start"
                     log.close(unflown_summary(*unflown_reason(exc, stage), log.dir))
                     raise
-                session = MissionSession(
-                    rocket, link, options, servos=servos, out=self.out, log=log
-                )
-                session.attach(m, self)
                 summary = session.run()
         finally:
             stop.set()
