@@ -70,6 +70,11 @@ FLIGHT_KEYS = (
     "outside_envelope",
     "validity_warnings",
     "rocket",
+    "chutes_fired_by",
+    "t_end_s",
+    "static_margin_negative",
+    "static_margin_preflight_cal",
+    "warnings",
 )
 SESSION_KEYS = (
     "ended",
@@ -94,6 +99,8 @@ SESSION_KEYS = (
     "fc_drogue_minus_apogee_s",
     "final_attitude_deg",
     "can",
+    "fc_rejected",
+    "events_log",
 )
 MISSION_KEYS = (
     "mission",
@@ -131,6 +138,7 @@ REALTIME_KEYS = (
     "thresholds",
     "gc_collections",
     "fine_timer_slack",
+    "rt",
 )
 MESSAGE_KEYS = ("hil_sensor", "hil_gps", "hil_actuator_controls")
 HEALTH_KINDS = (
@@ -153,7 +161,7 @@ TABLE_ENTRIES = {
     "messages": MESSAGE_KEYS,
     "rates_hz": MESSAGE_KEYS,
     "round_trip_ms": ("p50", "p99", "n"),
-    "actuator_map": ("nan", "clamped"),
+    "actuator_map": ("nan", "inf", "clamped", "nonfinite_by_channel"),
     "sensor_dropped": SENSORS,
     "sensor_biased": SENSORS,
     "servo_health_counts": HEALTH_KINDS,
