@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from hil.plots import _pyplot, _save, flight_events, mark_events
+from hil.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
 from hil.replay import RunRecord, Trace
 
 # run settings that tell two runs apart, in the order they are named (run.json keys)
@@ -126,9 +126,16 @@ def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str)
     panels = (
         ["altitude", "Mach"] + (["alpha"] if has_free else []) + (["fins"] if fins_moved else [])
     )
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels) + 0.8), sharex=True)
+    fig = plt.figure(figsize=(9, 2.6 * len(panels) + 0.8))
+    grid = fig.add_gridspec(len(panels), 1)
+    axes = []
+    for k, name in enumerate(panels):
+        # alpha on its own time axis (free flight only); the others share the whole flight
+        share = None if name == "alpha" or not axes else axes[0]
+        axes.append(fig.add_subplot(grid[k], sharex=share))
     ax = dict(zip(panels, axes, strict=True))
     nan = float("nan")
+    still: list[str] = []  # flights whose fins never moved
     for tr, label, style in ((a, labels[0], "-"), (b, labels[1], "--")):
         ax["altitude"].plot(tr.t, tr.alt, style, label=label)
         ax["Mach"].plot(tr.t, tr.mach, style, label=label)
@@ -136,6 +143,8 @@ def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str)
             alpha = [x if f else nan for x, f in zip(tr.alpha_deg, tr.free, strict=True)]
             ax["alpha"].plot(tr.t, alpha, style, label=label)
         if fins_moved:
+            if not _fin_groups(tr):
+                still.append(label)
             for j, (fins, ys) in enumerate(_fin_groups(tr)):
                 name = f"fin {fins[0]}" if len(fins) == 1 else f"fins {', '.join(map(str, fins))}"
                 ax["fins"].plot(tr.t, ys, style, lw=0.9, color=f"C{(j + 2) % 10}", label=name)
@@ -148,12 +157,30 @@ def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str)
         handles, names = ax["fins"].get_legend_handles_labels()
         seen = dict(zip(names, handles, strict=True))  # one entry per fin: colour is the fin
         ax["fins"].legend(seen.values(), seen.keys(), fontsize=7, ncol=4, loc="upper right")
-    axes[-1].set_xlabel("flight time (s)")
+        for k, label in enumerate(still):
+            ax["fins"].text(
+                0.01, 0.04 + 0.08 * k, f"{label}: no fin moved", transform=ax["fins"].transAxes,
+                fontsize=7, color="0.3", bbox={"fc": "white", "ec": "none", "alpha": 0.8},
+            )  # fmt: skip
+    for a_ in axes:
+        a_.set_xlabel("flight time (s)")
     ax["altitude"].legend(fontsize=8, loc="best")
     for a_ in axes:
         a_.grid(True, alpha=0.3)
-    mark_events(list(axes), flight_events(a.events), color="C0")
-    mark_events(list(axes), flight_events(b.events), color="C1", labels=False)
+    whole = [a_ for name, a_ in ax.items() if name != "alpha"]
+    ev_a, ev_b = flight_events(a.events), flight_events(b.events)
+    only_b = [e for e in ev_b if e[1] not in {label for _, label in ev_a}]
+    if has_free:
+        spans = [free_flight_span(tr.t, tr.free) for tr in (a, b)]
+        spans = [sp for sp in spans if sp is not None]
+        lo, hi = min(sp[0] for sp in spans), max(sp[1] for sp in spans)
+        ax["alpha"].set_xlim(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
+    for group in (whole, [ax["alpha"]] if has_free else []):
+        if group:
+            # A's events labelled; B's too where A has no such event (B flew on, say)
+            mark_events(group, ev_a, color="C0")
+            mark_events(group, [e for e in ev_b if e not in only_b], color="C1", labels=False)
+            mark_events(group, only_b, color="C1")
     fig.suptitle(title)
     fig.tight_layout()
     _save(fig, path)
