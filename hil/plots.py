@@ -115,6 +115,7 @@ def plot_flight(rows, sim, path: str) -> None:
     import math
 
     from dynamics.flight import FREE
+    from dynamics.summary import ALPHA_MIN_AIRSPEED
 
     plt = _pyplot()
     aero = sim.model.aero
@@ -126,7 +127,7 @@ def plot_flight(rows, sim, path: str) -> None:
     mach = [r.mach for r in rows]
     alpha = [
         math.degrees(math.acos(max(-1.0, min(1.0, math.cos(r.alpha) * math.cos(r.beta)))))
-        if f
+        if f and r.airspeed > ALPHA_MIN_AIRSPEED  # as max_alpha_deg: slower, it says nothing
         else nan
         for r, f in zip(rows, free, strict=True)
     ]
@@ -140,7 +141,13 @@ def plot_flight(rows, sim, path: str) -> None:
     for ax, y, label in zip(
         whole + boost,
         (alt, speed, mach, alpha, sm),
-        ("altitude (m)", "speed (m/s)", "Mach", "total alpha (deg)", "static margin (cal)"),
+        (
+            "altitude (m)",
+            "speed (m/s)",
+            "Mach",
+            f"total alpha (deg)\nabove {ALPHA_MIN_AIRSPEED:g} m/s",
+            "static margin (cal)",
+        ),
         strict=True,
     ):
         ax.plot(t, y)

@@ -57,6 +57,7 @@ class Trace:
     alpha_deg: list[float] = field(default_factory=list)  # total angle of attack
     defl_deg: list[tuple[float, ...]] = field(default_factory=list)
     free: list[bool] = field(default_factory=list)  # in free flight (not rail, not chute)
+    airspeed: list[float] = field(default_factory=list)  # m/s
     events: list[tuple[float, str]] = field(default_factory=list)  # (flight time, name)
 
 
@@ -303,6 +304,7 @@ def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> 
     tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))
     tr.defl_deg.append(tuple(math.degrees(x) for x in sim.deflections))
     tr.free.append(sim.phase == FREE)
+    tr.airspeed.append(d.airspeed)
 
 
 def _compare(res: ReplayResult, s: list[float], row: list[float], i: int, tick: int) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+from dynamics.summary import ALPHA_MIN_AIRSPEED
 from hil.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
 from hil.replay import RunRecord, Trace
 
@@ -25,7 +26,7 @@ def run_trace(rec: RunRecord) -> Trace:
     """The launched rows of a recorded run as a ``Trace``, with its flight events."""
     c = rec.col
     i_l, i_t, i_d, i_m = c("launched"), c("t_flight_s"), c("d"), c("mach")
-    i_a, i_b, i_p = c("alpha"), c("beta"), c("phase")
+    i_a, i_b, i_p, i_v = c("alpha"), c("beta"), c("phase"), c("airspeed")
     i_f = c("defl_0") if rec.n_fins else 0
     tr = Trace()
     for r in rec.rows:
@@ -38,6 +39,7 @@ def run_trace(rec: RunRecord) -> Trace:
         tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))
         tr.defl_deg.append(tuple(math.degrees(x) for x in r[i_f : i_f + rec.n_fins]))
         tr.free.append(r[i_p] == 1.0)
+        tr.airspeed.append(r[i_v])
     tr.events = [
         (float(e["t_flight_s"]), e["event"])
         for e in rec.events
@@ -105,6 +107,11 @@ def _keys(a: dict, b: dict) -> list[str]:
     return [key.replace("_", " ") for key, _ in SETTINGS if a.get(key) != b.get(key)]
 
 
+def _speeds(tr: Trace) -> list[float]:
+    """The airspeed of each point (a trace built without airspeeds counts as fast)."""
+    return tr.airspeed if len(tr.airspeed) == len(tr.t) else [math.inf] * len(tr.t)
+
+
 def _fin_groups(tr: Trace) -> list[tuple[list[int], list[float]]]:
     """The moving fins of a flight, those with identical histories as one line:
     ([fin numbers from 1], deflections)."""
@@ -140,7 +147,10 @@ def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str)
         ax["altitude"].plot(tr.t, tr.alt, style, label=label)
         ax["Mach"].plot(tr.t, tr.mach, style, label=label)
         if has_free:
-            alpha = [x if f else nan for x, f in zip(tr.alpha_deg, tr.free, strict=True)]
+            alpha = [
+                x if f and v > ALPHA_MIN_AIRSPEED else nan
+                for x, f, v in zip(tr.alpha_deg, tr.free, _speeds(tr), strict=True)
+            ]
             ax["alpha"].plot(tr.t, alpha, style, label=label)
         if fins_moved:
             if not _fin_groups(tr):
@@ -151,7 +161,7 @@ def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str)
     ax["altitude"].set_ylabel("altitude (m)")
     ax["Mach"].set_ylabel("Mach")
     if has_free:
-        ax["alpha"].set_ylabel("total alpha (deg)\nfree flight")
+        ax["alpha"].set_ylabel(f"total alpha (deg)\nfree flight, > {ALPHA_MIN_AIRSPEED:g} m/s")
     if fins_moved:
         ax["fins"].set_ylabel("fin deflection (deg)")
         handles, names = ax["fins"].get_legend_handles_labels()

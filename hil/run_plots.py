@@ -8,6 +8,7 @@ import math
 import tomllib
 from pathlib import Path
 
+from dynamics.summary import ALPHA_MIN_AIRSPEED
 from hil.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
 from hil.run_log import read_state
 
@@ -91,6 +92,10 @@ def plot_run(run_dir: str | Path, path: str | Path, title: str = "") -> Path:
     cols, data = read_state(run_dir)
     c = {name: i for i, name in enumerate(cols)}
     data = data[data[:, c["launched"]] > 0.0]
+    if len(data) < 2:
+        from hil.errors import UserError
+
+        raise UserError(f"{run_dir}: the rocket never launched in this run, nothing to plot")
     t = data[:, c["t_flight_s"]]
     n_fins = sum(1 for name in cols if name.startswith("cmd_"))
     names = fin_names(run_dir, n_fins)
@@ -103,6 +108,8 @@ def plot_run(run_dir: str | Path, path: str | Path, title: str = "") -> Path:
         np.arccos(np.clip(np.cos(data[:, c["alpha"]]) * np.cos(data[:, c["beta"]]), -1.0, 1.0))
     )
     free = data[:, c["phase"]] == 1.0
+    # as max_alpha_deg: below 20 m/s (a near-vertical apogee) alpha says nothing
+    fast = free & (data[:, c["airspeed"]] > ALPHA_MIN_AIRSPEED)
     events, health, injected = run_events(run_dir)
     fin_rows = math.ceil(len(moving) / 2)
     fig = plt.figure(figsize=(9, 7.5 + 2.0 * fin_rows))
@@ -117,8 +124,8 @@ def plot_run(run_dir: str | Path, path: str | Path, title: str = "") -> Path:
     top[0].tick_params(labelbottom=False)
     mark_events(top, events)
     ax_alpha = fig.add_subplot(grid[2, :])
-    ax_alpha.plot(t, np.where(free, alpha, np.nan))
-    ax_alpha.set_ylabel("total alpha (deg)")
+    ax_alpha.plot(t, np.where(fast, alpha, np.nan))
+    ax_alpha.set_ylabel(f"total alpha (deg)\nabove {ALPHA_MIN_AIRSPEED:g} m/s")
     ax_alpha.set_title("free flight: rail exit to the first chute", fontsize=9)
     span = free_flight_span(list(t), list(free))
     if span is not None:
