@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import math
 
-from hil.plots import _pyplot, _save, flight_events, mark_events
+from dynamics.summary import ALPHA_MIN_AIRSPEED
+from hil.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
 from hil.replay import RunRecord, Trace
 
 # run settings that tell two runs apart, in the order they are named (run.json keys)
@@ -25,7 +26,7 @@ def run_trace(rec: RunRecord) -> Trace:
     """The launched rows of a recorded run as a ``Trace``, with its flight events."""
     c = rec.col
     i_l, i_t, i_d, i_m = c("launched"), c("t_flight_s"), c("d"), c("mach")
-    i_a, i_b, i_p = c("alpha"), c("beta"), c("phase")
+    i_a, i_b, i_p, i_v = c("alpha"), c("beta"), c("phase"), c("airspeed")
     i_f = c("defl_0") if rec.n_fins else 0
     tr = Trace()
     for r in rec.rows:
@@ -38,6 +39,7 @@ def run_trace(rec: RunRecord) -> Trace:
         tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))
         tr.defl_deg.append(tuple(math.degrees(x) for x in r[i_f : i_f + rec.n_fins]))
         tr.free.append(r[i_p] == 1.0)
+        tr.airspeed.append(r[i_v])
     tr.events = [
         (float(e["t_flight_s"]), e["event"])
         for e in rec.events
@@ -105,6 +107,11 @@ def _keys(a: dict, b: dict) -> list[str]:
     return [key.replace("_", " ") for key, _ in SETTINGS if a.get(key) != b.get(key)]
 
 
+def _speeds(tr: Trace) -> list[float]:
+    """The airspeed of each point (a trace built without airspeeds counts as fast)."""
+    return tr.airspeed if len(tr.airspeed) == len(tr.t) else [math.inf] * len(tr.t)
+
+
 def _fin_groups(tr: Trace) -> list[tuple[list[int], list[float]]]:
     """The moving fins of a flight, those with identical histories as one line:
     ([fin numbers from 1], deflections)."""
@@ -126,34 +133,64 @@ def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str)
     panels = (
         ["altitude", "Mach"] + (["alpha"] if has_free else []) + (["fins"] if fins_moved else [])
     )
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels) + 0.8), sharex=True)
+    fig = plt.figure(figsize=(9, 2.6 * len(panels) + 0.8))
+    grid = fig.add_gridspec(len(panels), 1)
+    axes = []
+    for k, name in enumerate(panels):
+        # alpha on its own time axis (free flight only); the others share the whole flight
+        share = None if name == "alpha" or not axes else axes[0]
+        axes.append(fig.add_subplot(grid[k], sharex=share))
     ax = dict(zip(panels, axes, strict=True))
     nan = float("nan")
+    still: list[str] = []  # flights whose fins never moved
     for tr, label, style in ((a, labels[0], "-"), (b, labels[1], "--")):
         ax["altitude"].plot(tr.t, tr.alt, style, label=label)
         ax["Mach"].plot(tr.t, tr.mach, style, label=label)
         if has_free:
-            alpha = [x if f else nan for x, f in zip(tr.alpha_deg, tr.free, strict=True)]
+            alpha = [
+                x if f and v > ALPHA_MIN_AIRSPEED else nan
+                for x, f, v in zip(tr.alpha_deg, tr.free, _speeds(tr), strict=True)
+            ]
             ax["alpha"].plot(tr.t, alpha, style, label=label)
         if fins_moved:
+            if not _fin_groups(tr):
+                still.append(label)
             for j, (fins, ys) in enumerate(_fin_groups(tr)):
                 name = f"fin {fins[0]}" if len(fins) == 1 else f"fins {', '.join(map(str, fins))}"
                 ax["fins"].plot(tr.t, ys, style, lw=0.9, color=f"C{(j + 2) % 10}", label=name)
     ax["altitude"].set_ylabel("altitude (m)")
     ax["Mach"].set_ylabel("Mach")
     if has_free:
-        ax["alpha"].set_ylabel("total alpha (deg)\nfree flight")
+        ax["alpha"].set_ylabel(f"total alpha (deg)\nfree flight, > {ALPHA_MIN_AIRSPEED:g} m/s")
     if fins_moved:
         ax["fins"].set_ylabel("fin deflection (deg)")
         handles, names = ax["fins"].get_legend_handles_labels()
         seen = dict(zip(names, handles, strict=True))  # one entry per fin: colour is the fin
         ax["fins"].legend(seen.values(), seen.keys(), fontsize=7, ncol=4, loc="upper right")
-    axes[-1].set_xlabel("flight time (s)")
+        for k, label in enumerate(still):
+            ax["fins"].text(
+                0.01, 0.04 + 0.08 * k, f"{label}: no fin moved", transform=ax["fins"].transAxes,
+                fontsize=7, color="0.3", bbox={"fc": "white", "ec": "none", "alpha": 0.8},
+            )  # fmt: skip
+    for a_ in axes:
+        a_.set_xlabel("flight time (s)")
     ax["altitude"].legend(fontsize=8, loc="best")
     for a_ in axes:
         a_.grid(True, alpha=0.3)
-    mark_events(list(axes), flight_events(a.events), color="C0")
-    mark_events(list(axes), flight_events(b.events), color="C1", labels=False)
+    whole = [a_ for name, a_ in ax.items() if name != "alpha"]
+    ev_a, ev_b = flight_events(a.events), flight_events(b.events)
+    only_b = [e for e in ev_b if e[1] not in {label for _, label in ev_a}]
+    if has_free:
+        spans = [free_flight_span(tr.t, tr.free) for tr in (a, b)]
+        spans = [sp for sp in spans if sp is not None]
+        lo, hi = min(sp[0] for sp in spans), max(sp[1] for sp in spans)
+        ax["alpha"].set_xlim(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
+    for group in (whole, [ax["alpha"]] if has_free else []):
+        if group:
+            # A's events labelled; B's too where A has no such event (B flew on, say)
+            mark_events(group, ev_a, color="C0")
+            mark_events(group, [e for e in ev_b if e not in only_b], color="C1", labels=False)
+            mark_events(group, only_b, color="C1")
     fig.suptitle(title)
     fig.tight_layout()
     _save(fig, path)
