@@ -401,38 +401,49 @@ class DragTable:
         if self._table_mode:
             return
         geo = _geometry(airframe)
+        self._geo = geo
+        self._nozzle_exit_area = nozzle_exit_area
         res = [10.0 ** (self.LOG_RE_MIN + j * self.LOG_RE_STEP) for j in range(self._n_re)]
         # _friction on the whole grid with the same arithmetic, its factors hoisted: the
         # Reynolds part of each surface's skin friction depends on j only, the Mach part on
         # i only (and the roughness limit on i and the surface)
-        k = geo.roughness
-        surfaces = [(geo.length, None)] + [(f.mac, f) for f in geo.fins]
-        re_part = [
+        self._surfaces = [(geo.length, None)] + [(f.mac, f) for f in geo.fins]
+        self._re_part = [
             [1.0 / (1.50 * math.log(max(re * length, RE_FLOOR)) - 5.6) ** 2 for re in res]
-            for length, _ in surfaces
+            for length, _ in self._surfaces
         ]
-        rough = [k / length for length, _ in surfaces]
-        grid = self._grid
-        for i in range(self._n_mach):
-            m = i * self.MACH_STEP
-            pressure, wave = _pressure_wave(geo, m)
-            self._base_off.append(_base(geo, m, 0.0))
-            self._base_on.append(_base(geo, m, nozzle_exit_area))
-            m2 = m * m
-            mach_part = (1.0 + 0.15 * m2) ** -0.58
-            limits = [0.032 * rr**0.2 / (1.0 + 0.18 * m2) if rr > 0.0 else 0.0 for rr in rough]
-            row = None
-            for (_, f), parts, limit in zip(surfaces, re_part, limits, strict=True):
-                cfs = [a * mach_part for a in parts]
-                if limit > 0.0:
-                    cfs = [limit if limit > cf else cf for cf in cfs]
-                if f is None:
-                    row = [cf * geo.body_wet_ratio for cf in cfs]
-                else:
-                    w = f.wet_ratio
-                    tf = 1.0 + f.thick_factor
-                    row = [t + cf * tf * w for t, cf in zip(row, cfs, strict=True)]
-            grid.extend(t + pressure + wave for t in row)
+        self._rough = [geo.roughness / length for length, _ in self._surfaces]
+        # rows of Mach are filled as a flight first reaches them (a flight to Mach 1.6
+        # needs about half of the table)
+        self._grid = [0.0] * (self._n_mach * self._n_re)
+        self._base_off = [0.0] * self._n_mach
+        self._base_on = [0.0] * self._n_mach
+        self._filled = bytearray(self._n_mach)
+
+    def _fill(self, i: int) -> None:
+        """Row i of the grid (Mach i * MACH_STEP) and its base drag."""
+        geo = self._geo
+        m = i * self.MACH_STEP
+        pressure, wave = _pressure_wave(geo, m)
+        self._base_off[i] = _base(geo, m, 0.0)
+        self._base_on[i] = _base(geo, m, self._nozzle_exit_area)
+        m2 = m * m
+        mach_part = (1.0 + 0.15 * m2) ** -0.58
+        limits = [0.032 * rr**0.2 / (1.0 + 0.18 * m2) if rr > 0.0 else 0.0 for rr in self._rough]
+        row = None
+        for (_, f), parts, limit in zip(self._surfaces, self._re_part, limits, strict=True):
+            cfs = [a * mach_part for a in parts]
+            if limit > 0.0:
+                cfs = [limit if limit > cf else cf for cf in cfs]
+            if f is None:
+                row = [cf * geo.body_wet_ratio for cf in cfs]
+            else:
+                w = f.wet_ratio
+                tf = 1.0 + f.thick_factor
+                row = [t + cf * tf * w for t, cf in zip(row, cfs, strict=True)]
+        n = self._n_re
+        self._grid[i * n : (i + 1) * n] = [t + pressure + wave for t in row]
+        self._filled[i] = 1
 
     def cd0(self, mach: float, reynolds_per_m: float, power_on: bool) -> float:
         """C_D0 at ``mach`` and ``reynolds_per_m``; ``power_on`` while the motor burns."""
@@ -465,6 +476,12 @@ class DragTable:
             tr = 1.0
         else:
             tr = fr - j
+        filled = self._filled
+        if not (filled[i] and filled[i + 1]):
+            if not filled[i]:
+                self._fill(i)
+            if not filled[i + 1]:
+                self._fill(i + 1)
         g = self._grid
         n = self._n_re
         k0 = i * n + j
