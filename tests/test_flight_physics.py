@@ -292,3 +292,34 @@ def test_under_a_chute_attitude_and_rates_agree(tmp_path):
         sim.step(0.01)
         assert tuple(sim.s[10:13]) == (0.0, 0.0, 0.0)
     assert tuple(sim.s[6:10]) == q0
+
+
+CHUTE = '\n[recovery.drogue]\ncd_area = 0.8\ntrigger = "apogee"\ndelay = 0.0\nopen_time = 1.0\n'
+
+
+def _after_inflation(tmp_path, n):
+    # the chute fires at t_f and inflates over 1 s: n equal steps across the inflation
+    rocket = rocket_from_text(tmp_path, LATE + CHUTE)
+    sim = simulation(rocket)
+    free_state(sim, vel_body=(60.0, 2.0, -3.0))
+    sim.s[2] = -800.0
+    sim.step(0.01)
+    assert sim.fire_chute("drogue")
+    for _ in range(n):
+        sim.step(1.0 / n)
+    return sim.s[:6]
+
+
+def test_an_inflating_chute_is_integrated_to_fourth_order(tmp_path):
+    # The drag area grows linearly over the inflation, CdA(t) = CdA (t - t_f) / open_time.
+    # Evaluated at each RK4 stage's own time the right-hand side is smooth within every
+    # step (the steps here end where the inflation ends), so the error against a fine
+    # reference falls by 2^4 = 16 when the step halves. Held at its value at the start of
+    # each step, the area would lag by a first-order term and the error would only halve.
+    ref = _after_inflation(tmp_path, 256)
+    errs = []
+    for n in (4, 8, 16):
+        s = _after_inflation(tmp_path, n)
+        errs.append(math.sqrt(sum((a - b) ** 2 for a, b in zip(s, ref, strict=True))))
+    r1, r2 = errs[0] / errs[1], errs[1] / errs[2]
+    assert 10.0 < r1 < 24.0 and 10.0 < r2 < 24.0, errs
