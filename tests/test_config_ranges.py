@@ -225,6 +225,14 @@ def test_rocket_that_cannot_leave_the_rail(tmp_path):
     refused(tmp_path, text, "motor", "cannot leave the rail", "below its weight")
 
 
+def test_chutes_that_would_hold_the_rocket_aloft(tmp_path):
+    # 5.6 kg after burnout under 500 m^2: 0.42 m/s terminal speed, a descent of hours in tiny steps
+    chute = (
+        "\n[recovery.drogue]\ncd_area = 100.0\n[recovery.main]\ncd_area = 400.0\naltitude = 300.0\n"
+    )
+    refused(tmp_path, VALID + chute, "recovery.main.cd_area", "hold the rocket aloft", "<= 112 m^2")
+
+
 def test_nan_trim_is_refused(tmp_path):
     text = shipped(tmp_path, "canard-controlled.toml")
     text = replace(text, "trims_deg = [0.0, 0.0, 0.0, 0.0]", "trims_deg = [nan, 0.0, 0.0, 0.0]")

@@ -80,6 +80,7 @@ def load_rocket(path: str | Path) -> RocketFile:
     launch = fs.launch_site(top.table("launch"), length)
     _check_lift_off(top, structure, motor, launch)
     recovery = fs.recovery(top.table("recovery"))
+    _check_chutes(top, recovery, structure.mass + motor.dry_mass)
     servo = fs.servo(top.table("servo"))
     control = fs.control(top.table("control"), airframe)
     wind = fs.wind(top.table("wind"))
@@ -316,6 +317,25 @@ def _structure(t: Table, length: float) -> StructureMass:
 
 
 G0 = 9.80665
+CHUTE_AREA_PER_KG = 20.0  # m^2/kg: a terminal speed of 0.9 m/s at sea level
+
+
+def _check_chutes(top: Table, recovery: Recovery, landing_mass: float) -> None:
+    """Refuse chutes so large for the rocket that it would hang in the air: the descent
+    would take hours of tiny steps (its speed relaxes at rho V CdA / m)."""
+    limit = CHUTE_AREA_PER_KG * landing_mass
+    total = 0.0
+    for chute in recovery.chutes():
+        total += chute.cd_area
+        if total > limit:
+            v_t = math.sqrt(2.0 * landing_mass * G0 / (1.225 * total))
+            raise top.error(
+                f"recovery.{chute.name}.cd_area",
+                f"the chutes would hold the rocket aloft (terminal speed {v_t:.2g} m/s at "
+                f"sea level for its {landing_mass:g} kg)",
+                chute.cd_area,
+                f"chutes totalling <= {limit:g} m^2 ({CHUTE_AREA_PER_KG:g} m^2 per kg)",
+            )
 
 
 def _check_lift_off(top: Table, structure: StructureMass, motor: MotorSpec, site) -> None:
