@@ -87,6 +87,27 @@ def _rail_exit_step(sim: Simulation) -> float:
     return h * (1.0 + 1e-6) + 1e-9
 
 
+class FlightDiverged(ValueError):
+    """The integration lost the flight: a state not finite or beyond any rocket's speed."""
+
+    def __init__(self, t: float, reason: str) -> None:
+        self.t = t
+        self.reason = reason
+        super().__init__(f"the flight diverged at t = {t:.3f} s ({reason})")
+
+
+SPEED_LIMIT = 30_000.0  # m/s: four times orbital speed; beyond it the numbers are lost
+
+
+def _check_state(sim: Simulation) -> None:
+    s = sim.s
+    if not all(math.isfinite(x) for x in s):
+        raise FlightDiverged(sim.t, "the state is not finite")
+    speed = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
+    if speed > SPEED_LIMIT:
+        raise FlightDiverged(sim.t, f"speed {speed:.3g} m/s")
+
+
 MAX_ROWS = 100_000  # rows kept by ``fly``: beyond this the kept rows are thinned by 2
 MAX_STEPS = 2_000_000  # steps of one flight: far above any flight's ~20,000
 
@@ -109,7 +130,8 @@ def fly(
     the rail after burnout ends the flight ("rail_stuck" event). The rows kept are every
     step's up to ``max_rows``; a longer flight keeps every 2nd, 4th... step (the last
     always), so memory stays bounded. ``on_step`` sees every step's sample (for figures
-    that must not depend on the thinning, e.g. ``FlightStats.update``).
+    that must not depend on the thinning, e.g. ``FlightStats.update``). A flight the
+    integration loses (a state not finite, beyond 30 km/s) raises ``FlightDiverged``.
     """
     rows: list[Sample] = []
     stride = 1
@@ -145,7 +167,12 @@ def fly(
             if t_event < sim.t + h:
                 h = t_event - sim.t
         commands = controller(sim.t, sim.s) if controller is not None else None
-        sim.step(h, commands)
+        t0 = sim.t
+        try:
+            sim.step(h, commands)
+        except (ArithmeticError, ValueError) as exc:  # inf or nan met in the physics
+            raise FlightDiverged(t0, f"{type(exc).__name__}: {exc}") from None
+        _check_state(sim)
         n_steps += 1
         last = sim.last
         if last is not None:

@@ -7,6 +7,7 @@ cannot fly, files that are not motor files, typos; and the warnings a user must 
 """
 
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -14,7 +15,7 @@ import sys
 import pytest
 
 from dynamics.atmosphere import H_MAX, Atmosphere
-from dynamics.offline import fly
+from dynamics.offline import FlightDiverged, fly
 from dynamics.summary import FlightStats, summarize
 from hil.config import load_rocket
 from hil.configs_path import configs_dir
@@ -220,8 +221,8 @@ def test_motor_file_without_propellant_is_refused(tmp_path):
 
 
 def test_rocket_that_cannot_leave_the_rail(tmp_path):
-    # 500 N peak thrust against a 100 t rocket: 981 kN along a vertical rail
-    text = replace(VALID, "dry_mass = 5.0", "dry_mass = 100000.0")
+    # 500 N peak thrust against 101 kg on the default 85 deg rail: 101 g sin 85 = 988 N
+    text = replace(VALID, "dry_mass = 5.0", "dry_mass = 100.0")
     refused(tmp_path, text, "motor", "cannot leave the rail", "below its weight")
 
 
@@ -359,3 +360,23 @@ def test_negative_static_margin_warns_in_run(tmp_path):
     assert summary["static_margin_negative"] is True
     assert summary["static_margin_preflight_cal"] < 0
     assert any("negative static margin" in w for w in summary["warnings"])
+
+
+def test_point_mass_inertia_is_refused(tmp_path):
+    # 5 kg on a 1.7 m body: Iyy >= 1 % of m L^2 / 12 = 0.012 kg m^2
+    refused(
+        tmp_path,
+        replace(VALID, "[0.01, 1.5, 1.5]", "[0.001, 0.001, 0.001]"),
+        "mass.dry_inertia",
+        "Iyy is too small",
+        "Iyy >= 0.012",
+    )
+
+
+def test_a_lost_integration_is_an_error_not_a_traceback(tmp_path):
+    rocket = load_rocket(write(tmp_path, VALID))
+    for bad in (1e6, math.nan):  # beyond 30 km/s; not a number
+        sim = build_simulation(rocket)
+        sim.s[3] = bad
+        with pytest.raises(FlightDiverged, match=r"the flight diverged at t = 0\.\d+ s"):
+            fly(sim)

@@ -49,7 +49,7 @@ def parse_wind(text: str, model):
 
 
 def run(args: argparse.Namespace) -> int:
-    from dynamics.offline import fly
+    from dynamics.offline import FlightDiverged, fly
     from dynamics.summary import FlightStats
     from dynamics.wind import TURBULENCE_W20
     from hil.config import load_rocket
@@ -80,14 +80,22 @@ def run(args: argparse.Namespace) -> int:
             )
 
     stats = FlightStats(sim)
-    rows = fly(
-        sim,
-        until=args.until,
-        dt=args.dt,
-        controller=controller,
-        progress=progress,
-        on_step=stats.update,
-    )
+    try:
+        rows = fly(
+            sim,
+            until=args.until,
+            dt=args.dt,
+            controller=controller,
+            progress=progress,
+            on_step=stats.update,
+        )
+    except FlightDiverged as exc:
+        hint = " ".join(stats.stability.warnings())
+        raise UserError(
+            f"{args.config}: {exc}: the integration cannot follow this rocket"
+            + (f" ({hint})" if hint else "")
+            + "; check [mass] and the fins, or try a smaller --dt"
+        ) from None
     summary = stats.result()
     summary["wall_time_s"] = time.perf_counter() - wall0
     warn(summary["warnings"], "fly")

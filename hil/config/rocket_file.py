@@ -75,7 +75,7 @@ def load_rocket(path: str | Path) -> RocketFile:
     _unique_names(fins, top)
     aero = _aero(top.table("aero"))
     airframe = Airframe(name=name, diameter=diameter, body=body, fins=fins, aero=aero)
-    structure = _structure(top.table("mass", required=True), length)
+    structure = _structure(top.table("mass", required=True), length, diameter)
     motor = _motor(top.table("motor", required=True), path, length)
     launch = fs.launch_site(top.table("launch"), length)
     _check_lift_off(top, structure, motor, launch)
@@ -306,12 +306,34 @@ def _inertia(t: Table, name: str):
     return m
 
 
-def _structure(t: Table, length: float) -> StructureMass:
+INERTIA_SPREAD = 0.01  # the least fraction of a uniform body's inertia a structure has
+
+
+def _check_inertia_spread(t: Table, mass: float, m, diameter: float, length: float) -> None:
+    """A structure's inertia cannot be far below that of its mass spread over the body:
+    at least 1 % of m (d/2)^2 in roll and of m L^2/12 in pitch and yaw (a real airframe
+    has 10..100 %). Less is a point mass, whose rates the integration cannot follow."""
+    roll = INERTIA_SPREAD * mass * (diameter / 2.0) ** 2
+    pitch = INERTIA_SPREAD * mass * length * length / 12.0
+    for i, (name, least) in enumerate((("Ixx", roll), ("Iyy", pitch), ("Izz", pitch))):
+        if m[i][i] < least:
+            raise t.error(
+                "dry_inertia",
+                f"{name} is too small for a {mass:g} kg structure on a {length:g} m body "
+                "(a point mass)",
+                m[i][i],
+                f"{name} >= {least:.3g} kg m^2 (1 % of a uniform body's: m (d/2)^2 in roll, "
+                "m L^2/12 in pitch and yaw)",
+            )
+
+
+def _structure(t: Table, length: float, diameter: float) -> StructureMass:
     mass = t.get("dry_mass", float, positive=True, lo=0.001, hi=1e5, unit="kg")
     cg = t.get("dry_cg", float, lo=-100.0, hi=100.0, unit="m (station)")
     if not 0.0 < cg < length:
         raise t.error("dry_cg", "the CG is outside the body", cg, f"a station in 0..{length:g} m")
     inertia = _inertia(t, "dry_inertia")
+    _check_inertia_spread(t, mass, inertia, diameter, length)
     t.finish()
     return StructureMass(mass=mass, cg=cg, inertia=inertia)
 
