@@ -27,7 +27,7 @@ from links.mavlink.wire import mavlink, new_codec
 
 FAST = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 SOAK = settings(max_examples=5000, deadline=None, suppress_health_check=list(HealthCheck))
-FRAMES_FUZZED = [0]  # good frames that went through the properties (for a soak's figure)
+FRAMES_FUZZED = [0]  # frames generated, damaged or not (for a soak's figure)
 
 any_f32 = st.floats(width=32, allow_nan=True, allow_infinity=True)
 u8 = st.integers(0, 255)
@@ -90,7 +90,9 @@ def damaged_stream(draw) -> tuple[bytes, list[bytes]]:
     """(the stream, the good frames no damage touched, in order)."""
     parts: list[bytes] = []
     intact: list[bytes] = []
-    for _ in range(draw(st.integers(1, 12))):
+    n = draw(st.integers(1, 12))
+    FRAMES_FUZZED[0] += n
+    for _ in range(n):
         f = draw(frame())
         damage = draw(st.one_of(st.none(), DAMAGE))
         if damage is None:
@@ -142,7 +144,6 @@ def _check_framer(case, cuts: list[int]) -> None:
         pos = c
     found = [bytes(m.get_msgbuf()) for m in got]
     assert _is_subsequence(intact, found)
-    FRAMES_FUZZED[0] += len(intact)
 
 
 @FAST
@@ -230,7 +231,6 @@ def test_link_over_udp_survives_damaged_datagrams_and_finds_intact_frames():
             assert any(a.time_usec == 7 for a in got)
             after = link.counters.received.get("HIL_ACTUATOR_CONTROLS", 0)
             assert after - before >= want + 1
-            FRAMES_FUZZED[0] += len(intact) + 1
 
         one_datagram()
         st_ = link.stats()

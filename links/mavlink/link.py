@@ -39,7 +39,7 @@ DEFAULT_SOURCE_SYSTEM = 1
 # not an autopilot id: a ground station forwarded to the FC can tell us apart from it
 DEFAULT_SOURCE_COMPONENT = 220
 GCS_POLL_S = 0.005  # longest a blocking poll goes without reading the ground station
-FRAMES_PER_POLL = 256  # frames one poll decodes at most (a burst); the rest counted, not decoded
+FRAMES_PER_POLL = 128  # frames one poll decodes at most (a burst); the rest counted, not decoded
 FRAMES_PER_S = 5000.0  # and on average over time (a token bucket): a flood's cost is bounded
 BYTES_PER_POLL = 1 << 18  # read at most this much per poll (the newest answer is in there)
 RESEND_S = 0.2  # lockstep: resend the unanswered HIL_SENSOR after this long
