@@ -143,3 +143,48 @@ def test_gcs_on_udpin_malformed_dropped_and_counted_good_frames_go_to_fc(tmp_pat
     finally:
         link.close()
         fc_side.close()
+
+
+def test_another_dialects_frame_from_the_fc_reaches_the_gcs_and_frames_after_it_too():
+    # AHRS (ardupilotmega, id 163) is unknown to the common dialect: counted as unknown,
+    # forwarded to the ground station as it came (it may know the dialect), and the FC's
+    # next frame is still decoded
+    fc_side = MavlinkLink("tcpin:127.0.0.1:0")
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(0.05)
+    link = MavlinkLink(
+        f"tcp:127.0.0.1:{fc_side.conn.local_port}",
+        gcs_url=f"udpout:127.0.0.1:{gcs.getsockname()[1]}",
+    )
+    try:
+        ardu = mavutil.mavlink_connection(f"udpout:127.0.0.1:{_free_udp_port()}")
+        ahrs = bytes(ardu.mav.ahrs_encode(0.1, 0, 0, 0, 0, 0, 0).pack(ardu.mav))
+        ardu.close()
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and not fc_side.conn.connected:
+            fc_side.poll(0.01)
+            link.poll(0.01)
+        enc = new_codec(1, 1)
+        after = mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(enc)
+        assert fc_side.conn.write(ahrs + after)
+        got = b""
+        while time.monotonic() < deadline and not link.peer_seen:
+            link.poll(0.01)
+            try:
+                got += gcs.recv(4096)
+            except TimeoutError:
+                pass
+        while time.monotonic() < deadline and ahrs not in got:
+            link.poll(0.01)
+            try:
+                got += gcs.recv(4096)
+            except TimeoutError:
+                pass
+        assert link.peer_seen  # the frame after it was decoded
+        assert ahrs in got
+        assert link.stats()["unknown_msgids"] == {"163": 1}
+    finally:
+        link.close()
+        fc_side.close()
+        gcs.close()

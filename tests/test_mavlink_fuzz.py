@@ -127,7 +127,7 @@ def _framer():
     def bad(_reason):
         counts["malformed"] += 1
 
-    def unknown(_msgid):
+    def unknown(_msgid, _raw):
         counts["unknown"] += 1
 
     return Framer(new_codec(1, 1), bad, unknown), counts

@@ -42,14 +42,16 @@ class Framer:
     messages (pymavlink objects) and keeps any partial frame for the next ``feed``.
     ``reset()`` forgets buffered bytes: call it at a datagram boundary, so a damaged
     datagram never eats into the next one. Rejections are reported to
-    ``on_malformed(reason)`` and ``on_unknown(msgid)``.
+    ``on_malformed(reason)`` and ``on_unknown(msgid, raw)``: ``raw`` is the candidate's
+    declared bytes when they are all buffered (another dialect's frame, maybe: its CRC
+    cannot be checked without that dialect), else None.
     """
 
     def __init__(
         self,
         codec: mavlink.MAVLink,
         on_malformed: Callable[[str], None],
-        on_unknown: Callable[[int], None],
+        on_unknown: Callable[[int, bytes | None], None],
         max_buffer: int = MAX_BUFFER,
     ) -> None:
         self._codec = codec
@@ -137,7 +139,9 @@ class Framer:
             return
         self._echo_end = at + max(span, nbytes)
         if reason is None:
-            self._on_unknown(msgid)
+            buf = self._buf
+            raw = bytes(buf[pos : pos + span]) if pos + span <= len(buf) else None
+            self._on_unknown(msgid, raw)
         else:
             self._on_malformed(reason)
 

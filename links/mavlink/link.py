@@ -246,9 +246,7 @@ class MavlinkLink(FlightControllerLink):
         self.counters = LinkCounters()
         self._mav = new_codec(source_system, source_component)
         self._parser = new_codec(source_system, source_component)
-        self._framer = Framer(
-            self._parser, self.counters.count_malformed, self.counters.count_unknown
-        )
+        self._framer = Framer(self._parser, self.counters.count_malformed, self._unknown)
         self.on_event = on_event
         self.frames_per_poll = frames_per_poll
         self.frames_per_s = frames_per_s
@@ -611,16 +609,15 @@ class MavlinkLink(FlightControllerLink):
         self.counters.flood_dropped_frames += walked
         return budget
 
+    def _unknown(self, msgid: int, raw: bytes | None) -> None:
+        self.counters.count_unknown(msgid)
+        if raw is not None and self.gcs is not None:
+            # another dialect's message, maybe: the ground station may know it (a false
+            # start is only bytes it drops); our scan goes on from the byte after the marker
+            self.gcs.to_gcs(raw)
+
     def _handle(self, m: mavlink.MAVLink_message, out: list[ActuatorControls]) -> None:
-        mid = m.get_msgId()
-        if mid == mavlink.MAVLINK_MSG_ID_BAD_DATA:
-            self.counters.count_malformed(m.reason)
-            return
-        if mid == mavlink.MAVLINK_MSG_ID_UNKNOWN:
-            self.counters.count_unknown(_unknown_msgid(m))
-            if self.gcs is not None:
-                self.gcs.to_gcs(m.get_msgbuf())  # another dialect's message: the GCS may know it
-            return
+        mid = m.get_msgId()  # a verified frame of a known message (the framer's job)
         mtype = m.get_type()
         self.counters.count_received(mtype)
         buf = m.get_msgbuf()
@@ -703,12 +700,3 @@ class MavlinkLink(FlightControllerLink):
             self.gcs.close()
         if self.tlog is not None:
             self.tlog.close()
-
-
-def _unknown_msgid(m: mavlink.MAVLink_message) -> int:
-    buf = m.get_msgbuf()
-    if len(buf) >= 10 and buf[0] == 0xFD:
-        return buf[7] | (buf[8] << 8) | (buf[9] << 16)
-    if len(buf) >= 6:
-        return buf[5]
-    return -1
