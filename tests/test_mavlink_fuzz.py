@@ -182,6 +182,27 @@ def test_one_stray_byte_before_n_good_frames_loses_at_most_one(frames, stray):
     assert counts["malformed"] + counts["unknown"] >= 1  # and the stray byte was counted
 
 
+def test_a_frame_a_byte_short_does_not_take_the_next_frames_marker():
+    # found by the soak: a frame whose last CRC byte is 0xFD, cut short by that byte (a
+    # serial link drops bytes), verifies with the next frame's 0xFD marker in its place.
+    # The next frame, starting in those CRC bytes and verifying, is the one to keep
+    enc = new_codec(1, 1)
+    short = next(
+        f
+        for f in (
+            mavlink.MAVLink_heartbeat_message(2, 12, 0, mode, 3, 3).pack(enc)
+            for mode in range(100_000)
+        )
+        if f[-1] == 0xFD
+    )[:-1]
+    good = mavlink.MAVLink_hil_actuator_controls_message(5, [0.5] * 16, 128, 1).pack(enc)
+    f, counts = _framer()
+    f.feed(short + good)
+    got = f.take()
+    assert [bytes(m.get_msgbuf()) for m in got] == [bytes(good)]
+    assert counts["malformed"] == 1
+
+
 def test_framer_nan_inf_and_huge_fields_decode_as_sent():
     # the framer does not judge values: NaN, inf and 3.4e38 come out as the FC sent them,
     # for the link's value checks to count

@@ -110,6 +110,10 @@ class Framer:
                 pos += 1
                 continue
             end = verdict[0]
+            if self._tail_starts_frame(buf, pos, end):
+                self._reject(pos, 1, end - pos, "frame overlaps the next")
+                pos += 1
+                continue
             try:
                 m = self._codec.decode(bytearray(buf[pos:end]))
             except Exception:  # noqa: BLE001 - a frame pymavlink cannot unpack
@@ -204,6 +208,18 @@ class Framer:
             self.frames += 1
             return i, m
         return None
+
+    def _tail_starts_frame(self, buf: bytearray, pos: int, end: int) -> bool:
+        """A verified frame starts in the CRC bytes of the one at ``pos`` and runs past
+        it: that one is a frame short of a byte or two (a serial link drops bytes) whose
+        CRC matched by borrowing the next frame's start, a 1-in-256 chance when one byte
+        is borrowed. The next frame is the likelier real one."""
+        for j in (end - 2, end - 1):
+            if j > pos and (buf[j] == V1 or buf[j] == V2):
+                v = self._candidate(buf, j)
+                if isinstance(v, tuple) and v[0] > end:
+                    return True
+        return False
 
     def _complete_frame_after(self, buf: bytearray, pos: int) -> bool:
         """A verified frame starts after ``pos``: the incomplete candidate there is false
