@@ -7,6 +7,7 @@ a resend (same bytes, same time_usec), and the resends are in the summary and th
 from __future__ import annotations
 
 import io
+import socket
 import threading
 import time
 
@@ -16,6 +17,7 @@ import pytest
 from hil.config import load_rocket
 from hil.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
+from links.mavlink.wire import mavlink, new_codec
 from links.mocks.fc_mixer import cruciform
 from links.mocks.mock_fc import MockFcConfig, MockFlightController
 from tests.hil_helpers import events, rocket_copy, tlog_messages
@@ -135,3 +137,34 @@ def test_udp_flight_computer_restarted_on_a_new_port_gets_sensors_again(tmp_path
     assert any("taken over" in e.get("text", "") for e in ev if e["event"] == "link")
     steps = np.diff(_sensor_times(run))
     assert np.all(steps >= 0)
+
+
+def test_udp_a_second_sender_takes_over_only_once_the_peer_is_quiet():
+    # a ground station sending to the FC port must not steal the link from a talking FC;
+    # once the FC has been quiet (it died), the next address with a good frame takes over
+    link = MavlinkLink("udpin:127.0.0.1:0")
+    addr = ("127.0.0.1", link.conn.local_port)
+    a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    a.bind(("127.0.0.1", 0))
+    b.bind(("127.0.0.1", 0))
+    hb = mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(new_codec(1, 1))
+    try:
+        a.sendto(hb, addr)
+        b.sendto(hb, addr)
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and link.counters.received.get("HEARTBEAT", 0) < 2:
+            link.poll(0.01)
+        st = link.stats()
+        assert link.conn.udp_peer == a.getsockname()
+        assert st["udp_foreign_frames"] == 1 and st["reconnects"] == 0
+        time.sleep(0.5)  # the FC (a) is quiet now
+        b.sendto(hb, addr)
+        while time.monotonic() < deadline + 1.0 and link.conn.udp_peer != b.getsockname():
+            link.poll(0.01)
+        assert link.conn.udp_peer == b.getsockname()
+        assert link.stats()["reconnects"] == 1
+    finally:
+        link.close()
+        a.close()
+        b.close()

@@ -43,6 +43,9 @@ FRAMES_PER_POLL = 128  # frames one poll decodes at most (a burst); the rest cou
 FRAMES_PER_S = 5000.0  # and on average over time (a token bucket): a flood's cost is bounded
 BYTES_PER_POLL = 1 << 18  # read at most this much per poll (the newest answer is in there)
 RESEND_S = 0.2  # lockstep: resend the unanswered HIL_SENSOR after this long
+# udpin: a new address takes the peer over only once the current one has been quiet this
+# long (a restarted FC), never while it talks (a ground station sending to the wrong port)
+UDP_TAKEOVER_QUIET_S = 0.3
 _SKIM_KEPT = 4  # under a flood, the last few frames of each salvaged id (the newest may be bad)
 _RESENT_KEPT = 8  # time_usec of resent HIL_SENSORs whose late duplicate answers are dropped
 # under a flood the newest of these is still decoded: the answer, the peer, its commands
@@ -289,6 +292,8 @@ class MavlinkLink(FlightControllerLink):
         self.duplicate_answers = 0
         self._last_controls_at: float | None = None
         self._quiet = False
+        self._peer_frame_at = -1e300  # udpin: when the peer's last verified frame came
+        self.foreign_frames = 0  # udpin: verified frames from another address, not taken over
 
     # -- out ---------------------------------------------------------------------------------
 
@@ -590,9 +595,8 @@ class MavlinkLink(FlightControllerLink):
                 self.counters.flood_dropped_bytes += framer.discarded_bytes - before
             if datagram:
                 framer.reset()  # a frame never continues in the next datagram
-                src = conn.last_source
-                if msgs and src is not None and src != conn.udp_peer:
-                    conn.adopt_peer(src)  # a verified frame from a new address
+                if msgs:
+                    self._udp_source(conn.last_source)
             for m in msgs:
                 self._handle(m, out)
             if not datagram and len(data) < 4096:
@@ -608,6 +612,20 @@ class MavlinkLink(FlightControllerLink):
             walked -= len(newest)
         self.counters.flood_dropped_frames += walked
         return budget
+
+    def _udp_source(self, src: tuple | None) -> None:
+        """A verified frame came from ``src``: the peer's, or a new address that takes over
+        once the peer has been quiet for UDP_TAKEOVER_QUIET_S."""
+        conn = self.conn
+        if src is None or conn.url.kind != "udpin":
+            return
+        now = time.monotonic()
+        if src != conn.udp_peer:
+            if conn.udp_peer is not None and now - self._peer_frame_at < UDP_TAKEOVER_QUIET_S:
+                self.foreign_frames += 1
+                return
+            conn.adopt_peer(src)
+        self._peer_frame_at = now
 
     def _unknown(self, msgid: int, raw: bytes | None) -> None:
         self.counters.count_unknown(msgid)
@@ -678,6 +696,7 @@ class MavlinkLink(FlightControllerLink):
             peer_armed=self.peer_armed,
             fc_lockstep_seen=self.fc_lockstep_seen,
             lockstep_resends=self.lockstep_resends,
+            udp_foreign_frames=self.foreign_frames,
             lockstep_duplicate_answers=self.duplicate_answers,
             frames_decoded=self._framer.frames,
             bytes_discarded=self._framer.discarded_bytes,
