@@ -201,6 +201,16 @@ def test_a_frame_a_byte_short_does_not_take_the_next_frames_marker():
     got = f.take()
     assert [bytes(m.get_msgbuf()) for m in got] == [bytes(good)]
     assert counts["malformed"] == 1
+    # and when the read ends just after the borrowed byte, the short frame is taken as it
+    # verifies, but the next frame is still found once the rest of it arrives
+    data = short + good
+    for cut in range(len(short) - 2, len(short) + 3):
+        f, _ = _framer()
+        f.feed(data[:cut])
+        got = f.take()
+        f.feed(data[cut:])
+        got += f.take()
+        assert bytes(good) in [bytes(m.get_msgbuf()) for m in got]
 
 
 def test_framer_nan_inf_and_huge_fields_decode_as_sent():

@@ -61,6 +61,7 @@ class Framer:
         self._buf = bytearray()
         self._base = 0  # stream offset of the buffer's first byte
         self._echo_end = 0  # stream offset before which a rejection echoes an earlier one
+        self._tail_end = 0  # stream offset where the CRC of the last frame taken ends
         self.frames = 0  # verified frames decoded
         self.discarded_bytes = 0
 
@@ -77,6 +78,8 @@ class Framer:
 
     def reset(self) -> None:
         """Drop what is buffered (a datagram ended mid-frame): counted as malformed."""
+        tail = max(0, min(len(self._buf), self._tail_end - self._base))
+        self._consume(tail)  # a taken frame's CRC bytes: no damage
         if self._buf:
             self._discard(len(self._buf), "truncated frame")
 
@@ -88,7 +91,16 @@ class Framer:
         n = len(buf)
         while pos < n and (limit is None or len(out) < limit):
             b = buf[pos]
-            if b != V1 and b != V2:
+            if self._base + pos < self._tail_end:
+                # the CRC bytes of a frame already taken, kept in case the next frame
+                # starts there (see ``_tail_starts_frame``): only such a frame counts
+                v = self._candidate(buf, pos) if b == V1 or b == V2 else "tail"
+                if v is None and not self._complete_frame_after(buf, pos):
+                    break
+                if not (isinstance(v, tuple) and self._base + v[0] > self._tail_end):
+                    pos += 1
+                    continue
+            elif b != V1 and b != V2:
                 j = _next_marker(buf, pos + 1)
                 self._reject(pos, j - pos, j - pos, "junk bytes")
                 pos = j
@@ -123,6 +135,10 @@ class Framer:
             self._echo_end = self._base + end
             self.frames += 1
             out.append(m)
+            if end - pos > 2 and (V1 in buf[end - 2 : end] or V2 in buf[end - 2 : end]):
+                # the next frame may start in these CRC bytes, its rest not read yet
+                self._tail_end = self._base + end
+                end -= 2
             pos = end
         self._consume(pos)
         return out
