@@ -90,7 +90,9 @@ def test_flight_completes_past_mach_1_without_error(flight):
     s = flight["summary"]
     assert s["ended"] == "completed"
     assert s["max_mach"] > 1.0
-    assert s["messages"]["hil_sensor"] == len(flight["HIL_SENSOR"])
+    # the tlog holds every HIL_SENSOR sent, a lockstep resend (an answer slower than
+    # [hil] lockstep_resend_s, on a loaded machine) included
+    assert s["messages"]["hil_sensor"] + s["link"]["lockstep_resends"] == len(flight["HIL_SENSOR"])
 
 
 def test_apogee_matches_offline_fly_within_half_percent(flight):
@@ -104,9 +106,12 @@ def test_apogee_matches_offline_fly_within_half_percent(flight):
 
 def test_time_usec_strictly_increasing_by_the_sensor_period(flight):
     t = np.array([m.time_usec for m in flight["HIL_SENSOR"]], dtype=np.int64)
-    # 1 kHz physics, 250 Hz sensors: every 4 ticks, 4000 µs
+    # 1 kHz physics, 250 Hz sensors: every 4 ticks, 4000 µs; a lockstep resend repeats
+    # the HIL_SENSOR before it (step 0), nothing else
     assert len(t) > 7000
-    assert set(np.diff(t).tolist()) == {4000}
+    d = np.diff(t)
+    assert set(d[d != 0].tolist()) == {4000}
+    assert np.count_nonzero(d == 0) == flight["summary"]["link"]["lockstep_resends"]
 
 
 def test_masks_are_whole_groups_and_only_when_fresh(flight):

@@ -133,10 +133,12 @@ def test_malformed_frames_and_peer_restart_in_lockstep_survived_and_counted(tmp_
     assert any("owns the clock, waiting" in t for t in texts)
     assert any("is back after" in t for t in texts)
     # the clock stood still while the peer was away: at most the frame that met the
-    # dead socket is missing, time_usec never repeats or goes back
+    # dead socket is missing, time_usec never goes back, and it repeats only where an
+    # unanswered HIL_SENSOR was sent again (the same frame: a lockstep resend)
     sens = tlog_messages(run / "telemetry.tlog", ["HIL_SENSOR"])
     steps = np.diff(np.array([m.time_usec for m in sens], dtype=np.int64))
-    assert np.all(steps > 0) and np.count_nonzero(steps != 4000) <= 2
+    assert np.all(steps >= 0) and np.count_nonzero(steps == 0) <= lk["lockstep_resends"]
+    assert np.count_nonzero((steps != 4000) & (steps != 0)) <= 2
     assert peers[1].fc.sensors_received > 100 and peers[1].fc.time_backwards == 0
 
 
