@@ -27,7 +27,7 @@ from links.mavlink.wire import mavlink, new_codec
 
 FAST = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 SOAK = settings(max_examples=5000, deadline=None, suppress_health_check=list(HealthCheck))
-FRAMES_FUZZED = [0]  # good frames that went through the properties (for a soak's figure)
+FRAMES_FUZZED = [0]  # frames generated, damaged or not (for a soak's figure)
 
 any_f32 = st.floats(width=32, allow_nan=True, allow_infinity=True)
 u8 = st.integers(0, 255)
@@ -90,7 +90,9 @@ def damaged_stream(draw) -> tuple[bytes, list[bytes]]:
     """(the stream, the good frames no damage touched, in order)."""
     parts: list[bytes] = []
     intact: list[bytes] = []
-    for _ in range(draw(st.integers(1, 12))):
+    n = draw(st.integers(1, 12))
+    FRAMES_FUZZED[0] += n
+    for _ in range(n):
         f = draw(frame())
         damage = draw(st.one_of(st.none(), DAMAGE))
         if damage is None:
@@ -125,7 +127,7 @@ def _framer():
     def bad(_reason):
         counts["malformed"] += 1
 
-    def unknown(_msgid):
+    def unknown(_msgid, _raw):
         counts["unknown"] += 1
 
     return Framer(new_codec(1, 1), bad, unknown), counts
@@ -142,7 +144,6 @@ def _check_framer(case, cuts: list[int]) -> None:
         pos = c
     found = [bytes(m.get_msgbuf()) for m in got]
     assert _is_subsequence(intact, found)
-    FRAMES_FUZZED[0] += len(intact)
 
 
 @FAST
@@ -179,6 +180,37 @@ def test_one_stray_byte_before_n_good_frames_loses_at_most_one(frames, stray):
     got = f.take()
     assert len(got) >= len(frames) - 1
     assert counts["malformed"] + counts["unknown"] >= 1  # and the stray byte was counted
+
+
+def test_a_frame_a_byte_short_does_not_take_the_next_frames_marker():
+    # found by the soak: a frame whose last CRC byte is 0xFD, cut short by that byte (a
+    # serial link drops bytes), verifies with the next frame's 0xFD marker in its place.
+    # The next frame, starting in those CRC bytes and verifying, is the one to keep
+    enc = new_codec(1, 1)
+    short = next(
+        f
+        for f in (
+            mavlink.MAVLink_heartbeat_message(2, 12, 0, mode, 3, 3).pack(enc)
+            for mode in range(100_000)
+        )
+        if f[-1] == 0xFD
+    )[:-1]
+    good = mavlink.MAVLink_hil_actuator_controls_message(5, [0.5] * 16, 128, 1).pack(enc)
+    f, counts = _framer()
+    f.feed(short + good)
+    got = f.take()
+    assert [bytes(m.get_msgbuf()) for m in got] == [bytes(good)]
+    assert counts["malformed"] == 1
+    # and when the read ends just after the borrowed byte, the short frame is taken as it
+    # verifies, but the next frame is still found once the rest of it arrives
+    data = short + good
+    for cut in range(len(short) - 2, len(short) + 3):
+        f, _ = _framer()
+        f.feed(data[:cut])
+        got = f.take()
+        f.feed(data[cut:])
+        got += f.take()
+        assert bytes(good) in [bytes(m.get_msgbuf()) for m in got]
 
 
 def test_framer_nan_inf_and_huge_fields_decode_as_sent():
@@ -230,7 +262,6 @@ def test_link_over_udp_survives_damaged_datagrams_and_finds_intact_frames():
             assert any(a.time_usec == 7 for a in got)
             after = link.counters.received.get("HIL_ACTUATOR_CONTROLS", 0)
             assert after - before >= want + 1
-            FRAMES_FUZZED[0] += len(intact) + 1
 
         one_datagram()
         st_ = link.stats()

@@ -42,14 +42,16 @@ class Framer:
     messages (pymavlink objects) and keeps any partial frame for the next ``feed``.
     ``reset()`` forgets buffered bytes: call it at a datagram boundary, so a damaged
     datagram never eats into the next one. Rejections are reported to
-    ``on_malformed(reason)`` and ``on_unknown(msgid)``.
+    ``on_malformed(reason)`` and ``on_unknown(msgid, raw)``: ``raw`` is the candidate's
+    declared bytes when they are all buffered (another dialect's frame, maybe: its CRC
+    cannot be checked without that dialect), else None.
     """
 
     def __init__(
         self,
         codec: mavlink.MAVLink,
         on_malformed: Callable[[str], None],
-        on_unknown: Callable[[int], None],
+        on_unknown: Callable[[int, bytes | None], None],
         max_buffer: int = MAX_BUFFER,
     ) -> None:
         self._codec = codec
@@ -59,6 +61,7 @@ class Framer:
         self._buf = bytearray()
         self._base = 0  # stream offset of the buffer's first byte
         self._echo_end = 0  # stream offset before which a rejection echoes an earlier one
+        self._tail_end = 0  # stream offset where the CRC of the last frame taken ends
         self.frames = 0  # verified frames decoded
         self.discarded_bytes = 0
 
@@ -75,6 +78,8 @@ class Framer:
 
     def reset(self) -> None:
         """Drop what is buffered (a datagram ended mid-frame): counted as malformed."""
+        tail = max(0, min(len(self._buf), self._tail_end - self._base))
+        self._consume(tail)  # a taken frame's CRC bytes: no damage
         if self._buf:
             self._discard(len(self._buf), "truncated frame")
 
@@ -86,7 +91,16 @@ class Framer:
         n = len(buf)
         while pos < n and (limit is None or len(out) < limit):
             b = buf[pos]
-            if b != V1 and b != V2:
+            if self._base + pos < self._tail_end:
+                # the CRC bytes of a frame already taken, kept in case the next frame
+                # starts there (see ``_tail_starts_frame``): only such a frame counts
+                v = self._candidate(buf, pos) if b == V1 or b == V2 else "tail"
+                if v is None and not self._complete_frame_after(buf, pos):
+                    break
+                if not (isinstance(v, tuple) and self._base + v[0] > self._tail_end):
+                    pos += 1
+                    continue
+            elif b != V1 and b != V2:
                 j = _next_marker(buf, pos + 1)
                 self._reject(pos, j - pos, j - pos, "junk bytes")
                 pos = j
@@ -108,6 +122,10 @@ class Framer:
                 pos += 1
                 continue
             end = verdict[0]
+            if self._tail_starts_frame(buf, pos, end):
+                self._reject(pos, 1, end - pos, "frame overlaps the next")
+                pos += 1
+                continue
             try:
                 m = self._codec.decode(bytearray(buf[pos:end]))
             except Exception:  # noqa: BLE001 - a frame pymavlink cannot unpack
@@ -117,6 +135,10 @@ class Framer:
             self._echo_end = self._base + end
             self.frames += 1
             out.append(m)
+            if end - pos > 2 and (V1 in buf[end - 2 : end] or V2 in buf[end - 2 : end]):
+                # the next frame may start in these CRC bytes, its rest not read yet
+                self._tail_end = self._base + end
+                end -= 2
             pos = end
         self._consume(pos)
         return out
@@ -137,7 +159,9 @@ class Framer:
             return
         self._echo_end = at + max(span, nbytes)
         if reason is None:
-            self._on_unknown(msgid)
+            buf = self._buf
+            raw = bytes(buf[pos : pos + span]) if pos + span <= len(buf) else None
+            self._on_unknown(msgid, raw)
         else:
             self._on_malformed(reason)
 
@@ -200,6 +224,18 @@ class Framer:
             self.frames += 1
             return i, m
         return None
+
+    def _tail_starts_frame(self, buf: bytearray, pos: int, end: int) -> bool:
+        """A verified frame starts in the CRC bytes of the one at ``pos`` and runs past
+        it: that one is a frame short of a byte or two (a serial link drops bytes) whose
+        CRC matched by borrowing the next frame's start, a 1-in-256 chance when one byte
+        is borrowed. The next frame is the likelier real one."""
+        for j in (end - 2, end - 1):
+            if j > pos and (buf[j] == V1 or buf[j] == V2):
+                v = self._candidate(buf, j)
+                if isinstance(v, tuple) and v[0] > end:
+                    return True
+        return False
 
     def _complete_frame_after(self, buf: bytearray, pos: int) -> bool:
         """A verified frame starts after ``pos``: the incomplete candidate there is false

@@ -39,10 +39,13 @@ DEFAULT_SOURCE_SYSTEM = 1
 # not an autopilot id: a ground station forwarded to the FC can tell us apart from it
 DEFAULT_SOURCE_COMPONENT = 220
 GCS_POLL_S = 0.005  # longest a blocking poll goes without reading the ground station
-FRAMES_PER_POLL = 256  # frames one poll decodes at most (a burst); the rest counted, not decoded
+FRAMES_PER_POLL = 128  # frames one poll decodes at most (a burst); the rest counted, not decoded
 FRAMES_PER_S = 5000.0  # and on average over time (a token bucket): a flood's cost is bounded
 BYTES_PER_POLL = 1 << 18  # read at most this much per poll (the newest answer is in there)
 RESEND_S = 0.2  # lockstep: resend the unanswered HIL_SENSOR after this long
+# udpin: a new address takes the peer over only once the current one has been quiet this
+# long (a restarted FC), never while it talks (a ground station sending to the wrong port)
+UDP_TAKEOVER_QUIET_S = 0.3
 _SKIM_KEPT = 4  # under a flood, the last few frames of each salvaged id (the newest may be bad)
 _RESENT_KEPT = 8  # time_usec of resent HIL_SENSORs whose late duplicate answers are dropped
 # under a flood the newest of these is still decoded: the answer, the peer, its commands
@@ -246,9 +249,7 @@ class MavlinkLink(FlightControllerLink):
         self.counters = LinkCounters()
         self._mav = new_codec(source_system, source_component)
         self._parser = new_codec(source_system, source_component)
-        self._framer = Framer(
-            self._parser, self.counters.count_malformed, self.counters.count_unknown
-        )
+        self._framer = Framer(self._parser, self.counters.count_malformed, self._unknown)
         self.on_event = on_event
         self.frames_per_poll = frames_per_poll
         self.frames_per_s = frames_per_s
@@ -291,6 +292,8 @@ class MavlinkLink(FlightControllerLink):
         self.duplicate_answers = 0
         self._last_controls_at: float | None = None
         self._quiet = False
+        self._peer_frame_at = -1e300  # udpin: when the peer's last verified frame came
+        self.foreign_frames = 0  # udpin: verified frames from another address, not taken over
 
     # -- out ---------------------------------------------------------------------------------
 
@@ -592,9 +595,8 @@ class MavlinkLink(FlightControllerLink):
                 self.counters.flood_dropped_bytes += framer.discarded_bytes - before
             if datagram:
                 framer.reset()  # a frame never continues in the next datagram
-                src = conn.last_source
-                if msgs and src is not None and src != conn.udp_peer:
-                    conn.adopt_peer(src)  # a verified frame from a new address
+                if msgs:
+                    self._udp_source(conn.last_source)
             for m in msgs:
                 self._handle(m, out)
             if not datagram and len(data) < 4096:
@@ -611,16 +613,29 @@ class MavlinkLink(FlightControllerLink):
         self.counters.flood_dropped_frames += walked
         return budget
 
+    def _udp_source(self, src: tuple | None) -> None:
+        """A verified frame came from ``src``: the peer's, or a new address that takes over
+        once the peer has been quiet for UDP_TAKEOVER_QUIET_S."""
+        conn = self.conn
+        if src is None or conn.url.kind != "udpin":
+            return
+        now = time.monotonic()
+        if src != conn.udp_peer:
+            if conn.udp_peer is not None and now - self._peer_frame_at < UDP_TAKEOVER_QUIET_S:
+                self.foreign_frames += 1
+                return
+            conn.adopt_peer(src)
+        self._peer_frame_at = now
+
+    def _unknown(self, msgid: int, raw: bytes | None) -> None:
+        self.counters.count_unknown(msgid)
+        if raw is not None and self.gcs is not None:
+            # another dialect's message, maybe: the ground station may know it (a false
+            # start is only bytes it drops); our scan goes on from the byte after the marker
+            self.gcs.to_gcs(raw)
+
     def _handle(self, m: mavlink.MAVLink_message, out: list[ActuatorControls]) -> None:
-        mid = m.get_msgId()
-        if mid == mavlink.MAVLINK_MSG_ID_BAD_DATA:
-            self.counters.count_malformed(m.reason)
-            return
-        if mid == mavlink.MAVLINK_MSG_ID_UNKNOWN:
-            self.counters.count_unknown(_unknown_msgid(m))
-            if self.gcs is not None:
-                self.gcs.to_gcs(m.get_msgbuf())  # another dialect's message: the GCS may know it
-            return
+        mid = m.get_msgId()  # a verified frame of a known message (the framer's job)
         mtype = m.get_type()
         self.counters.count_received(mtype)
         buf = m.get_msgbuf()
@@ -681,6 +696,7 @@ class MavlinkLink(FlightControllerLink):
             peer_armed=self.peer_armed,
             fc_lockstep_seen=self.fc_lockstep_seen,
             lockstep_resends=self.lockstep_resends,
+            udp_foreign_frames=self.foreign_frames,
             lockstep_duplicate_answers=self.duplicate_answers,
             frames_decoded=self._framer.frames,
             bytes_discarded=self._framer.discarded_bytes,
@@ -703,12 +719,3 @@ class MavlinkLink(FlightControllerLink):
             self.gcs.close()
         if self.tlog is not None:
             self.tlog.close()
-
-
-def _unknown_msgid(m: mavlink.MAVLink_message) -> int:
-    buf = m.get_msgbuf()
-    if len(buf) >= 10 and buf[0] == 0xFD:
-        return buf[7] | (buf[8] << 8) | (buf[9] << 16)
-    if len(buf) >= 6:
-        return buf[5]
-    return -1
