@@ -151,7 +151,11 @@ def test_flood_of_hostile_commands_leaves_events_jsonl_strict_and_bounded(tmp_pa
     received = summary["link"]["received"]
     n_cmd = received.get("COMMAND_LONG", 0)
     n_txt = received.get("STATUSTEXT", 0)
-    assert n_cmd + n_txt > 10_000, (n_cmd, n_txt, bursts)
+    # the link decodes a flood only up to its frame budget and counts the rest unread
+    # (links.mavlink.link); what it decodes must still be far beyond the log's limit
+    dropped = summary["link"]["flood_dropped_frames"]
+    assert n_cmd + n_txt + dropped > 10_000, (n_cmd, n_txt, dropped, bursts)
+    assert n_cmd + n_txt > 10 * (BURST + RATE * summary["sim_time_s"]), (n_cmd, n_txt)
     log = summary["events_log"]
     # every frame is accounted for: written as an event, or counted as suppressed
     lines = {k: sum(1 for e in ev if e["event"] == k) for k in ("fc_command", "statustext")}
