@@ -136,6 +136,7 @@ HIL_RANGES = {
     "sensor_rate_hz": (1.0, 5000.0),
     "peer_hold_s": (0.0, 60.0),
     "lockstep_timeout_s": (0.01, 3600.0),
+    "lockstep_resend_s": (0.01, 10.0),
     "system_time_every": (1, 1_000_000),
 }
 
