@@ -25,6 +25,11 @@ COMMANDS = {
         "hil.commands.fly",
         "Fly a rocket file from the pad to apogee or the ground, with no hardware attached.",
     ),
+    "import": (
+        "hil.commands.import_ork",
+        "Import an OpenRocket design (.ork) as a rocket file: geometry, mass, motor, launch, "
+        "recovery.",
+    ),
     "run": (
         "hil.commands.run",
         "Fly a rocket with a flight controller in the loop over MAVLink (HIL).",

@@ -1,0 +1,165 @@
+"""The motor of the chosen flight configuration, and its RASP ``.eng`` curve.
+
+An ``.ork`` names its motor (manufacturer, designation, delay, a digest of the curve) but
+does not carry the curve: ``--motor FILE.eng``, else an ``.eng`` file beside the design
+whose header names the designation (loosely: "L540" matches "2800CC172L-L540").
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+from hil.errors import ConfigError, UserError
+from hil.openrocket import values as v
+from hil.openrocket.tree import Component, Tree
+
+
+@dataclass(frozen=True)
+class MotorChoice:
+    designation: str
+    manufacturer: str
+    delay: float | None  # ejection delay after burnout, s; None = plugged
+    mount: Component
+    overhang: float
+    ignition_delay: float
+    config_id: str
+
+
+def _mounts(tree: Tree) -> list[tuple[Component, ET.Element]]:
+    out = []
+    for c in tree.all:
+        mm = c.el.find("motormount")
+        if mm is not None and c.kind in ("bodytube", "innertube"):
+            out.append((c, mm))
+    return out
+
+
+def motor_choice(tree: Tree, sim: ET.Element | None) -> MotorChoice:
+    config = (v.text(sim.find("conditions"), "configid", "") or "") if sim is not None else ""
+    if not config:
+        rocket = tree.doc.root.find("rocket")
+        defaults = [m for m in rocket.findall("motorconfiguration") if m.get("default") == "true"]
+        if defaults:
+            config = defaults[0].get("configid", "")
+    found = []
+    for c, mm in _mounts(tree):
+        for m in mm.findall("motor"):
+            if not config or m.get("configid") == config:
+                found.append((c, mm, m))
+    if not found:
+        raise UserError(
+            f"{tree.doc.path}: no motor in the flight configuration {config or '(default)'}: "
+            "give one in OpenRocket or with --motor FILE.eng"
+        )
+    if len(found) > 1:
+        raise UserError(
+            f"{tree.doc.path}: {len(found)} motors in one flight configuration (clusters and "
+            "multiple motor mounts are not supported)"
+        )
+    c, mm, m = found[0]
+    delay_raw = (v.text(m, "delay", "none") or "none").lower()
+    delay = None if delay_raw in ("none", "nan", "") else v.number(m, "delay")
+    return MotorChoice(
+        designation=v.text(m, "designation", "") or "",
+        manufacturer=v.text(m, "manufacturer", "") or "",
+        delay=delay,
+        mount=c,
+        overhang=v.number(mm, "overhang", 0.0),
+        ignition_delay=max(v.number(mm, "ignitiondelay", 0.0), 0.0),
+        config_id=config,
+    )
+
+
+def _norm(s: str) -> str:
+    return re.sub(r"[^A-Z0-9]", "", s.upper())
+
+
+def matches(designation: str, header_name: str) -> int:
+    """2 for the same name (case and punctuation aside), 1 for one inside the other (the
+    delay suffix of "C6-3" dropped), 0 for no match."""
+    d, n = _norm(designation), _norm(header_name)
+    if not d or not n:
+        return 0
+    if d == n:
+        return 2
+    bare = _norm(re.sub(r"-(\d+|P|PLUGGED)$", "", designation.strip(), flags=re.IGNORECASE))
+    return 1 if d in n or (bare and bare in n) or n in d else 0
+
+
+def _candidates(path: Path):
+    from hil.config.reader import read_text_file
+    from hil.motor_file import parse_eng
+
+    try:
+        return parse_eng(read_text_file(path, "a RASP .eng motor file"), str(path))
+    except ConfigError:
+        return []
+
+
+def _pick(designation: str, files: list[Path]):
+    best = None
+    for f in files:
+        for m in _candidates(f):
+            score = matches(designation, m.name)
+            if score and (best is None or score > best[0]):
+                best = (score, f, m)
+    return best
+
+
+def find_motor(choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: list[str]) -> dict:
+    """The ``[motor]`` table: curve file, motor name, position and nozzle."""
+    from hil.motor_file import load_eng
+
+    des = choice.designation
+    if given is not None:
+        gpath = Path(given)
+        try:
+            motors = [load_eng(gpath)]
+        except ConfigError as exc:
+            raise UserError(f"--motor {given}: {exc.problem}") from None
+        best = _pick(des, [gpath]) if des else None
+        if best is None:
+            eng_file, eng = gpath, motors[0]
+            if des:
+                w.append(
+                    f"--motor {given}: no motor named like {des!r} in it; its first motor "
+                    f"{eng.name!r} is flown"
+                )
+        else:
+            _, eng_file, eng = best
+    else:
+        files = sorted(p for p in ork.parent.iterdir() if p.suffix.lower() == ".eng")
+        best = _pick(des, files) if des else None
+        if best is None:
+            raise UserError(
+                f"{ork}: the motor {choice.manufacturer} {des!r} has no thrust curve here: "
+                f"give --motor FILE.eng, or put a RASP .eng file whose header names {des!r} "
+                f"beside the design ({ork.parent})"
+            )
+        _, eng_file, eng = best
+    several = len(_candidates(eng_file)) > 1
+    rel = os.path.relpath(eng_file.resolve(), out.resolve().parent)
+    table: dict = {"thrust_curve": rel}
+    if several:
+        table["motor_name"] = eng.name
+    length = tree.length
+    mount = choice.mount
+    aft = mount.x + mount.length + choice.overhang
+    centre = aft - eng.length_m / 2.0
+    if aft > length + 1e-9:
+        w.append(
+            f"the motor overhangs the aft end by {aft - length:.4g} m: flown moved forward "
+            "to end at the aft end (our body model has no overhang)"
+        )
+        aft, centre = length, length - eng.length_m / 2.0
+    if centre - eng.length_m / 2.0 < 0:
+        raise UserError(f"the motor {eng.name!r} ({eng.length_m:g} m) is longer than the rocket")
+    table["position"] = float(f"{centre:.6g}")
+    table["nozzle_position"] = float(f"{aft:.6g}")
+    if choice.ignition_delay > 0:
+        table["ignition_delay"] = choice.ignition_delay
+    return table

@@ -1,0 +1,81 @@
+"""Reading OpenRocket element values: numbers, ``auto`` radii, ``filled`` thickness, flags."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+from hil.errors import UserError
+
+
+@dataclass(frozen=True)
+class Auto:
+    """An automatic value, with the (possibly stale) number OpenRocket cached beside it."""
+
+    cached: float | None
+
+
+FILLED = "filled"
+
+
+def _parse(text: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise UserError(f"{where}: expected a number, found {text[:40]!r}") from None
+    if not math.isfinite(value):
+        raise UserError(f"{where}: expected a finite number, found {text[:40]!r}")
+    return value
+
+
+def text(el: ET.Element, tag: str, default: str | None = None) -> str | None:
+    child = el.find(tag)
+    if child is None or child.text is None:
+        return default
+    return child.text.strip()
+
+
+def where(el: ET.Element, tag: str) -> str:
+    name = text(el, "name") or el.tag
+    return f"<{el.tag}> {name!r} <{tag}>"
+
+
+def number(el: ET.Element, tag: str, default: float | None = None) -> float:
+    """The number in child ``tag``; ``default`` when absent (absent with no default is an
+    error naming the component)."""
+    raw = text(el, tag)
+    if raw is None:
+        if default is None:
+            raise UserError(f"{where(el, tag)}: missing (a number was expected)")
+        return default
+    return _parse(raw, where(el, tag))
+
+
+def maybe_auto(el: ET.Element, tag: str, default: float | None = None) -> float | Auto:
+    """A number or ``Auto``: old files write ``auto`` alone, new ones ``auto 0.025``."""
+    raw = text(el, tag)
+    if raw is not None and raw.lower().startswith("auto"):
+        rest = raw[4:].strip()
+        return Auto(_parse(rest, where(el, tag)) if rest else None)
+    return number(el, tag, default)
+
+
+def thickness(el: ET.Element, default: float = 0.0) -> float | str:
+    raw = text(el, "thickness")
+    if raw is not None and raw.lower() == FILLED:
+        return FILLED
+    return number(el, "thickness", default)
+
+
+def flag(el: ET.Element, tag: str) -> bool:
+    return (text(el, tag, "false") or "false").lower() == "true"
+
+
+def density(el: ET.Element, tag: str = "material") -> tuple[float, str]:
+    """A material's density (kg/m^3 bulk, kg/m^2 surface, kg/m line) and its name."""
+    mat = el.find(tag)
+    if mat is None:
+        return 0.0, ""
+    raw = mat.get("density", "0")
+    return _parse(raw, where(el, tag) + " density"), (mat.text or "").strip()
