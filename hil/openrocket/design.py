@@ -39,7 +39,7 @@ class Imported:
     flightdata: dict = field(default_factory=dict)
 
 
-def _r(x: float, digits: int = 6) -> float:
+def _r(x: float, digits: int = 9) -> float:
     return float(f"{x:.{digits}g}")
 
 

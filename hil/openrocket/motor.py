@@ -158,8 +158,8 @@ def find_motor(choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: 
         aft, centre = length, length - eng.length_m / 2.0
     if centre - eng.length_m / 2.0 < 0:
         raise UserError(f"the motor {eng.name!r} ({eng.length_m:g} m) is longer than the rocket")
-    table["position"] = float(f"{centre:.6g}")
-    table["nozzle_position"] = float(f"{aft:.6g}")
+    table["position"] = float(f"{centre:.9g}")
+    table["nozzle_position"] = float(f"{aft:.9g}")
     if choice.ignition_delay > 0:
         table["ignition_delay"] = choice.ignition_delay
     return table

@@ -1,0 +1,421 @@
+"""`rocket-hil import`: OpenRocket designs written by tests/ork_writer.py, imported, then
+loaded by the normal rocket-file loader. Geometry and mass figures are checked by hand."""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from hil.analysis_report import analysis
+from hil.cli import main
+from hil.config import load_rocket
+from hil.openrocket.motor import matches
+from tests.ork_writer import comp, document, motor_mount, simulation, write
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def _fins(**over):
+    f = dict(
+        pos=("bottom", 0.0),
+        material=("bulk", 680.0),
+        fincount=3,
+        rootchord=0.065,
+        tipchord=0.030,
+        height=0.045,
+        sweeplength=0.035,
+        thickness=0.0024,
+        crosssection="square",
+        cant=0.0,
+        finish="smooth",
+        name="tail",
+    )
+    f.update(over)
+    return comp("trapezoidfinset", **f)
+
+
+def model_subsonic(version="1.8", stage_override=True, tube_subs=(), nose_over=None, **sim_over):
+    """configs/model-subsonic.toml as an OpenRocket design: a 0.09 m ogive nose, a 0.45 m
+    tube of 25 mm, three trapezoidal fins ending at the aft end (root LE at 0.475 m)."""
+    auto = "auto" if int(version.split(".")[1]) < 5 else "auto 0.0125"
+    nose = dict(
+        material=("bulk", 1050.0),
+        length=0.09,
+        thickness=0.0015,
+        shape="ogive",
+        shapeparameter=1.0,
+        aftradius=auto,
+        finish="smooth",
+    )
+    nose.update(nose_over or {})
+    tube = comp(
+        "bodytube",
+        _fins(),
+        *tube_subs,
+        material=("bulk", 680.0),
+        length=0.45,
+        thickness=0.0005,
+        radius=0.0125,
+        finish="smooth",
+        mount=motor_mount("C6-3"),
+    )
+    cond = dict(
+        launchrodlength=1.0,
+        launchrodangle=2.0,
+        launchroddirection=90.0,
+        windaverage=2.0,
+        windturbulence=0.1,
+        winddirection=math.radians(200.0),
+        launchaltitude=420.0,
+        launchlatitude=47.4,
+        launchlongitude=8.5,
+    )
+    cond.update(sim_over)
+    sim = simulation(flightdata={"maxaltitude": 150.0, "maxvelocity": 50.0}, **cond)
+    stage_fields = {}
+    if stage_override:  # model-subsonic.toml's [mass]: 55 g at 0.27 m
+        stage_fields = dict(overridemass=0.055, overridecg=0.27, overridesubcomponents="true")
+    stage = comp("stage", comp("nosecone", **nose), tube, name="Sustainer", **stage_fields)
+    return document([], version=version, sims=[sim], stages=[stage])
+
+
+def _import(tmp: Path, xml: bytes, packaging="zip", motor=True, extra=()):
+    ork = write(tmp / "design.ork", xml, packaging)
+    if motor:
+        shutil.copy(CONFIGS / "motors" / "rh-c6.eng", tmp / "rh-c6.eng")
+    out = tmp / "rocket.toml"
+    rc = main(["import", str(ork), "-o", str(out), *extra])
+    return rc, out
+
+
+def _data(out: Path) -> dict:
+    return tomllib.loads(out.read_text())
+
+
+@pytest.mark.parametrize("packaging", ["zip", "gzip", "xml"])
+@pytest.mark.parametrize("version", ["1.0", "1.5", "1.8", "1.10"])
+def test_every_packaging_and_version_gives_the_hand_geometry(tmp_path, packaging, version):
+    rc, out = _import(tmp_path, model_subsonic(version), packaging)
+    assert rc == 0
+    d = _data(out)
+    nose, tube = d["body"]
+    assert (nose["kind"], nose["shape"], nose["length"]) == ("nose", "ogive", 0.09)
+    # the nose's auto radius ("auto" or "auto 0.0125") comes from the tube behind it
+    assert nose["diameter"] == 0.025 and tube["diameter"] == 0.025 and tube["length"] == 0.45
+    fin = d["fins"][0]
+    # bottom-aligned on the tube (0.09..0.54): root LE at 0.54 - 0.065 = 0.475
+    assert fin["root_chord"] == 0.065 and fin["position"] == pytest.approx(0.475)
+    assert (fin["count"], fin["span"], fin["sweep_length"]) == (3, 0.045, 0.035)
+    assert d["mass"]["dry_mass"] == 0.055 and d["mass"]["dry_cg"] == 0.27
+    # launch: 2 deg from vertical is 88 deg elevation; the wind's radians become degrees
+    assert d["launch"]["elevation_deg"] == 88.0 and d["launch"]["rail_length"] == 1.0
+    assert d["wind"]["direction_deg"] == pytest.approx(200.0) and d["wind"]["speed"] == 2.0
+    assert d["aero"]["roughness"] == 20e-6  # "smooth"
+    # the motor C6-3 found beside the design, its aft end at the tube's (0.54 m, 70 mm long)
+    assert d["motor"]["thrust_curve"] == "rh-c6.eng"
+    assert d["motor"]["position"] == pytest.approx(0.54 - 0.035)
+    # ejection: burnout + the configuration's 3 s delay; cd auto 0.8 x pi 0.3^2/4
+    load_rocket(out)
+
+
+def test_imported_aerodynamics_equal_the_hand_written_rocket(tmp_path):
+    rc, out = _import(tmp_path, model_subsonic())
+    assert rc == 0
+    mine, hand = load_rocket(out), load_rocket(CONFIGS / "model-subsonic.toml")
+    for mach in (0.1, 0.3, 0.8):
+        a, b = analysis(mine, mach, 0.0, 0.0, 0.0), analysis(hand, mach, 0.0, 0.0, 0.0)
+        for key in ("cn_alpha", "x_cp_m", "static_margin_cal"):
+            assert a[key] == pytest.approx(b[key], rel=1e-9), (mach, key)
+
+
+def test_mass_from_density_and_overrides_by_hand(tmp_path):
+    # nose: 10 g by override at 0.06 m from its tip; fins and chute weightless; the tube
+    # 680 kg/m^3 x pi (0.0125^2 - 0.012^2) x 0.45 m = 0.011779 kg at 0.09 + 0.225 m
+    nose = dict(material=("bulk", 0.0), overridemass=0.01, overridecg=0.06)
+    xml = model_subsonic(stage_override=False, nose_over=nose)
+    rc, out = _import(tmp_path, _tube_only_density(xml))
+    assert rc == 0
+    m_tube = 680.0 * math.pi * (0.0125**2 - 0.012**2) * 0.45
+    m = _data(out)["mass"]
+    assert m["dry_mass"] == pytest.approx(0.01 + m_tube, rel=1e-5)
+    cg = (0.01 * 0.06 + m_tube * 0.315) / (0.01 + m_tube)
+    assert m["dry_cg"] == pytest.approx(cg, rel=1e-5)
+
+
+def _tube_only_density(xml: bytes) -> bytes:
+    """Zero every density but the body tube's (the one on the element after <bodytube>)."""
+    head, sep, tail = xml.partition(b"<bodytube>")
+    mat_end = tail.index(b"</material>")
+    zero = lambda s: re.sub(rb'density="[0-9.]+"', b'density="0.0"', s)  # noqa: E731
+    return zero(head) + sep + tail[:mat_end] + zero(tail[mat_end:])
+
+
+def test_each_component_kind(tmp_path):
+    trap = _fins(name="trap")
+    ellip = comp(
+        "ellipticalfinset",
+        pos=("top", 0.1),
+        material=("bulk", 680.0),
+        fincount=4,
+        rootchord=0.06,
+        height=0.03,
+        thickness=0.002,
+        crosssection="rounded",
+        cant=2.0,
+        name="ellip",
+    )
+    # a free-form fin drawn as the trapezoid (0,0) (0.01,0.02) (0.03,0.02) (0.05,0): the
+    # equivalent trapezoid must be that one: root 0.05, tip 0.02, span 0.02, sweep 0.01
+    free = comp(
+        "freeformfinset",
+        pos=("top", 0.2),
+        material=("bulk", 680.0),
+        fincount=3,
+        thickness=0.002,
+        finpoints=[(0.0, 0.0), (0.01, 0.02), (0.03, 0.02), (0.05, 0.0)],
+        name="free",
+    )
+    inner = comp(
+        "innertube",
+        comp("masscomponent", pos=("top", 0.0), mass=0.02, packedlength=0.01),
+        pos=("bottom", 0.0),
+        material=("bulk", 680.0),
+        length=0.08,
+        outerradius=0.0095,
+        thickness=0.0005,
+        clusterconfiguration="single",
+        mount=motor_mount("C6", overhang=0.01),
+    )
+    parts = [
+        inner,
+        comp(
+            "centeringring",
+            pos=("bottom", -0.01),
+            material=("bulk", 680.0),
+            length=0.005,
+            outerradius="auto",
+            innerradius="auto",
+        ),
+        comp(
+            "bulkhead",
+            pos=("top", 0.01),
+            material=("bulk", 680.0),
+            length=0.005,
+            outerradius="auto",
+        ),
+        comp(
+            "launchlug",
+            pos=("middle", 0.0),
+            material=("bulk", 1200.0),
+            radius=0.003,
+            thickness=0.0005,
+            length=0.03,
+        ),
+        comp(
+            "railbutton",
+            pos=("top", 0.1),
+            material=("bulk", 1200.0),
+            outerdiameter=0.01,
+            height=0.005,
+        ),
+        comp(
+            "railbutton",
+            pos=("bottom", -0.05),
+            material=("bulk", 1200.0),
+            outerdiameter=0.01,
+            height=0.005,
+        ),
+        comp(
+            "shockcord",
+            pos=("top", 0.03),
+            material=("line", 0.003),
+            cordlength=1.0,
+            packedlength=0.02,
+        ),
+        comp(
+            "streamer",
+            pos=("top", 0.05),
+            material=("surface", 0.05),
+            striplength=0.5,
+            stripwidth=0.05,
+            cd="auto",
+            deployevent="apogee",
+            deploydelay=1.0,
+            packedlength=0.02,
+        ),
+        comp(
+            "parachute",
+            pos=("top", 0.08),
+            material=("surface", 0.05),
+            diameter=0.5,
+            cd=1.2,
+            deployevent="altitude",
+            deployaltitude=150.0,
+            packedlength=0.02,
+        ),
+    ]
+    nose = comp(
+        "nosecone",
+        material=("bulk", 1050.0),
+        length=0.1,
+        thickness=0.002,
+        shape="power",
+        shapeparameter=0.5,
+        aftradius="auto 0.015",
+    )
+    tube = comp(
+        "bodytube",
+        trap,
+        ellip,
+        free,
+        material=("bulk", 680.0),
+        length=0.3,
+        thickness=0.0005,
+        radius="auto 0.0125",
+        finish="normal",
+    )
+    aft = comp(
+        "bodytube",
+        *parts,
+        material=("bulk", 680.0),
+        length=0.2,
+        thickness=0.0005,
+        radius=0.0125,
+        finish="normal",
+    )
+    boat = comp(
+        "transition",
+        material=("bulk", 1050.0),
+        length=0.03,
+        thickness=0.002,
+        shape="conical",
+        foreradius="auto",
+        aftradius=0.010,
+    )
+    xml = document([nose, tube, aft, boat], version="1.9", sims=[simulation()])
+    rc, out = _import(tmp_path, xml)
+    assert rc == 0
+    d = _data(out)
+    assert [b["kind"] for b in d["body"]] == ["nose", "tube", "tube", "transition"]
+    assert d["body"][0]["power"] == 0.5 and d["body"][3]["aft_diameter"] == 0.02
+    assert d["body"][1]["diameter"] == 0.025  # auto: from the nose behind / tube after
+    fins = {f["name"]: f for f in d["fins"]}
+    # elliptical: same area pi/4 c h and root and span: tip = c (pi/2 - 1)
+    e = fins["ellip"]
+    assert e["tip_chord"] == pytest.approx(0.06 * (math.pi / 2 - 1), rel=1e-5)
+    assert (e["position"], e["cant_deg"], e["profile"], e["count"]) == (0.2, 2.0, "rounded", 4)
+    f = fins["free"]
+    assert (f["root_chord"], f["tip_chord"], f["span"]) == pytest.approx((0.05, 0.02, 0.02))
+    assert f["sweep_length"] == pytest.approx(0.01) and f["position"] == pytest.approx(0.3)
+    # the motor: 70 mm, aft end at the inner tube's (0.6 m) + 10 mm overhang: past the
+    # body's end at 0.63? no: the aft tube ends at 0.6, the boattail at 0.63 -> fits
+    assert d["motor"]["nozzle_position"] == pytest.approx(0.61)
+    assert d["motor"]["position"] == pytest.approx(0.61 - 0.035)
+    # rail buttons: centres at 0.4 + 0.1 + 0.005 and 0.6 - 0.05 - 0.01 + 0.005
+    assert d["launch"]["rail_buttons"] == pytest.approx([0.505, 0.545])
+    assert d["recovery"]["drogue"]["trigger"] == "apogee"
+    assert d["recovery"]["drogue"]["cd_area"] == pytest.approx(0.6 * 0.5 * 0.05)
+    assert d["recovery"]["main"] == {
+        "cd_area": pytest.approx(1.2 * math.pi * 0.25 / 4, rel=1e-6),
+        "delay": 0.0,
+        "trigger": "altitude",
+        "altitude": 150.0,
+    }
+    text = out.read_text()
+    assert "# Approximated or not carried over:" in text
+    assert "launch lug" in text and "free-form fin (4 points)" in text
+    load_rocket(out)
+
+
+@pytest.mark.parametrize(
+    "shape,param,want",
+    [
+        ("conical", 0.0, {"shape": "cone"}),
+        ("ogive", 0.0, {"shape": "cone"}),
+        ("ellipsoid", 0.0, {"shape": "elliptical"}),
+        ("parabolic", 0.75, {"shape": "parabolic", "parabolic_k": 0.75}),
+        ("haack", 0.0, {"shape": "vonkarman"}),
+        ("haack", 0.333, {"shape": "haack", "haack_c": 0.333}),
+    ],
+)
+def test_nose_shapes(tmp_path, shape, param, want):
+    xml = model_subsonic(nose_over={"shape": shape, "shapeparameter": param})
+    rc, out = _import(tmp_path, xml)
+    assert rc == 0
+    nose = _data(out)["body"][0]
+    assert {k: nose[k] for k in want} == want
+
+
+def test_motor_designations_match_loosely():
+    assert matches("L540", "2800CC172L-L540") == 1
+    assert matches("2800CC172L-L540", "L540") == 1
+    assert matches("C6-3", "RH-C6") == 1 and matches("rh-c6", "RH-C6") == 2
+    assert matches("K600", "RH-M1800") == 0
+
+
+def _error(capsys, rc) -> str:
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize(
+    "content,expect",
+    [
+        (b"\x00\x01 garbage", "neither a ZIP, gzip nor XML"),
+        (b"PK\x03\x04broken zip", "broken ZIP"),
+        (b"\x1f\x8b\x08\x00broken", "broken gzip"),
+        (b"<openrocket version='1.8'><rocket>", "broken XML"),
+        (b"<?xml version='1.0'?><!DOCTYPE x [<!ENTITY a 'b'>]><openrocket/>", "DOCTYPE"),
+        (b"<svg/>", "XML root is <svg>"),
+        (b"<openrocket version='2.3'/>", "format '2.3' is not supported"),
+        (b"<openrocket version='1.8'><rocket><subcomponents/></rocket></openrocket>", "no stage"),
+    ],
+)
+def test_bad_files_are_one_line_errors(tmp_path, capsys, content, expect):
+    rc, _ = _import(tmp_path, content, "xml")
+    assert expect in _error(capsys, rc)
+
+
+def test_unsupported_components_are_named(tmp_path, capsys):
+    tube_fins = comp("tubefinset", pos=("bottom", 0.0), name="my tubes")
+    rc, _ = _import(tmp_path, model_subsonic(tube_subs=[tube_fins]))
+    assert "'my tubes': tube fin sets are not supported" in _error(capsys, rc)
+    pod = comp("podset", name="side pod")
+    rc, _ = _import(tmp_path, model_subsonic(tube_subs=[pod]))
+    assert "'side pod': pods are not supported" in _error(capsys, rc)
+    cluster = comp(
+        "innertube",
+        pos=("top", 0.0),
+        length=0.1,
+        outerradius=0.005,
+        clusterconfiguration="3-ring",
+        name="cl",
+    )
+    rc, _ = _import(tmp_path, model_subsonic(tube_subs=[cluster]))
+    assert "clusters (3-ring) are not supported" in _error(capsys, rc)
+    stages = [comp("stage", comp("nosecone", length=0.1, aftradius=0.01)), comp("stage")]
+    rc, _ = _import(tmp_path, document([], stages=stages))
+    assert "multi-stage designs are not supported (2 stages" in _error(capsys, rc)
+
+
+def test_a_missing_motor_names_the_designation_and_both_ways(tmp_path, capsys):
+    rc, _ = _import(tmp_path, model_subsonic(), motor=False)
+    err = _error(capsys, rc)
+    assert "'C6-3'" in err and "--motor FILE.eng" in err and "beside the design" in err
+    # --motor supplies it
+    eng = tmp_path / "sub" / "c.eng"
+    eng.parent.mkdir()
+    shutil.copy(CONFIGS / "motors" / "rh-c6.eng", eng)
+    rc, out = _import(tmp_path, model_subsonic(), motor=False, extra=["--motor", str(eng)])
+    assert rc == 0 and _data(out)["motor"]["thrust_curve"] == "sub/c.eng"
+
+
+def test_simulation_out_of_range(tmp_path, capsys):
+    rc, _ = _import(tmp_path, model_subsonic(), extra=["--simulation", "3"])
+    assert "holds simulations 1..1" in _error(capsys, rc)
