@@ -30,6 +30,10 @@ COMMANDS = {
         "Import an OpenRocket design (.ork) as a rocket file: geometry, mass, motor, launch, "
         "recovery.",
     ),
+    "export": (
+        "hil.commands.export_ork",
+        "Export a rocket file as an OpenRocket design (.ork) to look at it in OpenRocket.",
+    ),
     "run": (
         "hil.commands.run",
         "Fly a rocket with a flight controller in the loop over MAVLink (HIL).",

@@ -1,0 +1,34 @@
+"""Export a rocket file as an OpenRocket design (.ork) to look at it in OpenRocket.
+
+Geometry, fins, mass and CG (as the stage's overrides), the motor mount, rail buttons,
+parachutes and one simulation are written; what OpenRocket cannot hold is listed on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hil.errors import UserError
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", help="rocket file (TOML)")
+    p.add_argument("-o", "--output", required=True, metavar="DESIGN.ork", help="file to write")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.commands.fly import warn
+    from hil.config import load_rocket
+    from hil.openrocket.export import export_design
+
+    rocket = load_rocket(args.config)
+    warnings: list[str] = []
+    data = export_design(rocket, warnings)
+    try:
+        Path(args.output).write_bytes(data)
+    except OSError as exc:
+        raise UserError(f"-o {args.output}: cannot write ({exc.strerror})") from None
+    warn(warnings, "export")
+    print(f"{args.output} written from {args.config} ({len(warnings)} warnings)")
+    return 0
