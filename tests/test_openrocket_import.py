@@ -419,3 +419,25 @@ def test_a_missing_motor_names_the_designation_and_both_ways(tmp_path, capsys):
 def test_simulation_out_of_range(tmp_path, capsys):
     rc, _ = _import(tmp_path, model_subsonic(), extra=["--simulation", "3"])
     assert "holds simulations 1..1" in _error(capsys, rc)
+
+
+def test_compare_prints_openrockets_stored_figures_beside_ours(tmp_path, capsys):
+    rc, out = _import(tmp_path, model_subsonic(), extra=["--compare"])
+    assert rc == 0
+    table = capsys.readouterr().out
+    row = next(line for line in table.splitlines() if line.startswith("apogee (m)"))
+    theirs, ours, diff = row.split()[2:5]
+    assert float(theirs) == 150.0  # the <flightdata maxaltitude> the writer stored
+    # the same flight through `fly`
+    assert main(["fly", str(out), "--until", "apogee", "--json"]) == 0
+    import json
+
+    apogee = json.loads(capsys.readouterr().out)["apogee_m"]
+    assert float(ours) == pytest.approx(apogee, rel=1e-3)
+    assert float(diff.rstrip("%")) == pytest.approx(100 * (apogee - 150) / 150, abs=0.06)
+
+
+def test_compare_without_stored_results_is_an_error(tmp_path, capsys):
+    xml = re.sub(rb"<flightdata[^>]*/>", b"", model_subsonic())
+    rc, _ = _import(tmp_path, xml, extra=["--compare"])
+    assert "holds no stored results" in _error(capsys, rc)

@@ -29,6 +29,47 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="take the motor configuration, launch and wind from the N-th stored simulation "
         "(default 1)",
     )
+    p.add_argument(
+        "--compare",
+        action="store_true",
+        help="fly the imported rocket to apogee and print OpenRocket's stored results beside ours",
+    )
+
+
+# (OpenRocket's <flightdata> attribute, our fly summary key, label, unit)
+COMPARED = (
+    ("maxaltitude", "apogee_m", "apogee", "m"),
+    ("timetoapogee", "t_apogee_s", "time to apogee", "s"),
+    ("maxvelocity", "max_speed_mps", "max speed", "m/s"),
+    ("maxmach", "max_mach", "max Mach", ""),
+    ("maxacceleration", "max_accel_mps2", "max acceleration", "m/s^2"),
+    ("launchrodvelocity", "rail_exit_speed_mps", "rail exit speed", "m/s"),
+)
+
+
+def compare_table(flightdata: dict, summary: dict) -> str:
+    """OpenRocket's stored figures beside ours, with the difference in per cent."""
+    lines = [f"{'':<18} {'OpenRocket':>11} {'rocket-hil':>11} {'diff':>8}"]
+    for attr, key, label, unit in COMPARED:
+        theirs, ours = flightdata.get(attr), summary.get(key)
+        if theirs is None or ours is None:
+            continue
+        diff = f"{100.0 * (ours - theirs) / theirs:+7.1f}%" if theirs else "     n/a"
+        name = f"{label} ({unit})" if unit else label
+        lines.append(f"{name:<18} {theirs:11.4g} {ours:11.4g} {diff:>8}")
+    return "\n".join(lines)
+
+
+def fly_to_apogee(path: Path) -> dict:
+    from dynamics.offline import fly
+    from dynamics.summary import FlightStats
+    from hil.config import load_rocket
+    from hil.flight_setup import build_simulation
+
+    sim = build_simulation(load_rocket(path))
+    stats = FlightStats(sim)
+    fly(sim, until="apogee", dt=0.02, on_step=stats.update)
+    return stats.result()
 
 
 def render(imported, source: str) -> str:
@@ -54,6 +95,11 @@ def run(args: argparse.Namespace) -> int:
     if args.simulation < 1:
         raise UserError(f"--simulation {args.simulation}: expected a simulation number >= 1")
     imported = import_design(args.design, out, args.motor, args.simulation)
+    if args.compare and not imported.flightdata:
+        raise UserError(
+            f"--compare: simulation {args.simulation} of {args.design} holds no stored "
+            "results (run it in OpenRocket and save the design)"
+        )
     text = render(imported, Path(args.design).name)
     tmp = out.with_name(out.name + ".tmp")
     try:
@@ -66,4 +112,6 @@ def run(args: argparse.Namespace) -> int:
         tmp.unlink(missing_ok=True)
     warn(imported.warnings, "import")
     print(f"{out} written from {args.design} ({len(imported.warnings)} warnings)")
+    if args.compare:
+        print(compare_table(imported.flightdata, fly_to_apogee(out)))
     return 0
