@@ -441,3 +441,12 @@ def test_compare_without_stored_results_is_an_error(tmp_path, capsys):
     xml = re.sub(rb"<flightdata[^>]*/>", b"", model_subsonic())
     rc, _ = _import(tmp_path, xml, extra=["--compare"])
     assert "holds no stored results" in _error(capsys, rc)
+
+
+def test_a_design_our_loader_refuses_is_named_against_the_design(tmp_path, capsys):
+    # fins whose root runs past the aft end: the loader's check, reported for the design
+    fins = _fins(name="long", pos=("bottom", 0.05))
+    rc, out = _import(tmp_path, model_subsonic(tube_subs=[fins]))
+    err = _error(capsys, rc)
+    assert "design.ork: the imported rocket is refused: fins[1].position" in err
+    assert not out.exists() and not list(tmp_path.glob("*.tmp"))

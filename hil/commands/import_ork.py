@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.errors import UserError
+from hil.errors import ConfigError, UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -104,7 +104,13 @@ def run(args: argparse.Namespace) -> int:
     tmp = out.with_name(out.name + ".tmp")
     try:
         tmp.write_text(text, encoding="utf-8")
-        load_rocket(tmp)  # the result must be a rocket file we fly
+        try:
+            load_rocket(tmp)  # the result must be a rocket file we fly
+        except ConfigError as exc:
+            raise UserError(
+                f"{args.design}: the imported rocket is refused: "
+                + str(exc).removeprefix(f"{exc.file}: ")
+            ) from None
         tmp.replace(out)
     except OSError as exc:
         raise UserError(f"-o {out}: cannot write ({exc.strerror})") from None

@@ -287,13 +287,16 @@ def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
     if wind_el is not None and wind_el.get("model") == "multilevel":
         rows = []
         for lvl in wind_el.findall("windlevel"):
-            rows.append(
-                [
-                    _r(float(lvl.get("altitude", "0"))),
-                    _r(float(lvl.get("speed", "0"))),
-                    _r(math.degrees(float(lvl.get("direction", "0"))) % 360.0),
-                ]
-            )
+            try:
+                h, s = float(lvl.get("altitude", "0")), float(lvl.get("speed", "0"))
+                d = math.degrees(float(lvl.get("direction", "0"))) % 360.0
+            except ValueError:
+                raise UserError(
+                    "<windlevel>: altitude, speed or direction is not a number"
+                ) from None
+            if not all(math.isfinite(x) for x in (h, s, d)):
+                raise UserError("<windlevel>: altitude, speed or direction is not finite")
+            rows.append([_r(h), _r(s), _r(d)])
         if rows:
             wind = {"profile": "table", "table": rows}
         w.append("multi-level wind: the turbulence of each level is not carried over")
