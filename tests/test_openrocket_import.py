@@ -39,7 +39,9 @@ def _fins(**over):
     return comp("trapezoidfinset", **f)
 
 
-def model_subsonic(version="1.8", stage_override=True, tube_subs=(), nose_over=None, **sim_over):
+def model_subsonic(
+    version="1.8", stage_override=True, tube_subs=(), nose_over=None, overhang=0.0, **sim_over
+):
     """configs/model-subsonic.toml as an OpenRocket design: a 0.09 m ogive nose, a 0.45 m
     tube of 25 mm, three trapezoidal fins ending at the aft end (root LE at 0.475 m)."""
     auto = "auto" if int(version.split(".")[1]) < 5 else "auto 0.0125"
@@ -62,7 +64,7 @@ def model_subsonic(version="1.8", stage_override=True, tube_subs=(), nose_over=N
         thickness=0.0005,
         radius=0.0125,
         finish="smooth",
-        mount=motor_mount("C6-3"),
+        mount=motor_mount("C6-3", overhang=overhang),
     )
     cond = dict(
         launchrodlength=1.0,
@@ -450,3 +452,17 @@ def test_a_design_our_loader_refuses_is_named_against_the_design(tmp_path, capsy
     err = _error(capsys, rc)
     assert "design.ork: the imported rocket is refused: fins[1].position" in err
     assert not out.exists() and not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_motor_overhanging_the_aft_end_flies(tmp_path, capsys):
+    # 20 mm of overhang: the 70 mm C6's aft end at 0.54 + 0.02 m, its centre 35 mm ahead
+    rc, out = _import(tmp_path, model_subsonic(overhang=0.02))
+    assert rc == 0
+    rocket = load_rocket(out)
+    assert rocket.motor.nozzle_position == pytest.approx(0.56)
+    assert rocket.motor.position == pytest.approx(0.56 - 0.035)
+    capsys.readouterr()
+    assert main(["fly", str(out), "--until", "apogee", "--json"]) == 0
+    import json
+
+    assert json.loads(capsys.readouterr().out)["apogee_m"] > 50.0

@@ -408,22 +408,25 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
     position = t.get(
         "position", float, length - mlen / 2.0, lo=-100.0, hi=100.0, unit="m (motor centre station)"
     )
-    if position - mlen / 2.0 < -1e-9 or position + mlen / 2.0 > length + 1e-9:
+    # The fore end must be in the body; the aft end may overhang it (OpenRocket's motor
+    # overhang, common in real designs), by up to the motor's length.
+    if position - mlen / 2.0 < -1e-9 or position - mlen / 2.0 > length - 1e-9:
         raise t.error(
             "position",
-            "the motor does not fit inside the body",
+            "the motor does not fit in the body (its fore end must be inside it)",
             position,
-            f"a centre station in {mlen / 2:g}..{length - mlen / 2:g} m",
+            f"a centre station in {mlen / 2:g}..{length + mlen / 2:g} m",
         )
+    aft_end = max(length, position + mlen / 2.0)
     nozzle = t.get(
         "nozzle_position", float, position + mlen / 2.0, lo=-100.0, hi=100.0, unit="m (station)"
     )
-    if not position <= nozzle <= length + 1e-9:
+    if not position <= nozzle <= aft_end + 1e-9:
         raise t.error(
             "nozzle_position",
-            "the nozzle must be aft of the motor centre, on the body",
+            "the nozzle must be aft of the motor centre, on the body or the motor",
             nozzle,
-            f"a station in {position:g}..{length:g} m",
+            f"a station in {position:g}..{aft_end:g} m",
         )
     delay = t.get("ignition_delay", float, 0.0, nonneg=True, hi=60.0, unit="s")
     t.finish()

@@ -150,14 +150,12 @@ def find_motor(choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: 
     mount = choice.mount
     aft = mount.x + mount.length + choice.overhang
     centre = aft - eng.length_m / 2.0
-    if aft > length + 1e-9:
-        w.append(
-            f"the motor overhangs the aft end by {aft - length:.4g} m: flown moved forward "
-            "to end at the aft end (our body model has no overhang)"
+    fore = aft - eng.length_m
+    if fore < 0 or fore >= length:
+        raise UserError(
+            f"the motor {eng.name!r} ({eng.length_m:g} m, aft end at {aft:g} m) does not fit: "
+            f"its fore end must lie in the body (0..{length:g} m)"
         )
-        aft, centre = length, length - eng.length_m / 2.0
-    if centre - eng.length_m / 2.0 < 0:
-        raise UserError(f"the motor {eng.name!r} ({eng.length_m:g} m) is longer than the rocket")
     table["position"] = float(f"{centre:.9g}")
     table["nozzle_position"] = float(f"{aft:.9g}")
     if choice.ignition_delay > 0:
