@@ -279,7 +279,10 @@ def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
         direction += 180.0
     launch["azimuth_deg"] = _r(direction % 360.0)
     if v.text(cond, "launchintowind", "false") == "true":
-        w.append("OpenRocket's 'launch into the wind' is not carried over: the rod direction is")
+        w.append(
+            "OpenRocket's 'launch into the wind' is not carried over: the rod points at its "
+            "stored direction"
+        )
     launch["latitude"] = _r(min(max(v.number(cond, "launchlatitude", 28.61), -89.0), 89.0))
     launch["longitude"] = _r(v.number(cond, "launchlongitude", -80.6))
     launch["altitude"] = _r(v.number(cond, "launchaltitude", 0.0))
