@@ -466,3 +466,20 @@ def test_a_motor_overhanging_the_aft_end_flies(tmp_path, capsys):
     import json
 
     assert json.loads(capsys.readouterr().out)["apogee_m"] > 50.0
+
+
+def test_every_command_takes_the_ork_itself(tmp_path, capsys):
+    rc, out = _import(tmp_path, model_subsonic())
+    assert rc == 0
+    capsys.readouterr()
+    ork = tmp_path / "design.ork"
+    got = {}
+    for path in (ork, out):
+        assert main(["analyze", str(path), "--json"]) == 0
+        import json
+
+        got[path.suffix] = json.loads(capsys.readouterr().out)
+    for key in ("cn_alpha", "x_cp_m", "static_margin_cal", "cd0"):
+        assert got[".ork"][key] == got[".toml"][key]
+    assert main(["fly", str(ork), "--until", "apogee"]) == 0
+    assert "apogee" in capsys.readouterr().out

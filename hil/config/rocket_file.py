@@ -61,9 +61,12 @@ class RocketFile:
 
 
 def load_rocket(path: str | Path) -> RocketFile:
-    """Load and validate a rocket file; every problem is a ConfigError naming key and value."""
+    """Load and validate a rocket file; every problem is a ConfigError naming key and value.
+
+    An OpenRocket design (``.ork``) is imported first, its motor's ``.eng`` file found
+    beside it (as ``rocket-hil import`` does without ``--motor``)."""
     path = Path(path)
-    data = load_toml(path)
+    data = _ork_data(path) if path.suffix.lower() == ".ork" else load_toml(path)
     top = Table(data, path)
     rocket = top.table("rocket", required=True)
     name = rocket.get("name", str, path.stem)
@@ -102,6 +105,22 @@ def load_rocket(path: str | Path) -> RocketFile:
         can=can,
         raw=data,
     )
+
+
+_ORK_WARNED: set[str] = set()
+
+
+def _ork_data(path: Path) -> dict:
+    import sys
+
+    from hil.openrocket.design import import_design
+
+    imported = import_design(path, path)
+    if str(path) not in _ORK_WARNED:  # once per design, however often it is loaded
+        _ORK_WARNED.add(str(path))
+        for w in imported.warnings:
+            print(f"rocket-hil: WARNING: {path.name}: {w}", file=sys.stderr, flush=True)
+    return imported.data
 
 
 def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection, ...]:
