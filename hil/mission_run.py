@@ -8,7 +8,6 @@ import shutil
 import sys
 import tempfile
 import threading
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,8 +39,9 @@ class Outcome:
 
 def effective_rocket(mission: Mission, folder: Path) -> Path:
     """The rocket file with the mission's overrides merged in, written to ``folder``."""
-    with open(mission.rocket, "rb") as fh:
-        data = tomllib.load(fh)
+    from hil.config.rocket_file import rocket_data
+
+    data = rocket_data(mission.rocket)
     merged = _merge(copy.deepcopy(data), mission.overrides)
     motor = merged.get("motor", {})
     if "thrust_curve" in motor:

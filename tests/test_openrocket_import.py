@@ -483,3 +483,19 @@ def test_every_command_takes_the_ork_itself(tmp_path, capsys):
         assert got[".ork"][key] == got[".toml"][key]
     assert main(["fly", str(ork), "--until", "apogee"]) == 0
     assert "apogee" in capsys.readouterr().out
+
+
+def test_a_mission_rocket_may_be_an_ork_with_overrides(tmp_path):
+    from types import SimpleNamespace
+
+    from hil.mission_run import effective_rocket
+
+    rc, _ = _import(tmp_path, model_subsonic())
+    assert rc == 0
+    mission = SimpleNamespace(
+        rocket=tmp_path / "design.ork", overrides={"launch": {"rail_length": 2.5}}, name="m"
+    )
+    path = effective_rocket(mission, tmp_path / "staging")
+    rocket = load_rocket(path)
+    assert rocket.launch.rail_length == 2.5 and rocket.structure.mass == 0.055
+    assert Path(rocket.raw["motor"]["thrust_curve"]) == (tmp_path / "rh-c6.eng").resolve()

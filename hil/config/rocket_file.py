@@ -66,7 +66,7 @@ def load_rocket(path: str | Path) -> RocketFile:
     An OpenRocket design (``.ork``) is imported first, its motor's ``.eng`` file found
     beside it (as ``rocket-hil import`` does without ``--motor``)."""
     path = Path(path)
-    data = _ork_data(path) if path.suffix.lower() == ".ork" else load_toml(path)
+    data = rocket_data(path)
     top = Table(data, path)
     rocket = top.table("rocket", required=True)
     name = rocket.get("name", str, path.stem)
@@ -108,6 +108,12 @@ def load_rocket(path: str | Path) -> RocketFile:
 
 
 _ORK_WARNED: set[str] = set()
+
+
+def rocket_data(path: str | Path) -> dict:
+    """The plain data of a rocket file: its TOML, or an OpenRocket design imported."""
+    path = Path(path)
+    return _ork_data(path) if path.suffix.lower() == ".ork" else load_toml(path)
 
 
 def _ork_data(path: Path) -> dict:
