@@ -29,10 +29,10 @@ STABILITY = 1.6  # largest |lambda| h: inside RK4's region (2.8); apogee within 
 class StepBound:
     """Largest safe step from the rocket's fastest rigid-body modes at the current flight
     condition: pitch/yaw oscillation sqrt(qbar S d C_N_alpha SM / I_y), pitch damping
-    qbar S d^2 |C_m_q| / (2 V I_y) and roll damping qbar S d^2 |C_l_p| / (2 V I_x).
-    Coefficients are tabulated against Mach once (damping about the lift-off CG), C_N_alpha
-    and X_cp as the flight reaches each 0.01 of Mach (the bound is a safety margin, not a
-    load: the nearest tabulated Mach is close enough).
+    qbar S d^2 |C_m_q| / (2 V I_y), roll damping qbar S d^2 |C_l_p| / (2 V I_x), and the
+    body rate |omega| itself. Coefficients are tabulated against Mach once (damping about
+    the lift-off CG), C_N_alpha and X_cp as the flight reaches each 0.01 of Mach (the bound
+    is a safety margin, not a load: the nearest tabulated Mach is close enough).
     """
 
     def __init__(self, sim: Simulation) -> None:
@@ -63,10 +63,13 @@ class StepBound:
             static = self._static[j] = (self.aero.cn_alpha_total(m), self.aero.x_cp(m))
         k = qsd * static[0] * abs((static[1] - x_cg) / self.d)
         half_v = 2.0 * row.airspeed
+        # the body rate itself: a spinning rocket's pitch and yaw modes turn at about p in
+        # body axes (a canted-fin rocket at 20 rev/s needs a step under 20 ms)
         lam = max(
             math.sqrt(k / iyy),
             qsd * self.d * cmq / (half_v * iyy),
             qsd * self.d * clp / (half_v * ixx),
+            math.hypot(row.s[10], row.s[11], row.s[12]),
         )
         return STABILITY / lam if lam > 0.0 else math.inf
 

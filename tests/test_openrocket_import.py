@@ -499,3 +499,49 @@ def test_a_mission_rocket_may_be_an_ork_with_overrides(tmp_path):
     rocket = load_rocket(path)
     assert rocket.launch.rail_length == 2.5 and rocket.structure.mass == 0.055
     assert Path(rocket.raw["motor"]["thrust_curve"]) == (tmp_path / "rh-c6.eng").resolve()
+
+
+def test_a_canted_elliptical_fin_design_flies_to_the_ground(tmp_path, capsys):
+    # 5 deg of cant on three elliptical fins: the rocket spins up past 20 rev/s. The step
+    # must follow the spin (pitch and yaw turn at about the roll rate in body axes): with
+    # a step bound blind to the body rate the 20 ms steps diverged and `fly` crashed.
+    fins = comp(
+        "ellipticalfinset",
+        pos=("bottom", 0.0),
+        material=("bulk", 680.0),
+        fincount=3,
+        rootchord=0.065,
+        height=0.045,
+        thickness=0.003,
+        cant=5.0,
+    )
+    nose = comp(
+        "nosecone",
+        material=("bulk", 1050.0),
+        length=0.1,
+        thickness=0.0015,
+        shape="ogive",
+        shapeparameter=1.0,
+        aftradius="auto",
+    )
+    tube = comp(
+        "bodytube",
+        fins,
+        material=("bulk", 680.0),
+        length=0.45,
+        thickness=0.0005,
+        radius=0.0125,
+        mount=motor_mount("C6"),
+    )
+    rc, out = _import(tmp_path, document([nose, tube], sims=[simulation(launchrodlength=1.0)]))
+    assert rc == 0
+    csv_path = tmp_path / "flight.csv"
+    capsys.readouterr()
+    assert main(["fly", str(out), "--csv", str(csv_path), "--json"]) == 0
+    import csv
+    import json
+
+    assert json.loads(capsys.readouterr().out)["t_landing_s"] is not None
+    rows = list(csv.DictReader(csv_path.open()))
+    peak = max(abs(float(r["p_dps"])) for r in rows) / 360.0
+    assert 10.0 < peak < 100.0  # spun up, and a finite, physical rate

@@ -80,14 +80,17 @@ def run(args: argparse.Namespace) -> int:
             )
 
     stats = FlightStats(sim)
-    rows = fly(
-        sim,
-        until=args.until,
-        dt=args.dt,
-        controller=controller,
-        progress=progress,
-        on_step=stats.update,
-    )
+    try:
+        rows = fly(
+            sim,
+            until=args.until,
+            dt=args.dt,
+            controller=controller,
+            progress=progress,
+            on_step=stats.update,
+        )
+    except (ArithmeticError, ValueError) as exc:
+        raise UserError(diverged(sim, exc)) from None
     summary = stats.result()
     summary["wall_time_s"] = time.perf_counter() - wall0
     warn(summary["warnings"], "fly")
@@ -103,6 +106,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0
+
+
+def diverged(sim, exc: Exception) -> str:
+    """One line for a flight whose state left what the models can take (a tumble or a
+    spin-up that the integration cannot follow): when, how fast it rolled, what to try."""
+    import math
+
+    p = float(sim.s[10]) if len(getattr(sim, "s", ())) > 10 else math.nan
+    return (
+        f"the flight diverged at t = {sim.t:.2f} s (roll rate {p / (2 * math.pi):.3g} rev/s "
+        f"at the last good step; {exc}): the rocket tumbled or spun up; check the fin cant "
+        "and [aero] roll_damping_slope, or a smaller --dt"
+    )
 
 
 def warn(warnings: list[str], command: str) -> None:
