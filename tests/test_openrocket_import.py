@@ -545,3 +545,44 @@ def test_a_canted_elliptical_fin_design_flies_to_the_ground(tmp_path, capsys):
     rows = list(csv.DictReader(csv_path.open()))
     peak = max(abs(float(r["p_dps"])) for r in rows) / 360.0
     assert 10.0 < peak < 100.0  # spun up, and a finite, physical rate
+
+
+@pytest.mark.parametrize(
+    "version,flags",
+    [
+        ("1.7", {"overridesubcomponents": "true"}),  # one flag up to 1.7
+        ("1.8", {"overridesubcomponentsmass": "true", "overridesubcomponentscg": "false"}),
+    ],
+)
+def test_a_component_override_on_its_subcomponents(tmp_path, version, flags):
+    # the tube's override covers its subcomponents: tube + fins = 0.1 kg; the nose is
+    # weightless, so the dry mass is 0.1 kg (without the flag: 0.1 kg plus the fins')
+    xml = model_subsonic(version, stage_override=False, nose_over={"material": ("bulk", 0.0)})
+    head, sep, tail = xml.partition(b"<bodytube>")
+    extra = b"<overridemass>0.1</overridemass>" + b"".join(
+        f"<{k}>{x}</{k}>".encode() for k, x in flags.items()
+    )
+    rc, out = _import(tmp_path, head + sep + extra + tail)
+    assert rc == 0
+    assert _data(out)["mass"]["dry_mass"] == pytest.approx(0.1, rel=1e-8)
+
+
+def test_the_stage_cd_override_becomes_a_cd_table(tmp_path):
+    xml = model_subsonic()
+    xml = xml.replace(b"<overridemass>", b"<overridecd>0.55</overridecd><overridemass>", 1)
+    rc, out = _import(tmp_path, xml)
+    assert rc == 0
+    aero = _data(out)["aero"]
+    assert aero == {"drag": "table", "cd_table": [[0.0, 0.55], [10.0, 0.55]]}
+    assert load_rocket(out).airframe.aero.cd_table == ((0.0, 0.55), (10.0, 0.55))
+
+
+def test_a_component_override_without_the_flag_keeps_the_subcomponents(tmp_path):
+    # fins: 3 x 0.5 x 0.045 x (0.065 + 0.030) m^2 x 2.4 mm x 680 kg/m^3 = 0.0104652 kg
+    # on top of the tube's own mass, overridden to 0.1 kg (the nose is weightless)
+    xml = model_subsonic("1.8", stage_override=False, nose_over={"material": ("bulk", 0.0)})
+    head, sep, tail = xml.partition(b"<bodytube>")
+    rc, out = _import(tmp_path, head + sep + b"<overridemass>0.1</overridemass>" + tail)
+    assert rc == 0
+    fins = 3 * 0.5 * 0.045 * 0.095 * 0.0024 * 680.0
+    assert _data(out)["mass"]["dry_mass"] == pytest.approx(0.1 + fins, rel=1e-6)

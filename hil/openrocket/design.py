@@ -256,6 +256,20 @@ def _aero(tree: Tree, w: list[str]) -> dict:
                 f"surface finishes differ between components ({', '.join(sorted(finishes))}); "
                 f"the roughness of the largest surfaces' ({main}) is used for all"
             )
+    st = tree.stage
+    whole = st.find("overridesubcomponentscd")
+    covers = (
+        v.flag(st, "overridesubcomponentscd")
+        if whole is not None
+        else v.flag(st, "overridesubcomponents")
+    )
+    if st.find("overridecd") is not None and covers:
+        cd = v.number(st, "overridecd")
+        if not 0.0 < cd <= 100.0:
+            raise UserError(f"<stage> <overridecd> {cd:g}: expected 0 < CD <= 100")
+        # the whole rocket's CD: a constant table (power on and off alike)
+        w.append(f"the stage's CD override {cd:g} flown as a constant cd_table at every Mach")
+        return {"drag": "table", "cd_table": [[0.0, cd], [10.0, cd]]}
     for c in tree.all:
         if c.el.find("overridecd") is not None:
             w.append(f"{c.kind} {c.name!r}: OpenRocket's CD override is not carried over")
