@@ -586,3 +586,37 @@ def test_a_component_override_without_the_flag_keeps_the_subcomponents(tmp_path)
     assert rc == 0
     fins = 3 * 0.5 * 0.045 * 0.095 * 0.0024 * 680.0
     assert _data(out)["mass"]["dry_mass"] == pytest.approx(0.1 + fins, rel=1e-6)
+
+
+def test_ring_and_bulkhead_masses_by_hand(tmp_path):
+    # in the 25 mm tube (0.5 mm wall: inside radius 12 mm), weightless otherwise:
+    # a centering ring, auto outside (12 mm), 9.5 mm inside, 5 mm long, 680 kg/m^3:
+    #   680 pi (0.012^2 - 0.0095^2) 0.005 = 5.7403e-4 kg
+    # a bulkhead, auto outside, solid, 8 mm: 680 pi 0.012^2 0.008 = 2.4610e-3 kg
+    ring = comp(
+        "centeringring",
+        pos=("top", 0.1),
+        material=("bulk", 680.0),
+        length=0.005,
+        outerradius="auto",
+        innerradius=0.0095,
+    )
+    bulk = comp(
+        "bulkhead", pos=("top", 0.2), material=("bulk", 680.0), length=0.008, outerradius="auto"
+    )
+    xml = model_subsonic(
+        stage_override=False, tube_subs=[ring, bulk], nose_over={"material": ("bulk", 0.0)}
+    )
+    head, sep, tail = xml.partition(b"<bodytube>")
+    # the tube and its fins weightless: every density up to the ring's is zeroed
+    cut = tail.index(b"<centeringring>")
+    zero = lambda s: re.sub(rb'density="[0-9.]+"', b'density="0.0"', s)  # noqa: E731
+    rc, out = _import(tmp_path, head + sep + zero(tail[:cut]) + tail[cut:])
+    assert rc == 0
+    m_ring = 680 * math.pi * (0.012**2 - 0.0095**2) * 0.005
+    m_bulk = 680 * math.pi * 0.012**2 * 0.008
+    m = _data(out)["mass"]
+    assert m["dry_mass"] == pytest.approx(m_ring + m_bulk, rel=1e-6)
+    # stations: tube front 0.09; ring centre 0.09 + 0.1 + 0.0025, bulkhead 0.09 + 0.2 + 0.004
+    cg = (m_ring * 0.1925 + m_bulk * 0.294) / (m_ring + m_bulk)
+    assert m["dry_cg"] == pytest.approx(cg, rel=1e-6)

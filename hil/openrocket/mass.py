@@ -106,8 +106,7 @@ def own_pieces(c: Component, tree: Tree) -> list[Piece]:
         return [p]
     if kind in ("centeringring", "bulkhead"):
         ro = v.maybe_auto(el, "outerradius", 0.0)
-        ro = c.parent.r_inner if isinstance(ro, v.Auto) and c.parent else ro
-        ro = c.r_inner if isinstance(ro, v.Auto) else ro
+        ro = c.r_inner if isinstance(ro, v.Auto) else ro  # the parent's inside radius
         ri = v.maybe_auto(el, "innerradius", 0.0)
         if isinstance(ri, v.Auto):
             tubes = [s for s in (c.parent.children if c.parent else []) if s.kind == "innertube"]
