@@ -620,3 +620,29 @@ def test_ring_and_bulkhead_masses_by_hand(tmp_path):
     # stations: tube front 0.09; ring centre 0.09 + 0.1 + 0.0025, bulkhead 0.09 + 0.2 + 0.004
     cg = (m_ring * 0.1925 + m_bulk * 0.294) / (m_ring + m_bulk)
     assert m["dry_cg"] == pytest.approx(cg, rel=1e-6)
+
+
+@pytest.mark.parametrize("filled", [False, True])
+def test_nose_cone_mass_by_hand(tmp_path, filled):
+    # a conical nose, L = 0.1 m, r = 12.5 mm, 1000 kg/m^3, everything else weightless:
+    # shell of 1 mm: rho t pi r sqrt(L^2 + r^2), its CG 2/3 L from the tip;
+    # filled: rho pi r^2 L / 3, its CG 3/4 L from the tip
+    nose = {
+        "material": ("bulk", 1000.0),
+        "shape": "conical",
+        "length": 0.1,
+        "thickness": "filled" if filled else 0.001,
+    }
+    xml = model_subsonic(stage_override=False, nose_over=nose)
+    head, sep, tail = xml.partition(b"<bodytube>")
+    zero = lambda s: re.sub(rb'density="[0-9.]+"', b'density="0.0"', s)  # noqa: E731
+    rc, out = _import(tmp_path, head + sep + zero(tail))
+    assert rc == 0
+    r, length = 0.0125, 0.1
+    if filled:
+        m, cg = 1000 * math.pi * r * r * length / 3, 0.75 * length
+    else:
+        m, cg = 1000 * 0.001 * math.pi * r * math.hypot(length, r), 2 * length / 3
+    got = _data(out)["mass"]
+    assert got["dry_mass"] == pytest.approx(m, rel=2e-3)  # 60 slices of the profile
+    assert got["dry_cg"] == pytest.approx(cg, rel=2e-3)
