@@ -646,3 +646,54 @@ def test_nose_cone_mass_by_hand(tmp_path, filled):
     got = _data(out)["mass"]
     assert got["dry_mass"] == pytest.approx(m, rel=2e-3)  # 60 slices of the profile
     assert got["dry_cg"] == pytest.approx(cg, rel=2e-3)
+
+
+def _wind(model: str, **children):
+    import xml.etree.ElementTree as ET
+
+    el = ET.Element("wind", model=model)
+    for k, x in children.items():
+        if k == "levels":
+            for alt, speed, direction in x:
+                ET.SubElement(
+                    el,
+                    "windlevel",
+                    altitude=repr(alt),
+                    speed=repr(speed),
+                    direction=repr(direction),
+                    standarddeviation="0.0",
+                )
+        else:
+            ET.SubElement(el, k).text = repr(x)
+    return el
+
+
+@pytest.mark.parametrize("kind", ["Average", "MultiLevel"])
+def test_format_1_10_wind_models_and_launch_into_the_wind(tmp_path, kind):
+    # 1.10 writes both models and names the one in use; the rod leans 5 deg into the wind
+    average = _wind("average", speed=3.0, direction=math.radians(250.0), standarddeviation=0.3)
+    multi = _wind(
+        "multilevel", levels=[(0.0, 1.0, math.radians(90.0)), (500.0, 6.0, math.radians(120.0))]
+    )
+    xml = model_subsonic(
+        "1.10",
+        wind_a=average,
+        wind_m=multi,
+        windmodeltype=kind,
+        launchintowind="true",
+        launchrodangle=5.0,
+    )
+    rc, out = _import(tmp_path, xml)
+    assert rc == 0
+    d = _data(out)
+    if kind == "Average":
+        assert d["wind"]["speed"] == 3.0 and d["wind"]["direction_deg"] == pytest.approx(250.0)
+        # intensity 0.3 / 3 = 0.1 -> W20 = 10 x 0.1 x 3 m/s
+        assert d["wind"]["turbulence"] == pytest.approx(3.0)
+        assert d["launch"]["azimuth_deg"] == pytest.approx(250.0)
+    else:
+        assert d["wind"] == {
+            "profile": "table",
+            "table": [[0.0, 1.0, pytest.approx(90.0)], [500.0, 6.0, pytest.approx(120.0)]],
+        }
+    assert d["launch"]["elevation_deg"] == 85.0

@@ -292,15 +292,11 @@ def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
     if angle < 0:
         direction += 180.0
     launch["azimuth_deg"] = _r(direction % 360.0)
-    if v.text(cond, "launchintowind", "false") == "true":
-        w.append(
-            "OpenRocket's 'launch into the wind' is not carried over: the rod points at its "
-            "stored direction"
-        )
+    into_wind = v.text(cond, "launchintowind", "false") == "true"
     launch["latitude"] = _r(min(max(v.number(cond, "launchlatitude", 28.61), -89.0), 89.0))
     launch["longitude"] = _r(v.number(cond, "launchlongitude", -80.6))
     launch["altitude"] = _r(v.number(cond, "launchaltitude", 0.0))
-    wind_el = cond.find("wind")
+    wind_el = _wind_element(cond)
     if wind_el is not None and wind_el.get("model") == "multilevel":
         rows = []
         for lvl in wind_el.findall("windlevel"):
@@ -339,6 +335,12 @@ def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
                     f"wind turbulence intensity {turb:.3g} (OpenRocket's pink noise) flown as "
                     f"Dryden turbulence with W20 = {w20:.3g} m/s (sigma = 0.1 W20)"
                 )
+    if into_wind and abs(angle) > 0:
+        if wind.get("profile") == "constant":
+            # the rod leans into the wind: its azimuth is where the wind blows from
+            launch["azimuth_deg"] = wind["direction_deg"]
+        else:
+            w.append("'launch into the wind' with no mean wind: the stored rod direction is used")
     atm = cond.find("atmosphere")
     if atm is not None and atm.get("model", "isa") != "isa":
         t = v.number(atm, "basetemperature", 288.15)
@@ -348,6 +350,17 @@ def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
         if atm.find("basepressure") is not None:
             w.append("the launch site pressure is not carried over (our atmosphere is standard)")
     return launch, wind, env
+
+
+def _wind_element(cond: ET.Element) -> ET.Element | None:
+    """The wind model the simulation uses: format 1.10 writes an average and a multi-level
+    one and names the one in use in <windmodeltype>; older formats have neither."""
+    winds = cond.findall("wind")
+    kind = "".join(ch for ch in (v.text(cond, "windmodeltype", "") or "").lower() if ch.isalpha())
+    for el in winds:
+        if kind and (el.get("model") or "").lower() == kind:
+            return el
+    return winds[0] if winds else None
 
 
 def _rail_buttons(tree: Tree, w: list[str]) -> list[float] | None:
