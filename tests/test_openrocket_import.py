@@ -697,3 +697,30 @@ def test_format_1_10_wind_models_and_launch_into_the_wind(tmp_path, kind):
             "table": [[0.0, 1.0, pytest.approx(90.0)], [500.0, 6.0, pytest.approx(120.0)]],
         }
     assert d["launch"]["elevation_deg"] == 85.0
+
+
+def test_a_free_form_fin_keeps_area_span_root_and_centroid(tmp_path):
+    # an L-shaped fin: a 30 x 30 mm square ahead of a 30 x 15 mm strip, root 60 mm.
+    # area A = 0.0009 + 0.00045 = 0.00135 m^2; chordwise centroid
+    # (0.0009 x 0.015 + 0.00045 x 0.045) / 0.00135 = 0.025 m from the root LE.
+    # trapezoid: tip = 2 A / span - root = 0.09 - 0.06 = 0.03 m; the sweep s from
+    # x_c = (s (cr + 2 ct) + cr^2 + cr ct + ct^2) / (3 (cr + ct)): 0.12 s + 0.0063 = 0.00675
+    # -> s = 0.00375 m
+    pts = [(0.0, 0.0), (0.0, 0.03), (0.03, 0.03), (0.03, 0.015), (0.06, 0.015), (0.06, 0.0)]
+    free = comp(
+        "freeformfinset",
+        pos=("top", 0.1),
+        material=("bulk", 680.0),
+        fincount=4,
+        thickness=0.002,
+        finpoints=pts,
+        name="L",
+    )
+    rc, out = _import(tmp_path, model_subsonic(tube_subs=[free]))
+    assert rc == 0
+    fin = {f["name"]: f for f in _data(out)["fins"]}["L"]
+    assert fin["root_chord"] == pytest.approx(0.06)
+    assert fin["span"] == pytest.approx(0.03)
+    assert fin["tip_chord"] == pytest.approx(0.03)
+    assert fin["sweep_length"] == pytest.approx(0.00375)
+    assert "area centroid" in out.read_text()

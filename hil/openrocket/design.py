@@ -11,7 +11,7 @@ from pathlib import Path
 from hil.errors import UserError
 from hil.openrocket import values as v
 from hil.openrocket.archive import read_ork
-from hil.openrocket.mass import body_shape, dry_mass, fin_count, polygon, trapezoid_centroid_x
+from hil.openrocket.mass import body_shape, dry_mass, fin_count, polygon
 from hil.openrocket.motor import find_motor, motor_choice
 from hil.openrocket.tree import Component, Tree, fin_points, read_tree
 
@@ -231,7 +231,6 @@ def _freeform_equivalent(c: Component, w: list[str]):
         ct = 0.0
     xc = cx - x0
     sweep = (3.0 * (cr + ct) * xc - (cr * cr + cr * ct + ct * ct)) / (cr + 2.0 * ct)
-    assert abs(trapezoid_centroid_x(cr, ct, sweep) - xc) < 1e-9 * max(1.0, xc) or ct == 0.0
     w.append(
         f"fin set {c.name!r}: free-form fin ({len(pts)} points) flown as the trapezoid of "
         f"the same area, span, root chord and area centroid (tip chord {ct:.4g} m, sweep "

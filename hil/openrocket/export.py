@@ -13,7 +13,6 @@ import io
 import math
 import xml.etree.ElementTree as ET
 import zipfile
-from pathlib import Path
 
 from hil.openrocket.design import FINISH_ROUGHNESS, PARACHUTE_AUTO_CD
 
@@ -259,7 +258,3 @@ def _simulations(root: ET.Element, rocket, warnings: list[str]) -> None:
     else:
         _sub(c, "atmosphere", model="isa")
     _sub(c, "timestep", 0.05)
-
-
-def write_ork(path: str | Path, data: bytes) -> None:
-    Path(path).write_bytes(data)
