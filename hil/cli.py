@@ -25,6 +25,15 @@ COMMANDS = {
         "hil.commands.fly",
         "Fly a rocket file from the pad to apogee or the ground, with no hardware attached.",
     ),
+    "import": (
+        "hil.commands.import_ork",
+        "Import an OpenRocket design (.ork) as a rocket file: geometry, mass, motor, launch, "
+        "recovery.",
+    ),
+    "export": (
+        "hil.commands.export_ork",
+        "Export a rocket file as an OpenRocket design (.ork) to look at it in OpenRocket.",
+    ),
     "run": (
         "hil.commands.run",
         "Fly a rocket with a flight controller in the loop over MAVLink (HIL).",

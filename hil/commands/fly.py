@@ -96,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
             + (f" ({hint})" if hint else "")
             + "; check [mass] and the fins, or try a smaller --dt"
         ) from None
+    except (ArithmeticError, ValueError) as exc:
+        raise UserError(diverged(sim, exc)) from None
     summary = stats.result()
     summary["wall_time_s"] = time.perf_counter() - wall0
     warn(summary["warnings"], "fly")
@@ -111,6 +113,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0
+
+
+def diverged(sim, exc: Exception) -> str:
+    """One line for a flight whose state left what the models can take (a tumble or a
+    spin-up that the integration cannot follow): when, how fast it rolled, what to try."""
+    import math
+
+    p = float(sim.s[10]) if len(getattr(sim, "s", ())) > 10 else math.nan
+    return (
+        f"the flight diverged at t = {sim.t:.2f} s (roll rate {p / (2 * math.pi):.3g} rev/s "
+        f"at the last good step; {exc}): the rocket tumbled or spun up; check the fin cant "
+        "and [aero] roll_damping_slope, or a smaller --dt"
+    )
 
 
 def warn(warnings: list[str], command: str) -> None:

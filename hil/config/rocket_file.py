@@ -61,9 +61,12 @@ class RocketFile:
 
 
 def load_rocket(path: str | Path) -> RocketFile:
-    """Load and validate a rocket file; every problem is a ConfigError naming key and value."""
+    """Load and validate a rocket file; every problem is a ConfigError naming key and value.
+
+    An OpenRocket design (``.ork``) is imported first, its motor's ``.eng`` file found
+    beside it (as ``rocket-hil import`` does without ``--motor``)."""
     path = Path(path)
-    data = load_toml(path)
+    data = rocket_data(path)
     top = Table(data, path)
     rocket = top.table("rocket", required=True)
     name = rocket.get("name", str, path.stem)
@@ -103,6 +106,28 @@ def load_rocket(path: str | Path) -> RocketFile:
         can=can,
         raw=data,
     )
+
+
+_ORK_WARNED: set[str] = set()
+
+
+def rocket_data(path: str | Path) -> dict:
+    """The plain data of a rocket file: its TOML, or an OpenRocket design imported."""
+    path = Path(path)
+    return _ork_data(path) if path.suffix.lower() == ".ork" else load_toml(path)
+
+
+def _ork_data(path: Path) -> dict:
+    import sys
+
+    from hil.openrocket.design import import_design
+
+    imported = import_design(path, path)
+    if str(path) not in _ORK_WARNED:  # once per design, however often it is loaded
+        _ORK_WARNED.add(str(path))
+        for w in imported.warnings:
+            print(f"rocket-hil: WARNING: {path.name}: {w}", file=sys.stderr, flush=True)
+    return imported.data
 
 
 def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection, ...]:
@@ -450,22 +475,25 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
     position = t.get(
         "position", float, length - mlen / 2.0, lo=-100.0, hi=100.0, unit="m (motor centre station)"
     )
-    if position - mlen / 2.0 < -1e-9 or position + mlen / 2.0 > length + 1e-9:
+    # The fore end must be in the body; the aft end may overhang it (OpenRocket's motor
+    # overhang, common in real designs), by up to the motor's length.
+    if position - mlen / 2.0 < -1e-9 or position - mlen / 2.0 > length - 1e-9:
         raise t.error(
             "position",
-            "the motor does not fit inside the body",
+            "the motor does not fit in the body (its fore end must be inside it)",
             position,
-            f"a centre station in {mlen / 2:g}..{length - mlen / 2:g} m",
+            f"a centre station in {mlen / 2:g}..{length + mlen / 2:g} m",
         )
+    aft_end = max(length, position + mlen / 2.0)
     nozzle = t.get(
         "nozzle_position", float, position + mlen / 2.0, lo=-100.0, hi=100.0, unit="m (station)"
     )
-    if not position <= nozzle <= length + 1e-9:
+    if not position <= nozzle <= aft_end + 1e-9:
         raise t.error(
             "nozzle_position",
-            "the nozzle must be aft of the motor centre, on the body",
+            "the nozzle must be aft of the motor centre, on the body or the motor",
             nozzle,
-            f"a station in {position:g}..{length:g} m",
+            f"a station in {position:g}..{aft_end:g} m",
         )
     delay = t.get("ignition_delay", float, 0.0, nonneg=True, hi=60.0, unit="s")
     t.finish()
