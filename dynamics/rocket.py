@@ -97,6 +97,7 @@ class AeroOptions:
     mach_lo: float = 0.9  # transonic blend, errata 10
     mach_hi: float = 1.5
     fin_stall_deg: float = 20.0  # local fin incidence where the fin-stall saturation bites
+    drag_scale: float = 1.0  # multiplies C_D0 (buildup or table), e.g. for dispersions
 
 
 @dataclass(frozen=True)

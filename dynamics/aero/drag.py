@@ -362,13 +362,18 @@ def zero_lift_drag(
     Recomputes the geometry on every call: use ``DragTable`` in the simulation loop.
     """
     mach = abs(mach)
+    k = airframe.aero.drag_scale
     if airframe.aero.drag == "table":
-        cd = interpolate_cd_table(airframe.aero.cd_table, mach)
+        cd = k * interpolate_cd_table(airframe.aero.cd_table, mach)
         return DragBreakdown(cd, 0.0, 0.0, 0.0, 0.0, 0.0, "table")
     geo = _geometry(airframe)
     friction, thick = _friction(geo, mach, reynolds_per_m)
     pressure, wave = _pressure_wave(geo, mach)
     base = _base(geo, mach, nozzle_exit_area)
+    if k != 1.0:
+        friction, thick, pressure, base, wave = (
+            k * x for x in (friction, thick, pressure, base, wave)
+        )
     return DragBreakdown(friction + pressure + base + wave, friction, pressure, base, wave, thick)
 
 
@@ -391,7 +396,8 @@ class DragTable:
 
     def __init__(self, airframe: Airframe, nozzle_exit_area: float = 0.0) -> None:
         self._table_mode = airframe.aero.drag == "table"
-        self._user = tuple(sorted(airframe.aero.cd_table))
+        scale = airframe.aero.drag_scale
+        self._user = tuple((m, cd * scale) for m, cd in sorted(airframe.aero.cd_table))
         if self._table_mode and not self._user:
             raise ValueError("drag = 'table' needs a non-empty cd_table")
         self._user_mach = [p[0] for p in self._user]
@@ -435,6 +441,10 @@ class DragTable:
                     tf = 1.0 + f.thick_factor
                     row = [t + cf * tf * w for t, cf in zip(row, cfs, strict=True)]
             grid.extend(t + pressure + wave for t in row)
+        if scale != 1.0:  # C_D0 is linear in the grid values: scaling them scales it
+            self._grid = [v * scale for v in grid]
+            self._base_off = [v * scale for v in self._base_off]
+            self._base_on = [v * scale for v in self._base_on]
 
     def cd0(self, mach: float, reynolds_per_m: float, power_on: bool) -> float:
         """C_D0 at ``mach`` and ``reynolds_per_m``; ``power_on`` while the motor burns."""

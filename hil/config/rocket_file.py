@@ -269,10 +269,15 @@ def _aero(t: Table) -> AeroOptions:
         mach_lo=t.get("mach_lo", float, 0.9, lo=0.5, hi=0.99),
         mach_hi=t.get("mach_hi", float, 1.5, lo=1.01, hi=2.5),
         fin_stall_deg=t.get("fin_stall_deg", float, 20.0, lo=5.0, hi=60.0, unit="deg"),
+        drag_scale=t.get("drag_scale", float, 1.0, nonneg=True, hi=DRAG_SCALE_MAX),
     )
     t.finish()
     return opts
 
+
+DRAG_SCALE_MAX = 10.0  # aero.drag_scale: 0 (no zero-lift drag) .. 10 times C_D0
+THRUST_SCALE_MIN = 0.1  # motor.thrust_scale: the thrust curve times 0.1 .. 10
+THRUST_SCALE_MAX = 10.0
 
 INERTIA_MIN = 1e-9  # kg m^2: a 1 g, 2 mm-radius rod has 2e-9 about its axis
 INERTIA_MAX = 1e7  # kg m^2: a 100 t, 40 m sounding rocket has about 1.3e7 transverse
@@ -382,6 +387,9 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
     else:
         points = thrust_table(t.raw("thrust"), str(rocket_path), t.key("thrust"))
         where = t.key("thrust")
+    scale = t.get("thrust_scale", float, 1.0, lo=THRUST_SCALE_MIN, hi=THRUST_SCALE_MAX)
+    if scale != 1.0:  # the same burn time and propellant: a higher exhaust velocity
+        points = tuple((tp, f * scale) for tp, f in points)
     _check_impulse(t, points, where)
 
     def from_eng(key: str, attr: str, lo: float, hi: float, unit: str) -> float:
