@@ -25,6 +25,10 @@ COMMANDS = {
         "hil.commands.fly",
         "Fly a rocket file from the pad to apogee or the ground, with no hardware attached.",
     ),
+    "campaign": (
+        "hil.commands.campaign",
+        "Fly a dispersion campaign: many offline flights with varied inputs, and their spread.",
+    ),
     "run": (
         "hil.commands.run",
         "Fly a rocket with a flight controller in the loop over MAVLink (HIL).",

@@ -105,13 +105,22 @@ def _is_number(v: object) -> bool:
 class Table:
     """A TOML table being validated. Keys read are remembered so leftovers can be refused."""
 
-    def __init__(self, data: dict[str, Any], file: str | Path, path: str = ""):
+    def __init__(
+        self,
+        data: dict[str, Any],
+        file: str | Path,
+        path: str = "",
+        defaults: dict[str, Any] | None = None,
+    ):
         if not isinstance(data, dict):
             raise ConfigError(str(file), path or "(top)", "must be a table", data, "a TOML table")
         self.data = data
         self.file = str(file)
         self.path = path
         self._seen: set[str] = set()
+        # when given: every scalar key read with its default, by full key (``launch.
+        # azimuth_deg``: 0.0), shared with the sub-tables (what a campaign may vary)
+        self.defaults = defaults
 
     def key(self, name: str) -> str:
         return f"{self.path}.{name}" if self.path else name
@@ -161,6 +170,8 @@ class Table:
         """
         value = self.raw(name, default)
         if value is default and default is not _MISSING:
+            if self.defaults is not None and name not in self.data:
+                self.defaults[self.key(name)] = value
             return value
         expected = _TYPE_NAMES.get(kind, kind.__name__)
         if unit:
@@ -269,7 +280,7 @@ class Table:
         value = self.raw(name, _MISSING if required else {})
         if not isinstance(value, dict):
             raise self.error(name, "must be a table", value, f"a [{self.key(name)}] table")
-        return Table(value, self.file, self.key(name))
+        return Table(value, self.file, self.key(name), self.defaults)
 
     def tables(self, name: str, required: bool = False) -> list[Table]:
         value = self.raw(name, _MISSING if required else [])
@@ -277,7 +288,10 @@ class Table:
             value = [value]
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
             raise self.error(name, "must be an array of tables", value, f"[[{self.key(name)}]]")
-        return [Table(v, self.file, f"{self.key(name)}[{i}]") for i, v in enumerate(value)]
+        return [
+            Table(v, self.file, f"{self.key(name)}[{i}]", self.defaults)
+            for i, v in enumerate(value)
+        ]
 
     def finish(self) -> None:
         """Refuse keys nobody read (typos are the commonest config error)."""

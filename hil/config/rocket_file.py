@@ -62,9 +62,18 @@ class RocketFile:
 
 def load_rocket(path: str | Path) -> RocketFile:
     """Load and validate a rocket file; every problem is a ConfigError naming key and value."""
+    return rocket_from_data(load_toml(path), path)
+
+
+def rocket_from_data(
+    data: dict, path: str | Path, defaults: dict[str, object] | None = None
+) -> RocketFile:
+    """Validate a rocket file's parsed TOML ``data`` as if read from ``path`` (files it
+    names are relative to it). ``defaults``, when given, collects every optional scalar
+    key the data leaves out, with the default used (its full dotted key: ``fins[0].
+    cant_deg``)."""
     path = Path(path)
-    data = load_toml(path)
-    top = Table(data, path)
+    top = Table(data, path, defaults=defaults)
     rocket = top.table("rocket", required=True)
     name = rocket.get("name", str, path.stem)
     diameter = rocket.get("diameter", float, lo=0.005, hi=2.0, unit="m")
@@ -449,4 +458,4 @@ def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
     )
 
 
-__all__ = ["RocketFile", "load_rocket", "ConfigError"]
+__all__ = ["RocketFile", "load_rocket", "rocket_from_data", "ConfigError"]

@@ -1,0 +1,165 @@
+"""The campaign folder: ``campaign.json`` (what campaign it holds), ``inputs.csv`` and
+``outputs.csv`` (one row per flight), ``summary.json``.
+
+Outputs are appended (and flushed) as flights finish, so an interrupted campaign keeps
+every finished flight; run again with the same ``--out``, only the missing flights fly.
+Floats are written with ``repr`` (they read back bit for bit), so a resumed campaign's
+statistics are those of an uninterrupted one. At the end both files are rewritten in
+flight order.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+from pathlib import Path
+
+from hil.campaign.runner import OUTPUT_KEYS, Result
+from hil.campaign.spec import Campaign
+from hil.errors import UserError
+
+OUTPUT_COLUMNS = ("flight", "status", "error", *OUTPUT_KEYS, "warnings")
+FORMAT = 1
+
+
+def fingerprint(campaign: Campaign) -> str:
+    """What makes flight i the same flight: the rocket data, distributions, seed, until."""
+    spec = {
+        "format": FORMAT,
+        "rocket": campaign.rocket_data,
+        "vary": [[v.key, v.kind, list(v.params)] for v in campaign.vary],
+        "seed": campaign.seed,
+        "until": campaign.until,
+    }
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _cell(v: object) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _number(text: str) -> float | None:
+    return float(text) if text != "" else None
+
+
+class Folder:
+    """A campaign folder, opened for one run (created, or resumed when it matches)."""
+
+    def __init__(self, path: str | Path, campaign: Campaign) -> None:
+        self.path = Path(path)
+        self.campaign = campaign
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"--out {path}: cannot create the folder ({exc.strerror})") from None
+        self.print = fingerprint(campaign)
+        meta = self.path / "campaign.json"
+        if meta.exists():
+            try:
+                old = json.loads(meta.read_text())["fingerprint"]
+            except (OSError, ValueError, KeyError, TypeError):
+                old = None
+            if old != self.print:
+                raise UserError(
+                    f"--out {path}: the folder holds another campaign (a different rocket, "
+                    "distributions, seed or until); give another folder or empty it"
+                )
+        meta.write_text(
+            json.dumps(
+                {
+                    "fingerprint": self.print,
+                    "campaign": campaign.path,
+                    "rocket": campaign.rocket_path,
+                    "seed": campaign.seed,
+                    "until": campaign.until,
+                    "vary": [v.key for v in campaign.vary],
+                },
+                indent=2,
+            )
+            + "\n"
+        )
+        self.outputs_path = self.path / "outputs.csv"
+        self._out = None
+
+    def done(self) -> dict[int, Result]:
+        """The flights already in outputs.csv (a torn last line from an interruption is
+        ignored: that flight flies again)."""
+        if not self.outputs_path.exists():
+            return {}
+        rows: dict[int, Result] = {}
+        with self.outputs_path.open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            if tuple(reader.fieldnames or ()) != OUTPUT_COLUMNS:
+                raise UserError(
+                    f"--out {self.path}: outputs.csv has other columns than this version "
+                    "writes; give another folder"
+                )
+            for rec in reader:
+                try:
+                    row: Result = {
+                        "flight": int(rec["flight"]),
+                        "status": rec["status"],
+                        "error": rec["error"],
+                        "warnings": rec["warnings"] or "",
+                    }
+                    for key in OUTPUT_KEYS:
+                        row[key] = _number(rec[key])
+                except (TypeError, ValueError):
+                    continue
+                if row["status"] in ("ok", "failed"):
+                    rows[row["flight"]] = row
+        return rows
+
+    def write_inputs(self, inputs: dict[int, dict]) -> None:
+        keys = [v.key for v in self.campaign.vary]
+        extra = sorted({k for x in inputs.values() for k in x} - set(keys))
+        with (self.path / "inputs.csv").open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["flight", *keys, *extra])
+            for i in sorted(inputs):
+                w.writerow([i, *(_cell(inputs[i].get(k)) for k in [*keys, *extra])])
+
+    def append(self, row: Result) -> None:
+        if self._out is None:
+            fresh = not self.outputs_path.exists() or self.outputs_path.stat().st_size == 0
+            self._end_line()
+            self._out = self.outputs_path.open("a", newline="")
+            self._writer = csv.writer(self._out)
+            if fresh:
+                self._writer.writerow(OUTPUT_COLUMNS)
+        self._writer.writerow([_cell(row.get(c)) for c in OUTPUT_COLUMNS])
+        self._out.flush()
+
+    def _end_line(self) -> None:
+        """An interrupted write may leave a torn last line: end it so appends stay rows."""
+        if self.outputs_path.exists() and self.outputs_path.stat().st_size:
+            with self.outputs_path.open("rb+") as fh:
+                fh.seek(-1, 2)
+                if fh.read(1) != b"\n":
+                    fh.write(b"\n")
+
+    def finish(self, rows: dict[int, Result], summary: dict) -> None:
+        """Rewrite outputs.csv in flight order and write summary.json."""
+        if self._out is not None:
+            self._out.close()
+            self._out = None
+        tmp = self.outputs_path.with_suffix(".csv.tmp")
+        with tmp.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(OUTPUT_COLUMNS)
+            for i in sorted(rows):
+                w.writerow([_cell(rows[i].get(c)) for c in OUTPUT_COLUMNS])
+        tmp.replace(self.outputs_path)
+        (self.path / "summary.json").write_text(
+            json.dumps(summary, indent=2, allow_nan=False) + "\n"
+        )
+
+    def close(self) -> None:
+        if self._out is not None:
+            self._out.close()
+            self._out = None

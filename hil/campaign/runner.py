@@ -1,0 +1,158 @@
+"""Fly a campaign's flights: in this process, or in a pool of worker processes.
+
+A flight is ``fly_flight(campaign, i)``: its inputs from (seed, i), its rocket through the
+loader, the offline flight of ``fly`` with no rows kept, and the numeric summary keys.
+Every flight is independent, so the results do not depend on where or in which order
+they run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator
+
+from hil.campaign.sampling import SEED_KEY, flight_inputs, flight_rocket
+from hil.campaign.spec import Campaign
+
+DT = 0.02  # s: the offline step of `fly`
+# the numeric summary keys of `fly` kept per flight (and landing_distance_m, derived)
+OUTPUT_KEYS = (
+    "apogee_m",
+    "t_apogee_s",
+    "max_speed_mps",
+    "max_mach",
+    "max_accel_mps2",
+    "rail_exit_speed_mps",
+    "t_rail_exit_s",
+    "burnout_time_s",
+    "t_landing_s",
+    "landing_north_m",
+    "landing_east_m",
+    "landing_distance_m",
+    "max_alpha_deg",
+    "min_static_margin_cal",
+    "static_margin_preflight_cal",
+    "t_end_s",
+)
+
+Result = dict  # flight, status ("ok" | "failed"), error, warnings, every OUTPUT_KEYS value
+
+
+def fly_flight(campaign: Campaign, i: int) -> Result:
+    """Fly flight ``i``; a flight that cannot be flown or ends early is ``failed`` with why."""
+    from dynamics.offline import fly
+    from dynamics.summary import FlightStats
+    from hil.flight_setup import build_simulation
+
+    out: Result = {"flight": i, "status": "ok", "error": "", "warnings": ""}
+    out.update(dict.fromkeys(OUTPUT_KEYS))
+    inputs = flight_inputs(campaign, i)
+    try:
+        rocket = flight_rocket(campaign, i, inputs)
+        sim = build_simulation(rocket, seed=int(inputs.get(SEED_KEY, rocket.environment.seed)))
+        stats = FlightStats(sim)
+        fly(sim, until=campaign.until, dt=DT, record=False, on_step=stats.update)
+        summary = stats.result()
+    except Exception as exc:  # a flight that breaks must not end the campaign
+        out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+        return out
+    for key in OUTPUT_KEYS:
+        v = summary.get(key)
+        if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
+            out[key] = float(v)
+    if out["landing_north_m"] is not None and out["landing_east_m"] is not None:
+        out["landing_distance_m"] = math.hypot(out["landing_north_m"], out["landing_east_m"])
+    out["warnings"] = " | ".join(summary.get("warnings", []))
+    why = _failure(summary, campaign.until)
+    if why:
+        out.update(status="failed", error=why)
+    return out
+
+
+def _failure(summary: dict, until: str) -> str:
+    for e in summary.get("events", []):
+        if e["event"] in ("rail_stuck", "step_limit"):
+            return f"{e['event']} at {e['t_s']:.1f} s ({e['detail']})"
+    if summary.get("apogee_m") is None or summary.get("t_apogee_s") is None:
+        return f"no apogee (the flight ended at {summary.get('t_end_s', 0.0):.1f} s)"
+    if until == "ground" and summary.get("t_landing_s") is None:
+        return f"did not land (the flight ended at {summary.get('t_end_s', 0.0):.1f} s)"
+    return ""
+
+
+# ------------------------------------------------------------------------ local pool
+
+_CAMPAIGN: Campaign | None = None
+
+
+def _init(campaign: Campaign) -> None:
+    global _CAMPAIGN
+    _CAMPAIGN = campaign
+
+
+def _fly_index(i: int) -> Result:
+    assert _CAMPAIGN is not None
+    return fly_flight(_CAMPAIGN, i)
+
+
+def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[Result]:
+    """Results of ``indices`` as they finish (any order), on ``workers`` processes (1: in
+    this process)."""
+    if workers <= 1 or len(indices) <= 1:
+        for i in indices:
+            yield fly_flight(campaign, i)
+        return
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    chunk = max(1, min(16, len(indices) // (workers * 8)))
+    with ctx.Pool(min(workers, len(indices)), initializer=_init, initargs=(campaign,)) as pool:
+        yield from pool.imap_unordered(_fly_index, indices, chunksize=chunk)
+
+
+class Progress:
+    """Flights done, failures and the time left, on stderr (rewritten in place on a
+    terminal, a line every few seconds otherwise)."""
+
+    def __init__(self, total: int, stream, done: int = 0) -> None:
+        self.total, self.stream, self.start_done = total, stream, done
+        self.done, self.failed = done, 0
+        self.t0 = time.perf_counter()
+        self.last = -math.inf
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+
+    def update(self, result: Result) -> None:
+        self.done += 1
+        self.failed += result["status"] != "ok"
+        now = time.perf_counter()
+        if now - self.last >= (0.25 if self.tty else 5.0):
+            self.last = now
+            self._show(now)
+
+    def _show(self, now: float, end: str = "") -> None:
+        elapsed = now - self.t0
+        flown = self.done - self.start_done
+        left = ""
+        if 0 < flown and self.done < self.total:
+            left = f", about {elapsed / flown * (self.total - self.done):.0f} s left"
+        text = (
+            f"campaign: {self.done}/{self.total} flights, {self.failed} failed, "
+            f"{elapsed:.1f} s{left}"
+        )
+        if self.tty:
+            print(f"\r{text:78s}", end=end, file=self.stream, flush=True)
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        self._show(time.perf_counter(), end="\n")
+
+
+def batches(indices: list[int], size: int) -> Iterable[list[int]]:
+    for k in range(0, len(indices), size):
+        yield indices[k : k + size]
+
+
+Runner = Callable[[Campaign, list[int]], Iterator[Result]]

@@ -1,0 +1,240 @@
+"""Fly a dispersion campaign: many offline flights with varied inputs, and their spread.
+
+The campaign file names the rocket, the number of flights, the seed and the varied keys;
+the result is the statistics of every summary key, the 1/2/3-sigma landing ellipses, the
+apogee's 95 % confidence interval and each input's share of the spread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+from hil.errors import UserError
+
+CI_BATCH = 50  # --until-ci checks after every 50 flights (fixed: any worker count stops alike)
+CI_MIN_FLIGHTS = 20
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", metavar="FILE.toml", help="campaign file")
+    p.add_argument("--flights", type=int, help="number of flights (overrides the file)")
+    p.add_argument("--seed", type=int, help="campaign seed (overrides the file)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers", type=int, help="worker processes on this machine (default: every core)"
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="run on an existing Dask distributed cluster (the optional 'cluster' extra)",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="campaign folder (inputs, outputs, summary; resumes)"
+    )
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--plot", metavar="DIR", help="write landing, apogee and sensitivity plots")
+    p.add_argument(
+        "--until-ci",
+        type=float,
+        metavar="METRES",
+        help="stop adding flights once the 95 %% interval of the mean apogee is narrower",
+    )
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    if args.flights is not None and not 1 <= args.flights <= 1_000_000:
+        raise UserError(f"--flights {args.flights}: expected 1..1000000")
+    if args.seed is not None and not 0 <= args.seed < 2**63:
+        raise UserError(f"--seed {args.seed}: expected 0..2^63-1")
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise UserError(f"--workers {args.workers}: expected 1..1024")
+    if args.until_ci is not None and not args.until_ci > 0.0:
+        raise UserError(f"--until-ci {args.until_ci}: expected a width in metres > 0")
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+        raise UserError(f"--scheduler {args.scheduler!r}: expected tcp://HOST:PORT")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.campaign.sampling import flight_inputs, flight_rocket
+    from hil.campaign.spec import load_campaign
+
+    _check_args(args)
+    campaign = load_campaign(args.file).with_overrides(args.flights, args.seed)
+    indices = list(range(campaign.flights))
+    inputs = {i: flight_inputs(campaign, i) for i in indices}
+    for i in indices:  # every flight's rocket is valid before anything flies
+        flight_rocket(campaign, i, inputs[i])
+    folder = None
+    done: dict[int, dict] = {}
+    if args.out:
+        from hil.campaign.folder import Folder
+
+        folder = Folder(args.out, campaign)
+        done = {i: r for i, r in folder.done().items() if i < campaign.flights}
+        folder.write_inputs(inputs)
+    runner = _runner(args)
+    wall0 = time.perf_counter()
+    results = dict(done)
+    stopped_by_ci = False
+    flown = 0
+    from hil.campaign.runner import Progress, batches
+
+    progress = Progress(campaign.flights, sys.stderr, done=len(done))
+    try:
+        size = CI_BATCH if args.until_ci else max(1, len(indices))
+        end = 0
+        for batch in batches(indices, size):
+            todo = [i for i in batch if i not in results]
+            for row in runner(campaign, todo):
+                results[row["flight"]] = row
+                flown += 1
+                if folder is not None:
+                    folder.append(row)
+                progress.update(row)
+            end = batch[-1] + 1
+            if args.until_ci and end >= CI_MIN_FLIGHTS and _ci_width(results, end) < args.until_ci:
+                stopped_by_ci = end < campaign.flights
+                break
+    finally:
+        progress.close()
+        if folder is not None:
+            folder.close()
+    kept = {i: results[i] for i in range(end) if i in results}
+    summary = summarize(campaign, inputs, kept, time.perf_counter() - wall0)
+    summary.update(
+        flights_requested=campaign.flights,
+        flown_now=flown,
+        resumed=len([i for i in done if i < end]),
+        stopped_by_ci=stopped_by_ci,
+        workers=None if args.scheduler else _workers(args),
+        scheduler=args.scheduler,
+    )
+    if folder is not None:
+        folder.finish(kept, summary)
+    if args.plot:
+        from hil.campaign.plots import plot_campaign
+
+        plot_campaign(summary, [kept[i] for i in sorted(kept)], args.plot)
+    if args.json:
+        json.dump(summary, sys.stdout, indent=2, allow_nan=False)
+        print()
+    else:
+        print(format_summary(summary))
+    return 0
+
+
+def _workers(args: argparse.Namespace) -> int:
+    return args.workers if args.workers else (os.cpu_count() or 1)
+
+
+def _runner(args: argparse.Namespace):
+    if args.scheduler:
+        from hil.campaign.cluster import run_on_cluster
+
+        return lambda campaign, todo: run_on_cluster(campaign, todo, args.scheduler)
+    from hil.campaign.runner import run_local
+
+    n = _workers(args)
+    return lambda campaign, todo: run_local(campaign, todo, n)
+
+
+def _ci_width(results: dict[int, dict], end: int) -> float:
+    from hil.campaign.stats import bootstrap_ci
+
+    apogees = [
+        r["apogee_m"]
+        for i, r in sorted(results.items())
+        if i < end and r["status"] == "ok" and r["apogee_m"] is not None
+    ]
+    ci = bootstrap_ci(apogees)
+    return float("inf") if ci is None else ci[1] - ci[0]
+
+
+def summarize(campaign, inputs: dict[int, dict], rows: dict[int, dict], wall_s: float) -> dict:
+    """The campaign summary (the --json object and summary.json)."""
+    from hil.campaign.runner import OUTPUT_KEYS
+    from hil.campaign.stats import bootstrap_ci, column_stats, landing_ellipses, sensitivity
+
+    order = sorted(rows)
+    ok = [rows[i] for i in order if rows[i]["status"] == "ok"]
+    ok_inputs = [inputs[i] for i in order if rows[i]["status"] == "ok"]
+    keys = [v.key for v in campaign.vary if v.numeric]
+    apogees = [r["apogee_m"] for r in ok if r["apogee_m"] is not None]
+    return {
+        "campaign": campaign.path,
+        "rocket": campaign.rocket_path,
+        "seed": campaign.seed,
+        "until": campaign.until,
+        "vary": {v.key: _distribution(v) for v in campaign.vary},
+        "flights": len(order),
+        "ok": len(ok),
+        "failed": [
+            {"flight": i, "why": rows[i]["error"]} for i in order if rows[i]["status"] != "ok"
+        ],
+        "wall_s": wall_s,
+        "stats": column_stats(ok, OUTPUT_KEYS),
+        "landing_ellipses": landing_ellipses(ok),
+        "apogee_ci95_m": bootstrap_ci(apogees),
+        "sensitivity": sensitivity(ok_inputs, ok, keys),
+    }
+
+
+def _distribution(v) -> dict:
+    value = v.params[0] if v.kind == "sigma" else list(v.params)
+    return {v.kind: value, "base": v.base}
+
+
+def format_summary(s: dict) -> str:
+    lines = [
+        f"{s['campaign']}: {s['flights']} flights ({s['ok']} ok, {len(s['failed'])} failed) "
+        f"in {s['wall_s']:.1f} s",
+    ]
+    st = s["stats"]
+    for key, label, unit in (
+        ("apogee_m", "apogee", "m"),
+        ("max_speed_mps", "max speed", "m/s"),
+        ("max_mach", "max Mach", ""),
+        ("landing_distance_m", "landing distance", "m"),
+    ):
+        if key in st:
+            d = st[key]
+            lines.append(
+                f"  {label:17s} mean {d['mean']:9.2f} {unit:3s} std {d['std']:8.2f}  "
+                f"p05 {d['p05']:9.2f}  p95 {d['p95']:9.2f}"
+            )
+    ci = s["apogee_ci95_m"]
+    if ci:
+        lines.append(f"  apogee mean 95 % CI {ci[0]:.2f} .. {ci[1]:.2f} m ({ci[1] - ci[0]:.2f} m)")
+    for e in s["landing_ellipses"] or []:
+        lines.append(
+            f"  landing {e['sigma']:.0f}-sigma ellipse ({100 * e['probability']:.2f} %): "
+            f"centre {e['center_north_m']:.1f} m N {e['center_east_m']:.1f} m E, "
+            f"semi-axes {e['semi_major_m']:.1f} x {e['semi_minor_m']:.1f} m, "
+            f"major axis {e['angle_deg']:.1f} deg from north"
+        )
+    if s["sensitivity"]:
+        lines.append("  sensitivity (Spearman rank correlation, share of variance):")
+        for key, d in s["sensitivity"].items():
+            lines.append(
+                f"    {key:28s} apogee {_f(d['rank_correlation_apogee'])} "
+                f"({_pct(d['variance_share_apogee'])})  landing distance "
+                f"{_f(d['rank_correlation_landing_distance'])} "
+                f"({_pct(d['variance_share_landing_distance'])})"
+            )
+    for f in s["failed"][:20]:
+        lines.append(f"  flight {f['flight']} failed: {f['why']}")
+    if len(s["failed"]) > 20:
+        lines.append(f"  ... and {len(s['failed']) - 20} more failed flights (see --json)")
+    return "\n".join(lines)
+
+
+def _f(v) -> str:
+    return "   n/a" if v is None else f"{v:+.3f}"
+
+
+def _pct(v) -> str:
+    return "n/a" if v is None else f"{100 * v:.0f} %"
