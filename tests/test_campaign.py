@@ -151,7 +151,10 @@ def test_one_key_small_sigma_spread_is_slope_times_sigma(tmp_path, capsys):
 
 def test_same_flights_with_one_or_two_workers(tmp_path, capsys):
     f = campaign_file(tmp_path, until="ground", flights=10)
-    one = run_json(capsys, f, "--workers", "1", "--out", tmp_path / "one")
+    plots = tmp_path / "plots"
+    one = run_json(capsys, f, "--workers", "1", "--out", tmp_path / "one", "--plot", plots)
+    for name in ("landing.png", "apogee.png", "sensitivity.png"):
+        assert (plots / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     two = run_json(capsys, f, "--workers", "2", "--out", tmp_path / "two")
     a = (tmp_path / "one" / "outputs.csv").read_bytes()
     b = (tmp_path / "two" / "outputs.csv").read_bytes()
