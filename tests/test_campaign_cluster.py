@@ -1,0 +1,44 @@
+"""`campaign --scheduler`: the same campaign on a Dask cluster of worker processes on
+127.0.0.1 gives the local run's results, flight for flight."""
+
+import json
+
+import pytest
+
+from hil.cli import main
+from tests.test_campaign import campaign_file
+
+distributed = pytest.importorskip("distributed", reason="the optional 'cluster' extra")
+
+
+def test_cluster_run_is_identical_to_the_local_run(tmp_path, capsys):
+    f = campaign_file(tmp_path, until="ground", flights=10)
+    assert main(["campaign", str(f), "--workers", "2", "--out", str(tmp_path / "local")]) == 0
+    capsys.readouterr()
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        argv = ["campaign", str(f), "--scheduler", address, "--out", str(tmp_path / "dask")]
+        assert main([*argv, "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["scheduler"] == address and s["flights"] == 10
+    a = (tmp_path / "local" / "outputs.csv").read_bytes()
+    assert (tmp_path / "dask" / "outputs.csv").read_bytes() == a
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    from hil.campaign import cluster
+    from tests.hil_helpers import free_port
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)  # nothing listens: fail fast
+
+    f = campaign_file(tmp_path, flights=2)
+    rc = main(["campaign", str(f), "--scheduler", f"tcp://127.0.0.1:{free_port()}"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "cannot reach the scheduler" in err and "Traceback" not in err
