@@ -276,3 +276,47 @@ def test_reused_folder_copy_is_the_same_campaign(tmp_path, capsys):
     shutil.copy(f, g)
     s = run_json(capsys, g, "--workers", "1", "--out", tmp_path / "a")
     assert s["flown_now"] == 0
+
+
+def test_ctrl_c_keeps_the_finished_flights_and_resume_completes(tmp_path, capsys):
+    # A real interruption: SIGINT to the command once some flights are in outputs.csv
+    # (polled, no timing assumed); it exits 130 without a traceback, and the resumed
+    # campaign flies only what is missing and ends as an uninterrupted run.
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    f = campaign_file(tmp_path, flights=16)
+    out = tmp_path / "cut"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil", "campaign", str(f), "--workers", "2", "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            p = out / "outputs.csv"
+            if p.exists() and p.read_text().count("\n") >= 4:
+                break
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    if proc.returncode == 0:
+        pytest.skip("the campaign finished before the interrupt arrived")
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    kept = len((out / "outputs.csv").read_text().splitlines()) - 1
+    assert 3 <= kept < 16
+    rest = run_json(capsys, f, "--workers", "2", "--out", out)
+    assert rest["flown_now"] == 16 - rest["resumed"] and rest["resumed"] >= 3
+    full = run_json(capsys, f, "--workers", "1", "--out", tmp_path / "full")
+    assert (out / "outputs.csv").read_bytes() == (tmp_path / "full" / "outputs.csv").read_bytes()
+    assert rest["stats"] == full["stats"]

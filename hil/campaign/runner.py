@@ -90,6 +90,11 @@ _CAMPAIGN: Campaign | None = None
 def _init(campaign: Campaign) -> None:
     global _CAMPAIGN
     _CAMPAIGN = campaign
+    import signal
+
+    # Ctrl-C reaches the whole process group: the parent stops the pool, the workers
+    # must not die mid-flight with a traceback each
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _fly_index(i: int) -> Result:
