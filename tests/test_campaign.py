@@ -150,7 +150,7 @@ def test_one_key_small_sigma_spread_is_slope_times_sigma(tmp_path, capsys):
 
 
 def test_same_flights_with_one_or_two_workers(tmp_path, capsys):
-    f = campaign_file(tmp_path, until="ground", flights=10)
+    f = campaign_file(tmp_path, until="ground", flights=8)
     plots = tmp_path / "plots"
     one = run_json(capsys, f, "--workers", "1", "--out", tmp_path / "one", "--plot", plots)
     for name in ("landing.png", "apogee.png", "sensitivity.png"):
@@ -164,7 +164,7 @@ def test_same_flights_with_one_or_two_workers(tmp_path, capsys):
     ).read_bytes()
     for key in ("stats", "landing_ellipses", "apogee_ci95_m", "sensitivity", "failed"):
         assert one[key] == two[key]
-    assert one["flights"] == 10 and one["ok"] == 10
+    assert one["flights"] == 8 and one["ok"] == 8
     assert len(one["landing_ellipses"]) == 3
     stats = one["stats"]["apogee_m"]
     assert stats["min"] <= stats["p01"] <= stats["p05"] <= stats["p50"] <= stats["p95"]

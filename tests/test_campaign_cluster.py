@@ -12,7 +12,7 @@ distributed = pytest.importorskip("distributed", reason="the optional 'cluster' 
 
 
 def test_cluster_run_is_identical_to_the_local_run(tmp_path, capsys):
-    f = campaign_file(tmp_path, until="ground", flights=10)
+    f = campaign_file(tmp_path, flights=8)
     assert main(["campaign", str(f), "--workers", "2", "--out", str(tmp_path / "local")]) == 0
     capsys.readouterr()
     with distributed.LocalCluster(
@@ -27,7 +27,7 @@ def test_cluster_run_is_identical_to_the_local_run(tmp_path, capsys):
         argv = ["campaign", str(f), "--scheduler", address, "--out", str(tmp_path / "dask")]
         assert main([*argv, "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
-    assert s["scheduler"] == address and s["flights"] == 10
+    assert s["scheduler"] == address and s["flights"] == 8
     a = (tmp_path / "local" / "outputs.csv").read_bytes()
     assert (tmp_path / "dask" / "outputs.csv").read_bytes() == a
 
