@@ -85,7 +85,7 @@ def load_campaign(path: str | Path) -> Campaign:
         )
     mission_path = None
     if has_mission:
-        mission_path = str((path.parent / c.get("mission", str)).resolve())
+        c.get("mission", str)
         raise c.error(
             "mission",
             "closed-loop (mission) campaigns are not available yet; vary the mission's "
