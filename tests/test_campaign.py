@@ -197,6 +197,11 @@ def test_resume_flies_only_the_rest(tmp_path, capsys):
     # a second run has nothing left to fly
     again = run_json(capsys, f, "--workers", "2", "--out", part)
     assert again["flown_now"] == 0 and again["stats"] == full["stats"]
+    # a smaller --flights summarises the first flights and keeps the others in the folder
+    first = run_json(capsys, f, "--workers", "2", "--flights", "4", "--out", part)
+    assert first["flights"] == 4 and first["flown_now"] == 0
+    assert (part / "outputs.csv").read_bytes() == (tmp_path / "full" / "outputs.csv").read_bytes()
+    assert (part / "inputs.csv").read_bytes() == (tmp_path / "full" / "inputs.csv").read_bytes()
     # the folder belongs to its campaign: another seed is refused
     rc = main(["campaign", str(f), "--seed", "12", "--out", str(part)])
     assert rc == 2

@@ -70,12 +70,15 @@ def run(args: argparse.Namespace) -> int:
         flight_rocket(campaign, i, inputs[i])
     folder = None
     done: dict[int, dict] = {}
+    previous: dict[int, dict] = {}
     if args.out:
         from hil.campaign.folder import Folder
 
         folder = Folder(args.out, campaign)
-        done = {i: r for i, r in folder.done().items() if i < campaign.flights}
-        folder.write_inputs(inputs)
+        previous = folder.done()  # a smaller --flights keeps the folder's other flights
+        done = {i: r for i, r in previous.items() if i < campaign.flights}
+        extra = {i: flight_inputs(campaign, i) for i in previous if i >= campaign.flights}
+        folder.write_inputs({**inputs, **extra})
     runner = _runner(args)
     wall0 = time.perf_counter()
     results = dict(done)
@@ -114,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
     )
     if folder is not None:
-        folder.finish(kept, summary)
+        folder.finish({**previous, **results}, summary)
     if args.plot:
         from hil.campaign.plots import plot_campaign
 
