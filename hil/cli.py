@@ -34,6 +34,10 @@ COMMANDS = {
         "hil.commands.export_ork",
         "Export a rocket file as an OpenRocket design (.ork) to look at it in OpenRocket.",
     ),
+    "campaign": (
+        "hil.commands.campaign",
+        "Fly a dispersion campaign: many offline flights with varied inputs, and their spread.",
+    ),
     "run": (
         "hil.commands.run",
         "Fly a rocket with a flight controller in the loop over MAVLink (HIL).",

@@ -362,13 +362,18 @@ def zero_lift_drag(
     Recomputes the geometry on every call: use ``DragTable`` in the simulation loop.
     """
     mach = abs(mach)
+    k = airframe.aero.drag_scale
     if airframe.aero.drag == "table":
-        cd = interpolate_cd_table(airframe.aero.cd_table, mach)
+        cd = k * interpolate_cd_table(airframe.aero.cd_table, mach)
         return DragBreakdown(cd, 0.0, 0.0, 0.0, 0.0, 0.0, "table")
     geo = _geometry(airframe)
     friction, thick = _friction(geo, mach, reynolds_per_m)
     pressure, wave = _pressure_wave(geo, mach)
     base = _base(geo, mach, nozzle_exit_area)
+    if k != 1.0:
+        friction, thick, pressure, base, wave = (
+            k * x for x in (friction, thick, pressure, base, wave)
+        )
     return DragBreakdown(friction + pressure + base + wave, friction, pressure, base, wave, thick)
 
 
@@ -391,7 +396,8 @@ class DragTable:
 
     def __init__(self, airframe: Airframe, nozzle_exit_area: float = 0.0) -> None:
         self._table_mode = airframe.aero.drag == "table"
-        self._user = tuple(sorted(airframe.aero.cd_table))
+        scale = airframe.aero.drag_scale
+        self._user = tuple((m, cd * scale) for m, cd in sorted(airframe.aero.cd_table))
         if self._table_mode and not self._user:
             raise ValueError("drag = 'table' needs a non-empty cd_table")
         self._user_mach = [p[0] for p in self._user]
@@ -421,14 +427,16 @@ class DragTable:
         self._base_off = [0.0] * self._n_mach
         self._base_on = [0.0] * self._n_mach
         self._filled = bytearray(self._n_mach)
+        self._scale = scale  # aero.drag_scale: C_D0 is linear in the grid values
 
     def _fill(self, i: int) -> None:
         """Row i of the grid (Mach i * MACH_STEP) and its base drag."""
         geo = self._geo
         m = i * self.MACH_STEP
         pressure, wave = _pressure_wave(geo, m)
-        self._base_off[i] = _base(geo, m, 0.0)
-        self._base_on[i] = _base(geo, m, self._nozzle_exit_area)
+        k = self._scale
+        self._base_off[i] = _base(geo, m, 0.0) * k
+        self._base_on[i] = _base(geo, m, self._nozzle_exit_area) * k
         m2 = m * m
         mach_part = (1.0 + 0.15 * m2) ** -0.58
         limits = [0.032 * rr**0.2 / (1.0 + 0.18 * m2) if rr > 0.0 else 0.0 for rr in self._rough]
@@ -444,7 +452,7 @@ class DragTable:
                 tf = 1.0 + f.thick_factor
                 row = [t + cf * tf * w for t, cf in zip(row, cfs, strict=True)]
         n = self._n_re
-        self._grid[i * n : (i + 1) * n] = [t + pressure + wave for t in row]
+        self._grid[i * n : (i + 1) * n] = [(t + pressure + wave) * k for t in row]
         self._filled[i] = 1
 
     def cd0(self, mach: float, reynolds_per_m: float, power_on: bool) -> float:
