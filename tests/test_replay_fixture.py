@@ -1,0 +1,54 @@
+"""A run folder recorded before the house was rearranged (tests/fixtures/run-lockstep: 1.2 s
+of the canard rocket at 500 Hz, lockstep against the loopback FC, seed 5) still replays bit
+for bit, and the same run flown again today logs the same states tick for tick.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hil.cli import main
+from hil.run_log import read_state
+from tests.test_replay import run_cli
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "run-lockstep"
+ROCKET = FIXTURE / "config" / "canard-controlled.toml"
+
+
+def test_recorded_run_replays_bit_identical(capsys):
+    capsys.readouterr()
+    rc = main(["replay", str(FIXTURE), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    # 1.2 s at 500 Hz, launched at tick 0: 600 rows, all replayed and all equal
+    assert rc == 0
+    assert out["identical"] is True
+    assert out["rows_replayed"] == out["rows_recorded"] == 600
+    assert out["first_differing_tick"] is None
+    assert out["max_position_error_m"] == 0.0
+
+
+def test_the_same_run_flown_again_logs_the_same_states(tmp_path):
+    run = run_cli(
+        tmp_path,
+        ROCKET,
+        "--clock",
+        "lockstep",
+        "--duration",
+        "1.2",
+        "--seed",
+        "5",
+        "--rate",
+        "500",
+    )
+    cols, old = read_state(FIXTURE)
+    new_cols, new = read_state(run)
+    assert new_cols == cols
+    assert new.shape == old.shape == (600, len(cols))
+    for i, c in enumerate(cols):
+        if c == "mono_s":
+            continue  # the machine's clock, different in every run
+        # the first few answers of the loopback FC depend on when its estimator starts;
+        # lockstep makes everything after them deterministic
+        start = 20 if c.startswith("cmd_") else 0
+        assert np.array_equal(old[start:, i], new[start:, i]), c
