@@ -214,3 +214,77 @@ class CanServos:
                 self.bus.shutdown()
                 if self.mock_bus is not None:
                     self.mock_bus.shutdown()
+
+
+def can_config(rocket, args):
+    """The validated CAN servo config from [can] and --can/--can-mode, or None
+    (simulated servos); nothing is opened."""
+    from dataclasses import replace
+
+    from links.can.config import validate_can_config
+
+    cfg = rocket.can
+    if cfg is None and args.can is None:
+        if getattr(args, "mock_servos", False):
+            raise UserError(
+                f"--mock-servos: {rocket.path} has no [can] table and no --can bus was "
+                "given; the loopback servos need a virtual: CAN bus"
+            )
+        return None
+    if cfg is None:
+        raise UserError(
+            f"--can {args.can}: {rocket.path} has no [can] table saying which "
+            "servo drives which fin ([[can.servos]] fins, index, node_id, "
+            "actuator_id)"
+        )
+    if args.can:
+        cfg = cfg.with_url(args.can)
+    if args.can_mode:
+        cfg = replace(cfg, mode=args.can_mode)
+    validate_can_config(cfg, rocket.path)
+    if cfg.mode == "simulated":
+        if args.can and not args.can_mode:
+            raise UserError(
+                f'--can {args.can}: {rocket.path} sets [can] mode = "simulated" (no CAN); '
+                "say which bench mode the bus is for with --can-mode sim-drives or "
+                "--can-mode fc-drives"
+            )
+        if getattr(args, "mock_servos", False):
+            raise UserError(
+                f'--mock-servos: {rocket.path} sets [can] mode = "simulated" (no CAN); the '
+                "loopback servos need a bus: add --can virtual:NAME --can-mode sim-drives"
+            )
+        return None
+    if getattr(args, "mock_servos", False) and cfg.interface != "virtual":
+        raise UserError(
+            f"--mock-servos needs a virtual: CAN bus (loopback servo nodes run in this "
+            f"process), not {cfg.interface}:{cfg.channel}"
+        )
+    return cfg
+
+
+_UNSET = object()
+
+
+def open_can_servos(rocket, args, log, seed: int, cfg=_UNSET):
+    """The CAN servo side from [can] and --can/--can-mode (or ``cfg`` from
+    ``can_config``), or None (simulated servos)."""
+    if cfg is _UNSET:
+        cfg = can_config(rocket, args)
+    if cfg is None:
+        return None
+
+    def on_event(e) -> None:
+        log.event(e.t, "servo_health", servo=e.servo, kind=e.kind, detail=e.detail)
+
+    return CanServos(
+        cfg,
+        rocket.airframe,
+        rocket.servo,
+        rocket.servo_map(),
+        time.monotonic,
+        log.path("can.log"),
+        host_mocks=args.mock_servos,
+        mock_seed=seed,
+        on_event=on_event,
+    )

@@ -14,11 +14,12 @@ from pathlib import Path
 
 from dynamics.summary import ALPHA_MIN_AIRSPEED
 from dynamics.wind_overlay import OverlaidWind, Overlay
-from hil.commands.run import NoPeer, sigterm_as_stop, unflown_reason
+from hil.can_servos import open_can_servos
 from hil.config import load_rocket
 from hil.errors import UserError
 from hil.faults import FaultyLink, FaultySensors
 from hil.mission_file import MAV_CMDS, Condition, Mission, MissionEvent, check_against_rocket
+from hil.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
 from hil.session import (
     Session,
     SessionOptions,
@@ -27,7 +28,9 @@ from hil.session import (
     open_run_log,
     unflown_summary,
 )
+from hil.tick import Tick
 from hil.toml_write import dumps
+from links.mavlink.wire import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
 
 @dataclass
@@ -80,29 +83,33 @@ class MissionSession(Session):
         self._answers = 0
         self._last_answer_t: float | None = None
         self.max_answer_lag_s = 0.0
+        # the mission's stages: its events and faults before the flight computer is read,
+        # the answer lag once the tick's answers are in, its expectations at the end
+        self.stages.insert_before("flight computer in", MissionEvents(self))
+        self.stages.insert_after("sensors out", AnswerLag(self))
+        self.stages.append(ContinuousExpectations(self))
 
-    def _take(self, msgs, now: float) -> None:
-        if msgs and msgs[-1].flags & 1:
-            # a lockstep answer carries the time_usec of the HIL_SENSOR it answers
-            lag = (self.time_usec() - msgs[-1].time_usec) * 1e-6
-            if lag > self.max_answer_lag_s:
-                self.max_answer_lag_s = lag
-        super()._take(msgs, now)
-
-    def _tick(self) -> None:
-        t = self.t()
+    def run_mission_events(self, t: float) -> None:
+        """Clear the faults whose time is up, fire the mission events now due."""
         if isinstance(self.fc, FaultyLink):
             self.fc.tick(t)
         if self.timers:
             for due in [x for x in self.timers if t >= x[0]]:
                 self.timers.remove(due)
                 due[2]()
-                self._event("mission_fault_cleared", what=due[1])
+                self.event("mission_fault_cleared", what=due[1])
         for ev in [e for e in self.pending if self._due(e.when)]:
             self.pending.remove(ev)
             self.runner.fire(self, ev)
-        super()._tick()
-        self._watch(t)
+
+    def note_answer_lag(self, tick: Tick) -> None:
+        """The largest lag of a lockstep answer behind the sensor time it answers."""
+        for msgs in tick.answers:
+            if msgs[-1].flags & HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP:
+                # a lockstep answer carries the time_usec of the HIL_SENSOR it answers
+                lag = (self.time_usec() - msgs[-1].time_usec) * 1e-6
+                if lag > self.max_answer_lag_s:
+                    self.max_answer_lag_s = lag
 
     def _flight_ref(self, ref: str) -> float | None:
         rec = self.sim.record
@@ -155,7 +162,8 @@ class MissionSession(Session):
             return abs(math.degrees(s[11]))
         raise UserError(f"mission {self.mission.path}: unknown quantity {name!r}")
 
-    def _watch(self, t: float) -> None:
+    def watch(self, t: float) -> None:
+        """Update the continuous expectations, the roll rate and the link-loss time."""
         if not self.launched:
             return
         p = abs(math.degrees(self.sim.s[10]))
@@ -179,6 +187,42 @@ class MissionSession(Session):
                 lo = self.least.get(e.key)
                 self.worst[e.key] = v if hi is None or v > hi else hi
                 self.least[e.key] = v if lo is None or v < lo else lo
+
+
+class MissionEvents:
+    """Mission stage: fault timers and the events due, before the flight computer is read."""
+
+    name = "mission events"
+
+    def __init__(self, session: MissionSession) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        self.session.run_mission_events(tick.t)
+
+
+class AnswerLag:
+    """Mission stage: how far the lockstep answers lag behind the sensors they answer."""
+
+    name = "answer lag"
+
+    def __init__(self, session: MissionSession) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        self.session.note_answer_lag(tick)
+
+
+class ContinuousExpectations:
+    """Mission stage: the expectations checked every tick, once the tick is done."""
+
+    name = "continuous expectations"
+
+    def __init__(self, session: MissionSession) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        self.session.watch(tick.t)
 
 
 class MissionRunner:
@@ -281,7 +325,6 @@ class MissionRunner:
 
     def _preflight(self, rocket, options: SessionOptions, rocket_path: Path) -> str:
         """Everything checkable before a folder is made or anything waits; the FC URL."""
-        from hil.commands.run import FC_EXPOSES
         from links.mavlink.urls import exposure_warning, parse_url
 
         m = self.mission
@@ -313,8 +356,6 @@ class MissionRunner:
         if m.can is None or m.can.mode == "simulated":
             return None
         from argparse import Namespace
-
-        from hil.commands.run import open_can_servos
 
         if rocket.can is None:
             raise UserError(
@@ -364,7 +405,7 @@ class MissionRunner:
             **{k: v for k, v in p.items()},
         }
         self.fired.append(rec)
-        session._event("mission_event", **{k: v for k, v in rec.items() if k != "t_s"})
+        session.event("mission_event", **{k: v for k, v in rec.items() if k != "t_s"})
         dur = float(p.get("duration", math.inf))
         if a.startswith("servo-"):
             self._servo_fault(session, a[6:], p)
@@ -476,7 +517,7 @@ class MissionRunner:
             duration=float(p.get("duration", 2.0)),
         )
         session.sim.wind.add(o)
-        session._event(
+        session.event(
             "wind_overlay", t0=o.t0, n=o.n, e=o.e, d=o.d, shape=o.shape, duration=o.duration
         )
 

@@ -1,15 +1,15 @@
 """The HIL session: one tick after another, the flight controller in the loop.
 
-One tick, in this order: read actuator commands from the flight-controller link; map
-channels to fin/TVC commands; drive the actuators (the servo model, or real servos whose
-measured positions come back); advance the 6DOF; sample the sensors; send them; log.
-Lockstep blocks where a real-time run would wait for the clock, nowhere else.
+A tick is the ordered list of stages in ``Session.stages`` (declared once, in
+``hil.tick.session_stages``): read the flight computer; map channels to fin/TVC commands;
+the launch trigger; the servos (real ones report measured positions); the 6DOF; the
+sensors out (lockstep: await the answer); the state log; the clock's chores. Lockstep
+blocks where a real-time run would wait for the clock, nowhere else.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import signal
 import sys
 import time
@@ -22,6 +22,16 @@ from dynamics.quaternion import to_euler
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
 from hil.actuator_map import ActuatorMap, EventWatch
+from hil.clock_chores import (  # noqa: F401 (time_base and the floor names: re-exported)
+    FLOOR_S,
+    FLUSH_S,
+    MAX_FLOOR_US,
+    TIME_FLOOR_FILE,
+    ClockChores,
+    TimeFloor,
+    time_base,
+    time_base_us,
+)
 from hil.config import RocketFile
 from hil.errors import UserError
 from hil.flight_setup import build_simulation, fallback_holds
@@ -36,64 +46,15 @@ from hil.pacing import (
 from hil.run_log import RunLog
 from hil.sensor_suite import SensorSuite
 from hil.status_line import StatusFields, format_status
+from hil.tick import Tick, session_stages
 from links.mavlink.inbound import InboundCheck
 
 if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not by replay
     from links.mavlink.link import FlightControllerLink, LinkEvent
 
 CLOCKS = ("realtime", "lockstep", "fast")
-TIME_FLOOR_FILE = ".time_usec_floor"
-FLUSH_S = 0.5  # logs pushed to their files at least this often (wall clock)
-FLOOR_S = 0.5  # the time-base floor file rewritten this often
 PHASE_CODE = {"pad": -1.0, RAIL: 0.0, FREE: 1.0, DESCENT: 2.0, LANDED: 3.0}
 STATE_NAMES = ["n", "e", "d", "u", "v", "w", "q0", "q1", "q2", "q3", "p", "q", "r"]
-
-
-MAX_FLOOR_US = 2**62  # far beyond any clock (146,000 years), far below uint64's end
-MAX_FLOOR_AHEAD_US = 366 * 86400 * 10**6  # a floor this far past the monotonic clock is corrupt
-MAX_FLOOR_FILE_BYTES = 64
-
-
-def time_base_us(floor_path: Path, dt_us: int) -> int:
-    """The run's first time_usec (see ``time_base``)."""
-    return time_base(floor_path, dt_us)[0]
-
-
-def time_base(floor_path: Path, dt_us: int) -> tuple[int, str | None]:
-    """(the run's first time_usec, what was wrong with the floor file or None).
-
-    The first time_usec is this machine's monotonic clock (µs since it booted, like a
-    flight controller's own boot clock, so PX4's time_boot_ms stays small and readable),
-    but never below the last run's floor.
-
-    A lockstep run gets ahead of the wall clock, so a new run against the same SITL
-    would otherwise start behind where the last one ended; the floor file (written by
-    each run in its log folder) keeps time_usec increasing across runs. A floor that is
-    not a whole number, negative, beyond 2^62 or more than a year ahead of the clock is
-    corrupt: it is ignored (and replaced by the run) and the problem returned.
-    """
-    base = int(time.monotonic() * 1e3) * 1000
-    try:
-        with open(floor_path, "rb") as f:
-            raw = f.read(MAX_FLOOR_FILE_BYTES + 1)
-    except FileNotFoundError:
-        return base, None
-    except OSError as exc:
-        return base, f"cannot read {floor_path}: {exc.strerror}"
-    try:
-        text = raw.decode("ascii").strip()
-        floor = int(text) if len(raw) <= MAX_FLOOR_FILE_BYTES else None
-    except (UnicodeDecodeError, ValueError):
-        floor = None
-    if floor is None:
-        shown = raw[:24].decode("ascii", "backslashreplace")
-        return base, f"{floor_path}: not a time in µs ({shown!r}); ignored and replaced"
-    if not 0 <= floor <= MAX_FLOOR_US or floor > base + MAX_FLOOR_AHEAD_US:
-        return base, (
-            f"{floor_path}: time floor {floor} µs is out of range (0 to 2^62, and at most a "
-            f"year ahead of the clock at {base} µs); ignored and replaced"
-        )
-    return max(base, floor + dt_us), None
 
 
 class Stop(Exception):
@@ -262,15 +223,13 @@ class Session:
         self.launched = False
         self.t_launch: float | None = None
         self.k = 0
-        self._floor_path = Path(options.log_dir) / TIME_FLOOR_FILE
-        self.time_base_us, self._floor_problem = time_base(self._floor_path, self.dt_us)
+        self.floor = TimeFloor(Path(options.log_dir) / TIME_FLOOR_FILE, self.dt_us)
+        self.time_base_us, self._floor_problem = time_base(self.floor.path, self.dt_us)
         if self._floor_problem is not None:
-            self._write_floor(self.time_base_us)
-        self._floor_written = 0.0
-        self._floor_k = 0
+            self.floor.write(self.time_base_us)
         self.answered = False
         self.rtt: list[float] = []
-        self._sensor_sent_wall: float | None = None
+        self.sensor_sent_wall: float | None = None  # when the last HIL_SENSOR went out
         self._lockstep_warned = False
         self.messages = {"hil_sensor": 0, "hil_gps": 0, "hil_actuator_controls": 0}
         self.log: RunLog = log if log is not None else open_run_log(rocket, options)
@@ -278,8 +237,6 @@ class Session:
         self.quiet_gc = QuietGc()
         self._fine_slack = False
         self.rt_grant: RealtimeGrant | None = None
-        self._flushed_at = time.monotonic()
-        self._last_imu = self._last_baro = self._last_mag = self._last_diff = None
         # HIL_SENSOR goes out every ``sensor_every`` ticks, at a phase past the IMU's
         # latency and jitter, so time_usec advances by exactly one sensor period
         self.sensor_every = max(1, round(options.rate_hz / options.sensor_rate_hz))
@@ -290,14 +247,18 @@ class Session:
             math.ceil(imu_cfg.latency_s / self.dt - 1e-9)
             + math.ceil(4.0 * imu_cfg.jitter_s / self.dt - 1e-9)
         ) % self.sensor_every
-        self._flush_every = max(1, round(0.5 / self.dt))
-        self._fresh = 0  # fields_updated bits of samples that arrived since the last send
-        self._last_status = 0.0
+        self.chores = ClockChores(
+            self._flush,
+            self.floor,
+            self._status_line if options.status else None,
+            flush_every_ticks=max(1, round(0.5 / self.dt)),
+        )
         self._status_prev = (0.0, 0)  # (t, FC messages) at the last status line
         self.wall0 = time.perf_counter()
         self._sim_events_logged = 0
         fc.set_event_handler(self._link_event)
         self.inbound = InboundCheck()  # what the flight computer sent that was refused
+        self.stages = session_stages(self)  # the tick, in running order
 
     # -- helpers ---------------------------------------------------------------------------
     def t(self) -> float:
@@ -306,7 +267,7 @@ class Session:
     def time_usec(self) -> int:
         return self.time_base_us + self.k * self.dt_us
 
-    def _event(self, kind: str, **detail) -> bool:
+    def event(self, kind: str, **detail) -> bool:
         """Log an event; False if the log's rate limit for its kind suppressed it."""
         if self.log is not None:
             return self.log.event(self.t(), kind, tick=self.k, **detail)
@@ -314,14 +275,14 @@ class Session:
 
     def say(self, text: str) -> None:
         print(f"rocket-hil run: {text}", file=self.out, flush=True)
-        self._event("message", text=text)
+        self.event("message", text=text)
 
     def _link_event(self, ev: LinkEvent) -> None:
         """What the link reports: a line for the console, or an event for the log."""
         if ev.kind == "message":
             self.say(ev.text)
         else:
-            self._event(ev.kind, text=ev.text, **ev.detail)
+            self.event(ev.kind, text=ev.text, **ev.detail)
 
     # -- the loop ----------------------------------------------------------------------------
     def run(self) -> dict:
@@ -329,7 +290,7 @@ class Session:
         # the clocks start now, not when the session was built (before a wait for the peer)
         self.wall0 = time.perf_counter()
         if self.k == 0:
-            self.time_base_us = time_base_us(self._floor_path, self.dt_us)
+            self.time_base_us = time_base_us(self.floor.path, self.dt_us)
         self.log.event(0.0, "time_base", time_base_us=self.time_base_us, dt_us=self.dt_us)
         if self._floor_problem is not None:
             self.say(self._floor_problem)
@@ -343,10 +304,10 @@ class Session:
             self._loop()
         except (KeyboardInterrupt, Stop) as exc:
             ended = "interrupted" if isinstance(exc, KeyboardInterrupt) else "terminated"
-            self._event("end", reason=ended)
+            self.event("end", reason=ended)
         except Exception as exc:
             ended = f"error: {type(exc).__name__}: {exc}"
-            self._event("end", reason=ended)
+            self.event("end", reason=ended)
             raise
         finally:
             if old is not None:
@@ -357,7 +318,7 @@ class Session:
             if self.servos is not None:
                 self.servos.close()
             self.fc.close()
-            self._write_floor(self.time_usec() + self.dt_us)
+            self.floor.write(self.time_usec() + self.dt_us)
             self.log.close(summary)
         return summary
 
@@ -366,7 +327,7 @@ class Session:
 
     def _loop(self) -> None:
         opt = self.opt
-        self._event("start", clock=opt.clock)
+        self.event("start", clock=opt.clock)
         realtime = opt.clock == "realtime"
         old_slack = None
         if realtime:
@@ -382,14 +343,14 @@ class Session:
             while True:
                 t = self.t()
                 if opt.duration_s is not None and t >= opt.duration_s:
-                    self._event("end", reason="duration")
+                    self.event("end", reason="duration")
                     break
                 if landed_at is not None and t - landed_at >= opt.after_landing_s:
-                    self._event("end", reason="landed")
+                    self.event("end", reason="landed")
                     break
                 if realtime:
                     self.pacer.wait(self.k, self._slack)
-                self._tick()
+                self.tick()
                 if self.sim.phase == LANDED and landed_at is None:
                     landed_at = t
                 self.k += 1
@@ -403,127 +364,34 @@ class Session:
 
     def _slack(self, deadline: float) -> None:
         """Real time, in the slack before a deadline: one periodic chore, else a small gc."""
-        if not self._chore(time.monotonic(), 0.0):
+        if not self.chores.run_one_due(time.monotonic(), 0.0, self.k, self.time_usec()):
             self.quiet_gc.collect_if_due()
 
-    def _chore(self, now: float, grace: float) -> bool:
-        """Run the first periodic chore due ``grace`` s ago or more; True if one ran."""
-        if now - self._flushed_at >= FLUSH_S + grace:
-            self._flushed_at = now
-            self.log.flush()
-            self.fc.flush()
-            return True
-        if now - self._floor_written >= FLOOR_S + grace:
-            self._floor_tick()
-            return True
-        if self.opt.status and time.perf_counter() - self._last_status >= 1.0 + grace:
-            self._status()
-            return True
-        return False
+    def _flush(self) -> None:
+        self.log.flush()
+        self.fc.flush()
 
-    def _tick(self) -> None:
-        opt = self.opt
-        t = self.t()
-        now = time.monotonic()
-        # 1. read the flight controller (non-blocking; lockstep waits after sending)
-        self._take(self.fc.poll(0.0), now)
-        self._fc_commands(t)
-        if opt.clock == "realtime" and self.fc.peer_quiet(now, self.rocket.hil.options.peer_hold_s):
-            self.controls = (0.0,) * 16  # held the last command long enough: neutral
-        # 2. channels -> fin and TVC commands
-        commands = self.map.fins(self.controls)
-        tvc = self.map.tvc(self.controls)
-        for name in self.events.channels(t, self.controls):
-            self._fc_event(name, "channel")
-        if self.t_fc_armed is None and self._fc_is_armed():
-            self.t_fc_armed = t
-            self._event("fc_armed", source="actuator controls" if self.fc_armed else "heartbeat")
-        # launch trigger
-        if not self.launched and self._launch_due(t):
-            self.launched = True
-            self.t_launch = t
-            self._event("launch", trigger=self.launch_kind)
-        # 3-4. actuators and the 6DOF
-        measured = None
-        if self.servos is not None:
-            measured = self.servos.exchange(t, commands)
-        if self.launched:
-            self.sim.step(self.dt, commands, measured, tvc)
-            self._sim_events()
-        else:
-            self.sim.commands = commands
-            if measured is not None:
-                self.sim.deflections = measured
-        # 5-6. sensors out
-        frame = self.sensors.poll(t)
-        if frame.imu is not None:
-            self._last_imu = frame.imu
-        if frame.baro is not None:
-            self._last_baro = frame.baro
-        if frame.mag is not None:
-            self._last_mag = frame.mag
-        if frame.diff is not None:
-            self._last_diff = frame.diff
-        self._fresh |= self.sensors.mask(frame)
-        if self.k % self.sensor_every == self.sensor_phase and self._last_imu is not None:
-            mask = self._fresh
-            self._fresh = 0
-            self.fc.send_sensors(
-                self.time_usec(),
-                self._last_imu,
-                self._last_baro,
-                self._last_mag,
-                self._last_diff,
-                mask,
-            )
-            self.messages["hil_sensor"] += 1
-            self._sensor_sent_wall = time.perf_counter()
-            if self.messages["hil_sensor"] % self.rocket.hil.options.system_time_every == 1:
-                self.fc.send_system_time(int(time.time() * 1e6), int(t * 1000))
-            if self.rocket.hil.options.ground_truth:
-                self._send_truth()
-            if opt.clock in ("lockstep", "fast"):
-                msgs = self.fc.await_answer(self.lockstep, fast=opt.clock == "fast")
-                self._take(msgs, time.monotonic())
-        if frame.gps is not None:
-            self.fc.send_gps(self.time_usec(), frame.gps)
-            self.messages["hil_gps"] += 1
-        self.fc.heartbeat_tick(time.monotonic())
-        # 7. log
-        self._log_row(commands, measured is not None)
-        if self.k % 10 == 0 and self.launched and self.sim.last is not None:
-            self.stats.update(self.sim.last)
-        elif self.launched and self.sim.last is not None:
-            self.stats.update(self.sim.last, margin=False)
-        if opt.clock == "realtime":
-            # the chores run in the slack before the next deadline (``_slack``); here
-            # only when a loaded machine has left no slack for half a second
-            if not self._chore(time.monotonic(), 0.5):
-                self.quiet_gc.collect_if_due(backlog=10)
-            return
-        self.log.tick()
-        if self.k % self._flush_every == 0:
-            # also by sim time: a lockstep run outpaces the wall clock, and a run killed
-            # at sim time T must leave logs readable to within a second of T
-            self.log.flush()
-            self.fc.flush()
-        self._floor_tick()
-        if opt.status:
-            self._status()
+    def tick(self) -> None:
+        """One tick: every stage of ``self.stages``, in order."""
+        tick = Tick(self.k, self.t())
+        for stage in self.stages:
+            stage.run(tick)
 
-    def _take(self, msgs, now: float) -> None:
+    def take_answers(self, msgs, tick: Tick) -> None:
+        """Take the flight computer's actuator controls (the last one counts)."""
         if not msgs:
             return
+        tick.answers.append(msgs)
         m = msgs[-1]
         self.controls = m.controls
         self.fc_armed = m.armed
         self.messages["hil_actuator_controls"] += len(msgs)
-        if self._sensor_sent_wall is not None:
-            self.rtt.append(time.perf_counter() - self._sensor_sent_wall)
-            self._sensor_sent_wall = None
+        if self.sensor_sent_wall is not None:
+            self.rtt.append(time.perf_counter() - self.sensor_sent_wall)
+            self.sensor_sent_wall = None
         if not self.answered:
             self.answered = True
-            self._event("peer_answering", lockstep=bool(m.lockstep))
+            self.event("peer_answering", lockstep=bool(m.lockstep))
         if self.opt.clock == "lockstep" and not m.lockstep and not self._lockstep_warned:
             self._lockstep_warned = True
             self.say(
@@ -532,49 +400,54 @@ class Session:
                 "hardware does not)"
             )
 
-    def _fc_commands(self, t: float) -> None:
+    def take_fc_commands(self, t: float) -> None:
+        """Log the flight computer's COMMAND_LONGs and STATUSTEXTs; fire their events."""
         for c in self.fc.take_commands():
             params = self.inbound.command_params(c.params)
-            self._event("fc_command", command=c.command, params=list(params))
+            self.event("fc_command", command=c.command, params=list(params))
             for name in self.events.command(t, c.command, params):
-                self._fc_event(name, f"command {c.command}")
+                self.fc_event(name, f"command {c.command}")
         for st in self.fc.take_statustexts():
             severity, text = self.inbound.statustext(st.severity, st.text)
-            logged = self._event("statustext", severity=severity, text=text)
+            logged = self.event("statustext", severity=severity, text=text)
             if self.opt.status and logged:  # a flood is not echoed to the terminal either
                 print(f"rocket-hil run: FC says: {text}", file=self.out, flush=True)
 
-    def _fc_event(self, name: str, how: str) -> None:
-        self._event("fc_event", what=name, how=how)
+    def fc_event(self, name: str, how: str) -> None:
+        """A flight-computer event (ignition launches, a chute name fires that chute)."""
+        self.event("fc_event", what=name, how=how)
         if name == "ignition":
             if not self.launched:
                 self.launched = True
                 self.t_launch = self.t()
-                self._event("launch", trigger="fc ignition")
+                self.event("launch", trigger="fc ignition")
             return
         if self.launched:
             self.sim.fire_chute(name, f"flight computer ({how})")
 
-    def _launch_due(self, t: float) -> bool:
+    def launch_due(self, t: float) -> bool:
+        """Whether the launch trigger (now, time:T, arm) is met at session time ``t``."""
         if self.launch_kind == "now":
             return True
         if self.launch_kind == "time":
             return t >= self.launch_t
-        return self._fc_is_armed()
+        return self.fc_is_armed()
 
-    def _fc_is_armed(self) -> bool:
+    def fc_is_armed(self) -> bool:
         """Armed by HIL_ACTUATOR_CONTROLS' mode flag or by the flight computer's HEARTBEAT
         (PX4 SITL sends few HEARTBEATs on its simulator link; the controls carry it)."""
         return self.fc_armed or bool(self.fc.peer_armed)
 
-    def _sim_events(self) -> None:
+    def log_sim_events(self) -> None:
+        """Log the simulation's new events (liftoff, rail exit, chutes, landing)."""
         evs = self.sim.events
         while self._sim_events_logged < len(evs):
             e = evs[self._sim_events_logged]
-            self._event(e.name, t_flight_s=e.t, detail=e.detail)
+            self.event(e.name, t_flight_s=e.t, detail=e.detail)
             self._sim_events_logged += 1
 
-    def _send_truth(self) -> None:
+    def send_truth(self) -> None:
+        """HIL_STATE_QUATERNION: the true state, for a flight computer that wants it."""
         sim = self.sim
         s = sim.s
         lat, lon, alt = self.sensors.gps.frame.to_geodetic(s[0], s[1], s[2])
@@ -593,7 +466,8 @@ class Session:
             f,
         )
 
-    def _log_row(self, commands, measured: bool) -> None:
+    def log_row(self, commands, measured: bool) -> None:
+        """Append this tick's row to the state log."""
         sim = self.sim
         last = sim.last
         if last is None or not self.launched:
@@ -630,11 +504,8 @@ class Session:
             )
         )
 
-    def _status(self) -> None:
-        now = time.perf_counter()
-        if now - self._last_status < 1.0:
-            return
-        self._last_status = now
+    def _status_line(self, now: float) -> None:
+        """Print the live status line (``now``: perf_counter)."""
         sim = self.sim
         wall = now - self.wall0
         t = self.t()
@@ -683,27 +554,6 @@ class Session:
         if self.servos is not None:
             driven |= {s.fins for s in self.servos.config.servos}
         return driven or {f.name for f in self.rocket.airframe.fins if f.movable}
-
-    # -- the time base --------------------------------------------------------------------
-    def _floor_tick(self) -> None:
-        """Keep the time-base floor ahead of what is sent, even if the run is killed."""
-        now = time.monotonic()
-        if now - self._floor_written < FLOOR_S:
-            return
-        # ahead by twice the sim time run since the last write, plus a second: a run
-        # killed before the next write has still sent less than that
-        ahead = 2 * (self.k - self._floor_k) * self.dt_us + 1_000_000
-        self._floor_written = now
-        self._floor_k = self.k
-        self._write_floor(self.time_usec() + ahead)
-
-    def _write_floor(self, value: int) -> None:
-        try:
-            tmp = self._floor_path.with_suffix(".tmp")
-            tmp.write_text(f"{value}\n")
-            os.replace(tmp, self._floor_path)
-        except OSError:
-            pass  # a read-only log folder only loses the guarantee across runs
 
     # -- the summary -------------------------------------------------------------------------
     def summary(self, ended: str) -> dict:
@@ -755,7 +605,7 @@ class Session:
         return out
 
     def _realtime_not_held(self, rt: dict) -> None:
-        self._event(
+        self.event(
             "realtime_not_held",
             overrun_pct=rt["overrun_pct"],
             p99_lateness_us=rt["lateness_us"]["p99"],

@@ -7,7 +7,7 @@ import argparse
 import io
 import math
 
-from hil.commands.run import open_can_servos
+from hil.can_servos import open_can_servos
 from hil.config import load_rocket
 from hil.session import Session, SessionOptions, open_run_log
 from hil.status_line import WIDTH, StatusFields, format_status

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 
 from hil.errors import UserError
+from hil.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -82,7 +82,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no live status line")
 
 
-FC_EXPOSES = "connect as the flight computer (send actuator commands, read the sensor stream)"
 GCS_EXPOSES = "connect as a ground station and command the flight computer (arm, modes, parameters)"
 EXIT_CODES = {"completed": 0, "interrupted": 130, "terminated": 143}
 
@@ -90,6 +89,7 @@ EXIT_CODES = {"completed": 0, "interrupted": 130, "terminated": 143}
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from hil.can_servos import can_config, open_can_servos
     from hil.config import load_rocket
     from hil.session import Session, SessionOptions, check_options, open_run_log
     from links.mavlink.link import MavlinkLink
@@ -189,25 +189,6 @@ def preflight_warnings(rocket) -> None:
     warn(check.warnings(), "run")
 
 
-class NoPeer(UserError):
-    """No flight computer answered within --wait-peer."""
-
-
-def unflown_reason(exc: BaseException, stage: str) -> tuple[str, str]:
-    """(``ended``, ``why``) for a run that ended before its session started."""
-    from hil.session import Stop
-
-    if isinstance(exc, KeyboardInterrupt):
-        return "interrupted", f"Ctrl-C {stage}"
-    if isinstance(exc, Stop):
-        return "terminated", f"SIGTERM {stage}"
-    if isinstance(exc, NoPeer):
-        return "no peer", str(exc)
-    if isinstance(exc, UserError):
-        return "refused", str(exc)
-    return f"error: {type(exc).__name__}: {exc}", f"{type(exc).__name__}: {exc}"
-
-
 def interrupted_line(summary: dict) -> str:
     """The first line of the printed summary of a run ended by Ctrl-C or SIGTERM."""
     how = "INTERRUPTED (Ctrl-C)" if summary["ended"] == "interrupted" else "TERMINATED (SIGTERM)"
@@ -239,104 +220,3 @@ def exposure_warnings(url, gcs=None) -> list[dict]:
         if text:
             out.append({"option": option, "url": u.text, "text": text})
     return out
-
-
-class sigterm_as_stop:  # noqa: N801 (used as a statement: with sigterm_as_stop())
-    """SIGTERM raises ``hil.session.Stop`` inside the block (main thread only), so a
-    run terminated while it waits still closes its folder with a summary."""
-
-    def __enter__(self):
-        import signal
-
-        from hil.session import Stop
-
-        def handler(signum, frame):
-            raise Stop("SIGTERM")
-
-        try:
-            self._old = signal.signal(signal.SIGTERM, handler)
-        except ValueError:
-            self._old = None  # not the main thread
-        return self
-
-    def __exit__(self, *exc) -> None:
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
-
-
-def can_config(rocket, args):
-    """The validated CAN servo config from [can] and --can/--can-mode, or None
-    (simulated servos); nothing is opened."""
-    from dataclasses import replace
-
-    from links.can.config import validate_can_config
-
-    cfg = rocket.can
-    if cfg is None and args.can is None:
-        if getattr(args, "mock_servos", False):
-            raise UserError(
-                f"--mock-servos: {rocket.path} has no [can] table and no --can bus was "
-                "given; the loopback servos need a virtual: CAN bus"
-            )
-        return None
-    if cfg is None:
-        raise UserError(
-            f"--can {args.can}: {rocket.path} has no [can] table saying which "
-            "servo drives which fin ([[can.servos]] fins, index, node_id, "
-            "actuator_id)"
-        )
-    if args.can:
-        cfg = cfg.with_url(args.can)
-    if args.can_mode:
-        cfg = replace(cfg, mode=args.can_mode)
-    validate_can_config(cfg, rocket.path)
-    if cfg.mode == "simulated":
-        if args.can and not args.can_mode:
-            raise UserError(
-                f'--can {args.can}: {rocket.path} sets [can] mode = "simulated" (no CAN); '
-                "say which bench mode the bus is for with --can-mode sim-drives or "
-                "--can-mode fc-drives"
-            )
-        if getattr(args, "mock_servos", False):
-            raise UserError(
-                f'--mock-servos: {rocket.path} sets [can] mode = "simulated" (no CAN); the '
-                "loopback servos need a bus: add --can virtual:NAME --can-mode sim-drives"
-            )
-        return None
-    if getattr(args, "mock_servos", False) and cfg.interface != "virtual":
-        raise UserError(
-            f"--mock-servos needs a virtual: CAN bus (loopback servo nodes run in this "
-            f"process), not {cfg.interface}:{cfg.channel}"
-        )
-    return cfg
-
-
-_UNSET = object()
-
-
-def open_can_servos(rocket, args, log, seed: int, cfg=_UNSET):
-    """The CAN servo side from [can] and --can/--can-mode (or ``cfg`` from
-    ``can_config``), or None (simulated servos)."""
-    from hil.can_servos import CanServos
-
-    if cfg is _UNSET:
-        cfg = can_config(rocket, args)
-    if cfg is None:
-        return None
-
-    def on_event(e) -> None:
-        log.event(e.t, "servo_health", servo=e.servo, kind=e.kind, detail=e.detail)
-
-    return CanServos(
-        cfg,
-        rocket.airframe,
-        rocket.servo,
-        rocket.servo_map(),
-        time.monotonic,
-        log.path("can.log"),
-        host_mocks=args.mock_servos,
-        mock_seed=seed,
-        on_event=on_event,
-    )

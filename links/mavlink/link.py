@@ -28,6 +28,7 @@ from links.mavlink.framer import Framer
 from links.mavlink.gcs_forward import NOT_FORWARDED_FROM_FC, GcsForwarder
 from links.mavlink.tlog import TlogWriter
 from links.mavlink.wire import (
+    HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
     MAV_AUTOPILOT_INVALID,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_TYPE_ROCKET,
@@ -648,7 +649,7 @@ class MavlinkLink(FlightControllerLink):
                 self.gcs.to_gcs(buf)
         if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
             self.last_fc_time_usec = m.time_usec
-            if m.flags & 1:
+            if m.flags & HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP:
                 self.fc_lockstep_seen = True
                 due = self._resent.get(m.time_usec, 0)
                 if due and m.time_usec != self._sensor_usec:

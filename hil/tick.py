@@ -1,0 +1,245 @@
+"""One tick of a session as an ordered list of stages, declared in one place.
+
+Like JSBSim's executive (``FGFDMExec`` runs its models in the order of one list), a
+session runs its stages in the order of ``Session.stages``; ``session_stages`` declares
+that list, so the order a reader sees is the order that runs. Each stage owns one
+concern and has one method, ``run(tick)``; what a stage hands to the next travels in the
+``Tick`` record, not in shared state. A mission adds its stages (events and faults
+before the flight computer is read, continuous expectations at the end) by inserting
+into the list (``StageList.insert_before`` / ``append``), not by overriding the session.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+if TYPE_CHECKING:
+    from hil.session import Session
+
+
+@dataclass
+class Tick:
+    """What the stages of one tick hand each other."""
+
+    index: int  # ticks since the session started
+    t: float  # session time, s
+    commands: tuple[float, ...] = ()  # per-fin deflection commands, rad
+    tvc: tuple[float, float] = (0.0, 0.0)  # thrust-vector angles, rad
+    measured: Any = None  # servo-measured deflections (CAN), or None: the servo model
+    frame: Any = None  # this tick's sensor samples (``SensorFrame``)
+    answers: list[list] = field(default_factory=list)  # batches of actuator controls taken
+
+
+class Stage(Protocol):
+    """One step of the tick: a name, and ``run`` doing that step."""
+
+    name: str
+
+    def run(self, tick: Tick) -> None: ...
+
+
+class StageList(list):
+    """The tick's stages in running order; ``names()`` lists them, inserts are by name."""
+
+    def names(self) -> list[str]:
+        """The stage names, in running order."""
+        return [s.name for s in self]
+
+    def index_of(self, name: str) -> int:
+        """Position of the stage called ``name`` (ValueError if there is none)."""
+        return self.names().index(name)
+
+    def insert_before(self, name: str, stage: Stage) -> None:
+        """Run ``stage`` just before the stage called ``name``."""
+        self.insert(self.index_of(name), stage)
+
+    def insert_after(self, name: str, stage: Stage) -> None:
+        """Run ``stage`` just after the stage called ``name``."""
+        self.insert(self.index_of(name) + 1, stage)
+
+
+def session_stages(session: Session) -> StageList:
+    """The tick of a session, in the order it runs."""
+    return StageList(
+        [
+            FlightComputerIn(session),
+            ActuatorMap(session),
+            LaunchTrigger(session),
+            Servos(session),
+            Physics(session),
+            SensorsOut(session),
+            Log(session),
+            Chores(session),
+        ]
+    )
+
+
+class FlightComputerIn:
+    """Read the flight computer: actuator controls, commands, status texts (no wait)."""
+
+    name = "flight computer in"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        s = self.session
+        now = time.monotonic()
+        # non-blocking; a lockstep run waits for its answer after sending sensors
+        s.take_answers(s.fc.poll(0.0), tick)
+        s.take_fc_commands(tick.t)
+        if s.opt.clock == "realtime" and s.fc.peer_quiet(now, s.rocket.hil.options.peer_hold_s):
+            s.controls = (0.0,) * 16  # held the last command long enough: neutral
+
+
+class ActuatorMap:
+    """Channels to fin and TVC commands; channel-driven flight-computer events."""
+
+    name = "actuator map"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        s = self.session
+        tick.commands = s.map.fins(s.controls)
+        tick.tvc = s.map.tvc(s.controls)
+        for name in s.events.channels(tick.t, s.controls):
+            s.fc_event(name, "channel")
+
+
+class LaunchTrigger:
+    """Note when the flight computer first arms, and launch when the trigger is due."""
+
+    name = "launch trigger"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        s = self.session
+        t = tick.t
+        if s.t_fc_armed is None and s.fc_is_armed():
+            s.t_fc_armed = t
+            s.event("fc_armed", source="actuator controls" if s.fc_armed else "heartbeat")
+        if not s.launched and s.launch_due(t):
+            s.launched = True
+            s.t_launch = t
+            s.event("launch", trigger=s.launch_kind)
+
+
+class Servos:
+    """Real servos (CAN): send the commands, read back the measured positions."""
+
+    name = "servos"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        servos = self.session.servos
+        if servos is not None:
+            tick.measured = servos.exchange(tick.t, tick.commands)
+
+
+class Physics:
+    """Advance the 6DOF one step once launched (on the pad: hold the commands only)."""
+
+    name = "physics"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        s = self.session
+        sim = s.sim
+        if s.launched:
+            sim.step(s.dt, tick.commands, tick.measured, tick.tvc)
+            s.log_sim_events()
+        else:
+            sim.commands = tick.commands
+            if tick.measured is not None:
+                sim.deflections = tick.measured
+
+
+class SensorsOut:
+    """Sample the sensors; send HIL_SENSOR at its rate and phase (lockstep: await the
+    answer), HIL_GPS when a fix is due, the heartbeat."""
+
+    name = "sensors out"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.imu = self.baro = self.mag = self.diff = None  # the latest sample of each
+        self.fresh = 0  # fields_updated bits of samples that arrived since the last send
+
+    def run(self, tick: Tick) -> None:
+        s = self.session
+        fc = s.fc
+        hil_opt = s.rocket.hil.options
+        frame = tick.frame = s.sensors.poll(tick.t)
+        if frame.imu is not None:
+            self.imu = frame.imu
+        if frame.baro is not None:
+            self.baro = frame.baro
+        if frame.mag is not None:
+            self.mag = frame.mag
+        if frame.diff is not None:
+            self.diff = frame.diff
+        self.fresh |= s.sensors.mask(frame)
+        if tick.index % s.sensor_every == s.sensor_phase and self.imu is not None:
+            mask = self.fresh
+            self.fresh = 0
+            time_usec = s.time_usec()
+            fc.send_sensors(time_usec, self.imu, self.baro, self.mag, self.diff, mask)
+            s.messages["hil_sensor"] += 1
+            s.sensor_sent_wall = time.perf_counter()
+            if s.messages["hil_sensor"] % hil_opt.system_time_every == 1:
+                fc.send_system_time(int(time.time() * 1e6), int(tick.t * 1000))
+            if hil_opt.ground_truth:
+                s.send_truth()
+            if s.opt.clock in ("lockstep", "fast"):
+                msgs = fc.await_answer(s.lockstep, fast=s.opt.clock == "fast")
+                s.take_answers(msgs, tick)
+        if frame.gps is not None:
+            fc.send_gps(s.time_usec(), frame.gps)
+            s.messages["hil_gps"] += 1
+        fc.heartbeat_tick(time.monotonic())
+
+
+class Log:
+    """The tick's row of the state log, and the flight statistics."""
+
+    name = "log"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        s = self.session
+        s.log_row(tick.commands, tick.measured is not None)
+        last = s.sim.last
+        if s.launched and last is not None:
+            s.stats.update(last, margin=tick.index % 10 == 0)
+
+
+class Chores:
+    """The clock's chores: real time leaves them to the slack before the next deadline
+    (here only when a loaded machine left none for half a second); lockstep and fast
+    runs do them after every tick."""
+
+    name = "chores"
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, tick: Tick) -> None:
+        s = self.session
+        if s.opt.clock == "realtime":
+            if not s.chores.run_one_due(time.monotonic(), 0.5, tick.index, s.time_usec()):
+                s.quiet_gc.collect_if_due(backlog=10)
+            return
+        s.log.tick()
+        s.chores.after_tick(tick.index, s.time_usec())
