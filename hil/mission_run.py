@@ -19,6 +19,7 @@ from hil.config import load_rocket
 from hil.errors import UserError
 from hil.faults import FaultyLink, FaultySensors
 from hil.mission_file import MAV_CMDS, Condition, Mission, MissionEvent, check_against_rocket
+from hil.run_folder import read_json, write_json
 from hil.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
 from hil.session import (
     Session,
@@ -318,9 +319,7 @@ class MissionRunner:
         outcomes = [self._check(e, summary, session) for e in m.expectations]
         summary["passed"] = all(o.passed for o in outcomes)
         summary["expectations"] = [o.__dict__ for o in outcomes]
-        from hil.run_log import _write_json
-
-        _write_json(log.dir / "summary.json", summary)
+        write_json(log.dir / "summary.json", summary)
         return outcomes, summary
 
     def _preflight(self, rocket, options: SessionOptions, rocket_path: Path) -> str:
@@ -549,16 +548,12 @@ class MissionRunner:
 
 
 def _move_effective(path: Path, log) -> None:
-    import json
-
     dest = log.dir / "config" / "effective-rocket.toml"
     dest.write_text(path.read_text())
 
-    info = json.loads((log.dir / "run.json").read_text())
+    info = read_json(log.dir / "run.json")
     info["effective_rocket"] = "config/effective-rocket.toml"
-    from hil.run_log import _write_json
-
-    _write_json(log.dir / "run.json", info)
+    write_json(log.dir / "run.json", info)
 
 
 def _fault_effects(session: MissionSession, summary: dict) -> dict:

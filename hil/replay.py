@@ -23,28 +23,9 @@ from dynamics.wind_overlay import OverlaidWind, Overlay
 from hil.config import RocketFile, load_rocket
 from hil.errors import UserError
 from hil.flight_setup import build_simulation
-from hil.run_log import read_state
-from hil.session import STATE_NAMES, state_columns
+from hil.run_folder import RunRecord, load_run  # noqa: F401 (the reader, re-exported)
 
 MAX_EXTRA_FLIGHT_S = 600.0  # open-loop flights past the record end stop here at the latest
-
-
-@dataclass
-class RunRecord:
-    """A run folder read back: metadata, state log, events."""
-
-    dir: Path
-    meta: dict
-    columns: list[str]
-    rows: list[list[float]]
-    events: list[dict]
-    dt: float
-    n_fins: int
-    torn_bytes: int  # bytes of a torn last row (a run cut short), dropped
-    summary: dict | None  # summary.json, None after a SIGKILL
-
-    def col(self, name: str) -> int:
-        return self.columns.index(name)
 
 
 @dataclass
@@ -99,110 +80,6 @@ class ReplayResult:
             "chute_fires": self.chute_fires,
             "wind_overlays": self.wind_overlays,
         }
-
-
-def load_run(run_dir: str | Path) -> RunRecord:
-    """Read a run folder; UserError if it is not one, if a file in it is corrupt, or if
-    there is nothing to replay (a run refused or stopped before the rocket launched)."""
-    d = Path(run_dir)
-    if not d.is_dir():
-        raise UserError(f"{d}: no such run folder")
-    meta_path = d / "run.json"
-    if not meta_path.is_file():
-        raise UserError(f"{d}: not a run folder (no run.json; `rocket-hil run` writes one)")
-    meta = _json(meta_path)
-    summary = _json(d / "summary.json") if (d / "summary.json").is_file() else None
-    if summary is not None and summary.get("flew") is False and "why" in summary:
-        raise UserError(
-            f"{d}: nothing to replay: the run never flew ({summary.get('ended')}): "
-            f"{summary.get('why')}"
-        )
-    if not (d / "state.f64").is_file() or not (d / "state.json").is_file():
-        raise UserError(f"{d}: the state log (state.f64, state.json) is missing")
-    columns = _json(d / "state.json").get("columns")
-    if not isinstance(columns, list) or not all(isinstance(c, str) for c in columns):
-        raise UserError(f"{d}/state.json: 'columns' is not a list of column names")
-    if not columns:
-        raise UserError(f"{d}/state.json: no columns")
-    try:
-        columns, data = read_state(d)
-    except (OSError, ValueError, KeyError) as exc:
-        raise UserError(f"{d}: unreadable state log: {exc}") from None
-    size = (d / "state.f64").stat().st_size
-    torn = size - data.shape[0] * 8 * len(columns)
-    missing = [c for c in ("tick", "launched", "measured", *STATE_NAMES) if c not in columns]
-    if missing:
-        raise UserError(f"{d}/state.json: columns {missing} missing; not a replayable state log")
-    n_fins = sum(1 for c in columns if c.startswith("cmd_"))
-    if columns != state_columns(n_fins):
-        raise UserError(
-            f"{d}/state.json: the columns are not the ones this version logs "
-            f"(recorded with version {meta.get('version')}); cannot replay"
-        )
-    if data.shape[0] == 0:
-        raise UserError(
-            f"{d}: nothing to replay: state.f64 holds no whole row ({size} bytes, a row is "
-            f"{8 * len(columns)})"
-        )
-    if not (data[:, columns.index("launched")] == 1.0).any():
-        ended = "" if summary is None else f"; it ended: {summary.get('ended')}"
-        raise UserError(
-            f"{d}: nothing to replay: the rocket never launched in its {data.shape[0]} "
-            f"logged ticks{ended}"
-        )
-    seed = meta.get("seed", 1)
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise UserError(f"{meta_path}: seed = {seed!r}; expected an integer")
-    events = _events(d / "events.jsonl")
-    dt = 1.0 / _number(meta.get("rate_hz") or 1000.0, meta_path, "rate_hz")
-    for e in events:
-        if e.get("event") == "time_base" and e.get("dt_us"):
-            dt = _number(e["dt_us"], d / "events.jsonl", "time_base dt_us") / 1e6
-            break
-    return RunRecord(d, meta, columns, data.tolist(), events, dt, n_fins, torn, summary)
-
-
-def _events(path: Path) -> list[dict]:
-    """events.jsonl, one JSON object a line; a torn last line (a kill) is dropped."""
-    if not path.is_file():
-        return []
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise UserError(
-            f"{path}: not UTF-8 text (byte {exc.start}); corrupt events log, cannot replay"
-        ) from None
-    except OSError as exc:
-        raise UserError(f"{path}: unreadable: {exc.strerror}") from None
-    lines = text.splitlines()
-    events = []
-    for i, line in enumerate(lines):
-        try:
-            e = json.loads(line)
-        except json.JSONDecodeError:
-            if i == len(lines) - 1:
-                break  # a torn last line after a kill
-            raise UserError(f"{path}:{i + 1}: not a JSON line; corrupt events log") from None
-        if not isinstance(e, dict):
-            raise UserError(f"{path}:{i + 1}: expected a JSON object, got {type(e).__name__}")
-        events.append(e)
-    return events
-
-
-def _number(v, path: Path, key: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise UserError(f"{path}: {key} = {v!r}; expected a positive number")
-    return float(v)
-
-
-def _json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise UserError(f"{path}: unreadable: {exc}") from None
-    if not isinstance(data, dict):
-        raise UserError(f"{path}: expected a JSON object, got {type(data).__name__}")
-    return data
 
 
 def recorded_rocket(rec: RunRecord) -> RocketFile:

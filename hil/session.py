@@ -43,7 +43,7 @@ from hil.pacing import (
     not_held_warning,
     set_timer_slack,
 )
-from hil.run_log import RunLog
+from hil.run_folder import STATE_NAMES, RunLog, state_columns  # noqa: F401 (re-exported)
 from hil.sensor_suite import SensorSuite
 from hil.status_line import StatusFields, format_status
 from hil.tick import Tick, session_stages
@@ -54,7 +54,6 @@ if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not b
 
 CLOCKS = ("realtime", "lockstep", "fast")
 PHASE_CODE = {"pad": -1.0, RAIL: 0.0, FREE: 1.0, DESCENT: 2.0, LANDED: 3.0}
-STATE_NAMES = ["n", "e", "d", "u", "v", "w", "q0", "q1", "q2", "q3", "p", "q", "r"]
 
 
 class Stop(Exception):
@@ -87,31 +86,6 @@ def parse_launch(text: str) -> tuple[str, float]:
         if t >= 0.0:
             return "time", t
     raise UserError(f"--launch-on {text!r}: expected arm, now or time:T (T in s)")
-
-
-def state_columns(n_fins: int) -> list[str]:
-    return (
-        ["tick", "t_s", "t_flight_s", "phase", *STATE_NAMES]
-        + [f"cmd_{i}" for i in range(n_fins)]
-        + [f"defl_{i}" for i in range(n_fins)]
-        + [
-            "tvc_pitch",
-            "tvc_yaw",
-            "mach",
-            "alpha",
-            "beta",
-            "airspeed",
-            "mass",
-            "x_cg",
-            "thrust",
-            "fx",
-            "fy",
-            "fz",
-            "launched",
-            "measured",
-            "mono_s",  # the machine's monotonic clock at this tick: the tlog's and CAN log's base
-        ]
-    )
 
 
 def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] = ()) -> RunLog:

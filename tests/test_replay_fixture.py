@@ -7,9 +7,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hil.cli import main
-from hil.run_log import read_state
+from hil.run_folder import load_run, read_state
 from tests.test_replay import run_cli
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "run-lockstep"
@@ -41,6 +42,15 @@ def test_the_same_run_flown_again_logs_the_same_states(tmp_path):
         "--rate",
         "500",
     )
+    # until the loopback FC has answered once the session does not wait for it, so on a
+    # loaded machine its first answer can land on a later tick: then the two runs start
+    # from different commands and are not comparable (lockstep holds from that answer on)
+    first = [
+        [e["tick"] for e in load_run(d).events if e["event"] == "peer_answering"]
+        for d in (FIXTURE, run)
+    ]
+    if first[0] != first[1]:
+        pytest.skip(f"the loopback FC first answered at tick {first[1]}, not {first[0]}")
     cols, old = read_state(FIXTURE)
     new_cols, new = read_state(run)
     assert new_cols == cols

@@ -1,0 +1,388 @@
+"""The run folder as one format: its writer (``RunLog``) and its reader (``load_run``,
+``read_state``) side by side, with the state log's columns and their units.
+
+A run folder holds ``config/`` (snapshot of the rocket and motor files), ``run.json``
+(seed, version, options), ``state.f64`` with ``state.json`` (columns, dtype, units),
+``events.jsonl`` and, once the run is over, ``summary.json``.
+
+Everything is written as the run goes and flushed at least once a second, so a run
+killed with SIGKILL leaves logs readable to within a second of the kill. The state log
+``state.f64`` is raw little-endian float64 rows of the columns in ``state.json``; a
+reader drops a torn last row (``read_state``). ``events.jsonl`` is strict JSON, one
+record a line, rate-limited per kind (see ``hil.event_log``); the summary's
+``events_log`` says how many records were written and how many suppressed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import struct
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from hil import __version__
+from hil.errors import UserError
+from hil.event_log import EventLimiter, json_safe, strict_record
+
+# the 6DOF state, in the order of the state vector (see dynamics.state)
+STATE_NAMES = ["n", "e", "d", "u", "v", "w", "q0", "q1", "q2", "q3", "p", "q", "r"]
+
+
+def state_columns(n_fins: int) -> list[str]:
+    """The state log's columns for a rocket with ``n_fins`` fins, in row order."""
+    return (
+        ["tick", "t_s", "t_flight_s", "phase", *STATE_NAMES]
+        + [f"cmd_{i}" for i in range(n_fins)]
+        + [f"defl_{i}" for i in range(n_fins)]
+        + [
+            "tvc_pitch",
+            "tvc_yaw",
+            "mach",
+            "alpha",
+            "beta",
+            "airspeed",
+            "mass",
+            "x_cg",
+            "thrust",
+            "fx",
+            "fy",
+            "fz",
+            "launched",
+            "measured",
+            "mono_s",  # the machine's monotonic clock at this tick: the tlog's and CAN log's base
+        ]
+    )
+
+
+class RunLog:
+    """Owns the run folder and its files; ``close`` writes the summary."""
+
+    def __init__(
+        self,
+        base: str | Path,
+        name: str,
+        columns: list[str],
+        meta: dict,
+        configs: list[Path],
+        clock=time.monotonic,
+    ) -> None:
+        self.dir = _new_run_dir(Path(base), name)
+        self.clock = clock
+        self.columns = columns
+        self._fmt = struct.Struct("<" + "d" * len(columns))
+        cfg_dir = self.dir / "config"
+        cfg_dir.mkdir()
+        snapshot = []
+        for c in configs:
+            if c.is_file():
+                dest = cfg_dir / c.name
+                if dest.exists():
+                    dest = cfg_dir / f"{c.parent.name}-{c.name}"
+                shutil.copy2(c, dest)
+                snapshot.append({"source": str(c), "copy": str(dest.relative_to(self.dir))})
+        info = {
+            "version": __version__,
+            "python": sys.version.split()[0],
+            "argv": sys.argv,
+            "started_unix": time.time(),
+            "configs": snapshot,
+            **meta,
+        }
+        write_json(self.dir / "run.json", info)
+        write_json(
+            self.dir / "state.json",
+            {"columns": columns, "dtype": "<f8", "units": column_units(columns)},
+        )
+        self._state = open(self.dir / "state.f64", "wb")  # noqa: SIM115 (held open)
+        self._events = open(self.dir / "events.jsonl", "w")  # noqa: SIM115
+        self._last_flush = clock()
+        self.rows = 0
+        self.limiter = EventLimiter()
+        self.events_written = 0
+        self.events_nonfinite = 0  # records holding a non-finite value (written as null)
+        self._t_last_event = 0.0
+
+    def row(self, values) -> None:
+        """Append one state-log row (the values of ``columns``, in order)."""
+        self._state.write(self._fmt.pack(*values))
+        self.rows += 1
+
+    def event(self, t_session: float, name: str, **detail) -> bool:
+        """Append one record; False if the rate limit for its kind suppressed it."""
+        due = self.limiter.report_due(t_session)
+        if due is not None:
+            self._write(t_session, "suppressed", {"counts": due})
+        self._t_last_event = t_session
+        kind = detail.get("kind")
+        key = f"{name}:{kind}" if isinstance(kind, str) else name
+        if not self.limiter.allow(key, t_session):
+            return False
+        self._write(t_session, name, detail)
+        return True
+
+    def _write(self, t_session: float, name: str, detail: dict) -> None:
+        rec = {"t_s": t_session, "wall": time.time(), "event": name, **detail}
+        line, n_bad = strict_record(rec)
+        if n_bad:
+            self.events_nonfinite += 1
+        self._events.write(line + "\n")
+        self._events.flush()
+        self.events_written += 1
+
+    def events_stats(self) -> dict:
+        """The summary's ``events_log`` table."""
+        sup = self.limiter.suppressed
+        return {
+            "written": self.events_written,
+            "suppressed": sum(sup.values()),
+            "suppressed_by_kind": dict(sorted(sup.items())),
+            "with_nonfinite": self.events_nonfinite,
+        }
+
+    def tick(self) -> None:
+        """Flush if half a second has passed on the log's clock."""
+        now = self.clock()
+        if now - self._last_flush >= 0.5:
+            self.flush()
+            self._last_flush = now
+
+    def flush(self) -> None:
+        """Push the state and event logs to their files."""
+        self._state.flush()
+        self._events.flush()
+
+    def path(self, name: str) -> Path:
+        """The path of a file in the run folder."""
+        return self.dir / name
+
+    def close(self, summary: dict) -> None:
+        """Write what is still pending, close the logs, write ``summary`` (given
+        ``events_log``, in place)."""
+        last = self.limiter.take_pending(self._t_last_event)
+        if last is not None and not self._events.closed:
+            self._write(self._t_last_event, "suppressed", {"counts": last})
+        summary["events_log"] = self.events_stats()
+        self.flush()
+        self._state.close()
+        self._events.close()
+        write_json(self.dir / "summary.json", summary)
+
+
+# the unit (or meaning, for codes and flags) of each state-log column
+_UNITS = {
+    "tick": "count (physics ticks since the session started)",
+    "t_s": "s (session time since the first tick)",
+    "t_flight_s": "s (flight time since launch)",
+    "phase": "code: -1 pad, 0 rail, 1 free flight, 2 descent under a chute, 3 landed",
+    "n": "m (north of the pad, NED)",
+    "e": "m (east of the pad, NED)",
+    "d": "m (down from the pad, NED; altitude above the pad is -d)",
+    "u": "m/s (body-frame velocity, x forward)",
+    "v": "m/s (body-frame velocity, y right)",
+    "w": "m/s (body-frame velocity, z down)",
+    "q0": "1 (attitude quaternion body to NED, scalar first)",
+    "q1": "1 (attitude quaternion)",
+    "q2": "1 (attitude quaternion)",
+    "q3": "1 (attitude quaternion)",
+    "p": "rad/s (body roll rate)",
+    "q": "rad/s (body pitch rate)",
+    "r": "rad/s (body yaw rate)",
+    "tvc_pitch": "rad (thrust-vector deflection)",
+    "tvc_yaw": "rad (thrust-vector deflection)",
+    "mach": "1 (Mach number)",
+    "alpha": "rad (angle of attack)",
+    "beta": "rad (sideslip angle)",
+    "airspeed": "m/s (true airspeed)",
+    "mass": "kg",
+    "x_cg": "m (CG station from the nose tip)",
+    "thrust": "N",
+    "fx": "N (non-gravitational force on the body: aerodynamic and thrust, body x)",
+    "fy": "N (non-gravitational force, body y)",
+    "fz": "N (non-gravitational force, body z)",
+    "launched": "flag: 1 after the launch trigger",
+    "measured": "flag: 1 when defl_* are servo-measured positions (CAN), 0 the servo model",
+    "mono_s": "s (the machine's monotonic clock: the time base of the tlog and CAN log)",
+}
+
+
+def column_units(columns: list[str]) -> dict[str, str]:
+    """The unit of every state-log column (fin columns by their prefix)."""
+    out = {}
+    for c in columns:
+        if c.startswith("cmd_"):
+            out[c] = "rad (fin deflection commanded, fins in rocket-file order)"
+        elif c.startswith("defl_"):
+            out[c] = "rad (fin deflection flown: measured or the servo model)"
+        else:
+            out[c] = _UNITS.get(c, "")
+    return out
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write a run-folder JSON file atomically (non-finite numbers as null)."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    # non-finite numbers as null: a NaN somewhere in a summary must not lose the summary
+    tmp.write_text(json.dumps(json_safe(data, []), indent=2, allow_nan=False) + "\n")
+    os.replace(tmp, path)
+
+
+def _new_run_dir(base: Path, name: str) -> Path:
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create the log folder {base}: {exc.strerror}") from None
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    safe = "".join(c if c.isalnum() or c in "-_" else "-" for c in name)[:40]
+    for n in range(1000):
+        d = (
+            base / f"{stamp}-{safe}-{os.getpid()}"
+            if n == 0
+            else base / f"{stamp}-{safe}-{os.getpid()}-{n}"
+        )
+        try:
+            d.mkdir()  # exclusive: two runs never share a folder
+            return d
+        except FileExistsError:
+            continue
+    raise UserError(f"cannot create a unique run folder in {base}")
+
+
+def read_state(run_dir: str | Path):
+    """(columns, rows as a numpy array) of a run's state log, torn last row dropped."""
+    import numpy as np
+
+    run_dir = Path(run_dir)
+    columns = json.loads((run_dir / "state.json").read_text())["columns"]
+    raw = (run_dir / "state.f64").read_bytes()
+    n = len(raw) // (8 * len(columns))
+    data = np.frombuffer(raw[: n * 8 * len(columns)], dtype="<f8").reshape(n, len(columns))
+    return columns, data
+
+
+# -- the reader ---------------------------------------------------------------------------
+@dataclass
+class RunRecord:
+    """A run folder read back: metadata, state log, events."""
+
+    dir: Path
+    meta: dict
+    columns: list[str]
+    rows: list[list[float]]
+    events: list[dict]
+    dt: float
+    n_fins: int
+    torn_bytes: int  # bytes of a torn last row (a run cut short), dropped
+    summary: dict | None  # summary.json, None after a SIGKILL
+
+    def col(self, name: str) -> int:
+        return self.columns.index(name)
+
+
+def load_run(run_dir: str | Path) -> RunRecord:
+    """Read a run folder; UserError if it is not one, if a file in it is corrupt, or if
+    there is nothing to replay (a run refused or stopped before the rocket launched)."""
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise UserError(f"{d}: no such run folder")
+    meta_path = d / "run.json"
+    if not meta_path.is_file():
+        raise UserError(f"{d}: not a run folder (no run.json; `rocket-hil run` writes one)")
+    meta = read_json(meta_path)
+    summary = read_json(d / "summary.json") if (d / "summary.json").is_file() else None
+    if summary is not None and summary.get("flew") is False and "why" in summary:
+        raise UserError(
+            f"{d}: nothing to replay: the run never flew ({summary.get('ended')}): "
+            f"{summary.get('why')}"
+        )
+    if not (d / "state.f64").is_file() or not (d / "state.json").is_file():
+        raise UserError(f"{d}: the state log (state.f64, state.json) is missing")
+    columns = read_json(d / "state.json").get("columns")
+    if not isinstance(columns, list) or not all(isinstance(c, str) for c in columns):
+        raise UserError(f"{d}/state.json: 'columns' is not a list of column names")
+    if not columns:
+        raise UserError(f"{d}/state.json: no columns")
+    try:
+        columns, data = read_state(d)
+    except (OSError, ValueError, KeyError) as exc:
+        raise UserError(f"{d}: unreadable state log: {exc}") from None
+    size = (d / "state.f64").stat().st_size
+    torn = size - data.shape[0] * 8 * len(columns)
+    missing = [c for c in ("tick", "launched", "measured", *STATE_NAMES) if c not in columns]
+    if missing:
+        raise UserError(f"{d}/state.json: columns {missing} missing; not a replayable state log")
+    n_fins = sum(1 for c in columns if c.startswith("cmd_"))
+    if columns != state_columns(n_fins):
+        raise UserError(
+            f"{d}/state.json: the columns are not the ones this version logs "
+            f"(recorded with version {meta.get('version')}); cannot replay"
+        )
+    if data.shape[0] == 0:
+        raise UserError(
+            f"{d}: nothing to replay: state.f64 holds no whole row ({size} bytes, a row is "
+            f"{8 * len(columns)})"
+        )
+    if not (data[:, columns.index("launched")] == 1.0).any():
+        ended = "" if summary is None else f"; it ended: {summary.get('ended')}"
+        raise UserError(
+            f"{d}: nothing to replay: the rocket never launched in its {data.shape[0]} "
+            f"logged ticks{ended}"
+        )
+    seed = meta.get("seed", 1)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise UserError(f"{meta_path}: seed = {seed!r}; expected an integer")
+    events = _events(d / "events.jsonl")
+    dt = 1.0 / _number(meta.get("rate_hz") or 1000.0, meta_path, "rate_hz")
+    for e in events:
+        if e.get("event") == "time_base" and e.get("dt_us"):
+            dt = _number(e["dt_us"], d / "events.jsonl", "time_base dt_us") / 1e6
+            break
+    return RunRecord(d, meta, columns, data.tolist(), events, dt, n_fins, torn, summary)
+
+
+def _events(path: Path) -> list[dict]:
+    """events.jsonl, one JSON object a line; a torn last line (a kill) is dropped."""
+    if not path.is_file():
+        return []
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(
+            f"{path}: not UTF-8 text (byte {exc.start}); corrupt events log, cannot replay"
+        ) from None
+    except OSError as exc:
+        raise UserError(f"{path}: unreadable: {exc.strerror}") from None
+    lines = text.splitlines()
+    events = []
+    for i, line in enumerate(lines):
+        try:
+            e = json.loads(line)
+        except json.JSONDecodeError:
+            if i == len(lines) - 1:
+                break  # a torn last line after a kill
+            raise UserError(f"{path}:{i + 1}: not a JSON line; corrupt events log") from None
+        if not isinstance(e, dict):
+            raise UserError(f"{path}:{i + 1}: expected a JSON object, got {type(e).__name__}")
+        events.append(e)
+    return events
+
+
+def _number(v, path: Path, key: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        raise UserError(f"{path}: {key} = {v!r}; expected a positive number")
+    return float(v)
+
+
+def read_json(path: Path) -> dict:
+    """A run-folder JSON file (run.json, state.json, summary.json); UserError if corrupt."""
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise UserError(f"{path}: unreadable: {exc}") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
