@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from dynamics import state as sv
 from dynamics.aero.derivatives import aero_derivatives
 from dynamics.flight import DESCENT, LANDED, RAIL
 from dynamics.simulation import Event, Sample, Simulation
@@ -87,7 +88,7 @@ def _rail_exit_step(sim: Simulation) -> float:
     u = sim.s[3]
     from dynamics.quaternion import dcm
 
-    g_x = dcm(*sim.s[6:10])[6] * sim.model.diag.gravity
+    g_x = dcm(*sim.s[sv.QUATERNION])[6] * sim.model.diag.gravity
     a = row.fx / row.mass + g_x
     rem = sim.rail_remaining()
     disc = u * u + 2.0 * a * rem

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from dynamics import state as sv
 from dynamics.actuators import ServoModel, ServoParams
 from dynamics.flight import DESCENT, FREE, LANDED, RAIL, FlightModel, Inputs, rk4_step
 from dynamics.quaternion import body_to_ned, dcm, from_euler
@@ -152,7 +153,7 @@ class Simulation:
         ds = model.derivatives(self.t, self.s, inp)
         d = model.diag
         if self.phase in (RAIL, LANDED):
-            r = dcm(*self.s[6:10])
+            r = dcm(*self.s[sv.QUATERNION])
             g = d.gravity
             gx, gy, gz = r[6] * g, r[7] * g, r[8] * g
             along = ds[3] if self.phase == RAIL else 0.0
@@ -162,7 +163,7 @@ class Simulation:
 
     def velocity_ned(self) -> tuple[float, float, float]:
         s = self.s
-        return body_to_ned(dcm(*s[6:10]), s[3], s[4], s[5])
+        return body_to_ned(dcm(*s[sv.QUATERNION]), s[sv.U], s[sv.V], s[sv.W])
 
     def altitude(self) -> float:
         """Height of the CG above the pad (m)."""

@@ -12,6 +12,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from dynamics import state as sv
 from dynamics.summary import ALPHA_MIN_AIRSPEED
 from dynamics.wind_overlay import OverlaidWind, Overlay
 from hil.can_servos import open_can_servos
@@ -144,7 +145,7 @@ class MissionSession(Session):
         last = self.sim.last
         s = self.sim.s
         if name == "altitude" or name == "altitude_m":
-            return -s[2]
+            return -s[sv.D]
         if name == "t":
             return self.sim.t
         if last is None:
@@ -158,16 +159,16 @@ class MissionSession(Session):
                 math.acos(max(-1.0, min(1.0, math.cos(last.alpha) * math.cos(last.beta))))
             )
         if name in ("roll_rate", "roll_rate_dps"):
-            return abs(math.degrees(s[10]))
+            return abs(math.degrees(s[sv.P]))
         if name == "q_dps":
-            return abs(math.degrees(s[11]))
+            return abs(math.degrees(s[sv.Q]))
         raise UserError(f"mission {self.mission.path}: unknown quantity {name!r}")
 
     def watch(self, t: float) -> None:
         """Update the continuous expectations, the roll rate and the link-loss time."""
         if not self.launched:
             return
-        p = abs(math.degrees(self.sim.s[10]))
+        p = abs(math.degrees(self.sim.s[sv.P]))
         if p > self.max_roll_rate:
             self.max_roll_rate = p
         n = self.messages["hil_actuator_controls"]
@@ -575,7 +576,7 @@ def _fault_effects(session: MissionSession, summary: dict) -> dict:
         "link_max_delay_s": getattr(fc, "max_delay_s", 0.0),
         "fc_answer_lag_max_s": session.max_answer_lag_s,
         "wind_overlays": len(session.sim.wind.overlays),
-        "drift_m": math.hypot(session.sim.s[0], session.sim.s[1]),
+        "drift_m": math.hypot(session.sim.s[sv.N], session.sim.s[sv.E]),
         "can_error_frames": (summary.get("can") or {}).get("error_frames", 0),
     }
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dynamics import state as sv
 from hil.errors import UserError
 
 
@@ -122,8 +123,8 @@ def plot_flight(rows, sim, path: str) -> None:
     nan = float("nan")
     t = [r.t for r in rows]
     free = [r.phase == FREE for r in rows]
-    alt = [-r.s[2] for r in rows]
-    speed = [math.sqrt(r.s[3] ** 2 + r.s[4] ** 2 + r.s[5] ** 2) for r in rows]
+    alt = [-r.s[sv.D] for r in rows]
+    speed = [math.sqrt(r.s[sv.U] ** 2 + r.s[sv.V] ** 2 + r.s[sv.W] ** 2) for r in rows]
     mach = [r.mach for r in rows]
     alpha = [
         math.degrees(math.acos(max(-1.0, min(1.0, math.cos(r.alpha) * math.cos(r.beta)))))

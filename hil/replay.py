@@ -16,6 +16,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dynamics import state as sv
 from dynamics.flight import FREE, LANDED
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
@@ -235,10 +236,10 @@ def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> 
     if last is not None:
         stats.update(last, margin=k % 10 == 0)
     s = sim.s
-    res.positions.append((s[0], s[1], s[2]))
+    res.positions.append((s[sv.N], s[sv.E], s[sv.D]))
     tr = res.trace
     tr.t.append(sim.t)
-    tr.alt.append(-s[2])
+    tr.alt.append(-s[sv.D])
     d = sim.model.diag if last is None else last
     tr.mach.append(d.mach)
     ca = math.cos(d.alpha) * math.cos(d.beta)
@@ -255,7 +256,7 @@ def _compare(res: ReplayResult, s: list[float], row: list[float], i: int, tick: 
         if s[k] != row[i + k]:
             same = False
             break
-    dn, de, dd = s[0] - row[i], s[1] - row[i + 1], s[2] - row[i + 2]
+    dn, de, dd = s[sv.N] - row[i], s[sv.E] - row[i + 1], s[sv.D] - row[i + 2]
     pos = math.sqrt(dn * dn + de * de + dd * dd)
     res.final_position_error_m = pos
     if same:
@@ -264,11 +265,11 @@ def _compare(res: ReplayResult, s: list[float], row: list[float], i: int, tick: 
     res.differing_rows += 1
     if res.first_differing_tick is None:
         res.first_differing_tick = tick
-    du, dv, dw = s[3] - row[i + 3], s[4] - row[i + 4], s[5] - row[i + 5]
+    du, dv, dw = s[sv.U] - row[i + 3], s[sv.V] - row[i + 4], s[sv.W] - row[i + 5]
     vel = math.sqrt(du * du + dv * dv + dw * dw)
-    dot = abs(sum(s[6 + k] * row[i + 6 + k] for k in range(4)))
+    dot = abs(sum(s[sv.Q0 + k] * row[i + sv.Q0 + k] for k in range(4)))
     att = math.degrees(2.0 * math.acos(min(1.0, dot)))
-    dp, dq, dr = s[10] - row[i + 10], s[11] - row[i + 11], s[12] - row[i + 12]
+    dp, dq, dr = s[sv.P] - row[i + 10], s[sv.Q] - row[i + 11], s[sv.R] - row[i + 12]
     rate = math.degrees(math.sqrt(dp * dp + dq * dq + dr * dr))
     res.max_position_error_m = max(res.max_position_error_m, pos)
     res.max_velocity_error_mps = max(res.max_velocity_error_mps, vel)

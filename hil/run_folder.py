@@ -25,12 +25,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from dynamics import state as sv
 from hil import __version__
 from hil.errors import UserError
 from hil.event_log import EventLimiter, json_safe, strict_record
 
 # the 6DOF state, in the order of the state vector (see dynamics.state)
-STATE_NAMES = ["n", "e", "d", "u", "v", "w", "q0", "q1", "q2", "q3", "p", "q", "r"]
+STATE_NAMES = sv.NAMES
 
 
 def state_columns(n_fins: int) -> list[str]:

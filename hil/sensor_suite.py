@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from dynamics import state as sv
 from dynamics.quaternion import body_to_ned, dcm
 from dynamics.samples import BaroSample, DiffPressureSample, GpsSample, ImuSample, MagSample
 from dynamics.sensors import BaroModel, GpsModel, ImuModel, NoiseStreams, PitotModel
@@ -62,17 +63,17 @@ class SensorSuite:
         f, wdot = sim.observe()
         self.specific_force = f  # this tick's truth, for HIL_STATE_QUATERNION too
         diag = sim.model.diag
-        omega = (s[10], s[11], s[12])
-        q = (s[6], s[7], s[8], s[9])
+        omega = (s[sv.P], s[sv.Q], s[sv.R])
+        q = (s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
         frac = diag.thrust / self.max_thrust
         imu = self.imu.poll(t, f, omega, wdot, frac)
-        h = self.pad_alt - s[2]
+        h = self.pad_alt - s[sv.D]
         baro = self.baro.poll(t, h, diag.qbar)
         mag = self.mag.poll(t, q)
         v_ned = sim.velocity_ned()
         an, ae, ad = body_to_ned(dcm(*q), *f)
         accel = math.sqrt(an * an + ae * ae + (ad + diag.gravity) ** 2)
-        gps = self.gps.poll(t, (s[0], s[1], s[2]), v_ned, accel)
+        gps = self.gps.poll(t, (s[sv.N], s[sv.E], s[sv.D]), v_ned, accel)
         diff = self.pitot.poll(t, diag.pressure, diag.mach) if self.pitot else None
         return SensorFrame(imu, baro, mag, diff, gps)
 

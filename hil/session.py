@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from dynamics import state as sv
 from dynamics.flight import DESCENT, FREE, LANDED, RAIL
 from dynamics.quaternion import to_euler
 from dynamics.simulation import Simulation
@@ -424,13 +425,13 @@ class Session:
         """HIL_STATE_QUATERNION: the true state, for a flight computer that wants it."""
         sim = self.sim
         s = sim.s
-        lat, lon, alt = self.sensors.gps.frame.to_geodetic(s[0], s[1], s[2])
+        lat, lon, alt = self.sensors.gps.frame.to_geodetic(s[sv.N], s[sv.E], s[sv.D])
         f = self.sensors.specific_force  # evaluated by this tick's sensor poll
         air = sim.model.diag.airspeed
         self.fc.send_state(
             self.time_usec(),
-            (s[6], s[7], s[8], s[9]),
-            (s[10], s[11], s[12]),
+            (s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3]),
+            (s[sv.P], s[sv.Q], s[sv.R]),
             lat,
             lon,
             alt,
@@ -539,7 +540,7 @@ class Session:
             return rtt[min(len(rtt) - 1, int(p / 100 * len(rtt)))] * 1e3 if rtt else None
 
         s = self.sim.s
-        roll, pitch, yaw = to_euler(s[6], s[7], s[8], s[9])
+        roll, pitch, yaw = to_euler(s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
         link = self.fc.stats()
         rt = self._realtime_stats() if self.opt.clock == "realtime" else None
         out = {

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dynamics import state as sv
 from dynamics.flight import LANDED
 from dynamics.summary import FlightStats
 from hil.actuator_map import ActuatorMap, EventWatch
@@ -144,7 +145,7 @@ def fly_tlog(
         if sim.last is not None:
             stats.update(sim.last, margin=k % 10 == 0)
         out.times.append(sim.t)
-        out.positions.append((sim.s[0], sim.s[1], sim.s[2]))
+        out.positions.append((sim.s[sv.N], sim.s[sv.E], sim.s[sv.D]))
         k += 1
     out.messages_used = j + 1
     out.summary = stats.result()

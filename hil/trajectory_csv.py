@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import math
 
+from dynamics import state as sv
 from dynamics.quaternion import to_euler
 from dynamics.simulation import Sample, Simulation
 from hil.errors import UserError
@@ -43,22 +44,22 @@ def fin_columns(sim: Simulation) -> list[str]:
 
 def row_values(row: Sample, sim: Simulation) -> list:
     s = row.s
-    roll, pitch, yaw = to_euler(s[6], s[7], s[8], s[9])
-    speed = math.sqrt(s[3] ** 2 + s[4] ** 2 + s[5] ** 2)
+    roll, pitch, yaw = to_euler(s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
+    speed = math.sqrt(s[sv.U] ** 2 + s[sv.V] ** 2 + s[sv.W] ** 2)
     deg = math.degrees
     sm = sim.model.aero.static_margin(row.mach, row.x_cg)
     return [
         row.t,
-        s[0],
-        s[1],
-        -s[2],
+        s[sv.N],
+        s[sv.E],
+        -s[sv.D],
         speed,
         row.mach,
         deg(row.alpha),
         deg(row.beta),
-        deg(s[10]),
-        deg(s[11]),
-        deg(s[12]),
+        deg(s[sv.P]),
+        deg(s[sv.Q]),
+        deg(s[sv.R]),
         deg(roll),
         deg(pitch),
         deg(yaw),
