@@ -14,6 +14,7 @@ import sys
 
 import pytest
 
+from dynamics import state as sv
 from dynamics.atmosphere import H_MAX, Atmosphere
 from dynamics.offline import FlightDiverged, fly
 from dynamics.summary import FlightStats, summarize
@@ -377,6 +378,6 @@ def test_a_lost_integration_is_an_error_not_a_traceback(tmp_path):
     rocket = load_rocket(write(tmp_path, VALID))
     for bad in (1e6, math.nan):  # beyond 30 km/s; not a number
         sim = build_simulation(rocket)
-        sim.s[3] = bad
+        sim.s[sv.U] = bad
         with pytest.raises(FlightDiverged, match=r"the flight diverged at t = 0\.\d+ s"):
             fly(sim)

@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from dynamics import state as sv
 from dynamics.flight import FREE, PhysicsOptions
 from dynamics.offline import fly
 from dynamics.quaternion import dcm
@@ -24,8 +25,8 @@ TUMBLER = replace(
 
 def free_state(sim, vel_body=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0)):
     sim.phase = FREE
-    sim.s[3:6] = list(vel_body)
-    sim.s[10:13] = list(rates)
+    sim.s[sv.VELOCITY] = list(vel_body)
+    sim.s[sv.RATES] = list(rates)
 
 
 def inertia_of(sim):
@@ -41,10 +42,10 @@ def test_torque_free_conserves_energy_and_angular_momentum(tmp_path):
     inertia = inertia_of(sim)
 
     def invariants():
-        w = sim.s[10:13]
+        w = sim.s[sv.RATES]
         iw = [sum(inertia[i][j] * w[j] for j in range(3)) for i in range(3)]
         energy = 0.5 * sum(a * b for a, b in zip(w, iw, strict=True))
-        r = dcm(*sim.s[6:10])
+        r = dcm(*sim.s[sv.QUATERNION])
         h = [sum(r[3 * i + j] * iw[j] for j in range(3)) for i in range(3)]
         return energy, h
 
@@ -56,8 +57,8 @@ def test_torque_free_conserves_energy_and_angular_momentum(tmp_path):
     for a, b in zip(h1, h0, strict=True):
         assert a == pytest.approx(b, abs=1e-9 * max(abs(x) for x in h0))
     # the body rates did change (the motion is not a trivial spin about a principal axis)
-    assert abs(sim.s[10] - 3.0) > 1e-3
-    q = sim.s[6:10]
+    assert abs(sim.s[sv.P] - 3.0) > 1e-3
+    q = sim.s[sv.QUATERNION]
     assert math.sqrt(sum(x * x for x in q)) == pytest.approx(1.0, abs=1e-12)
 
 
@@ -67,12 +68,12 @@ def test_constant_spin_attitude_matches_closed_form(tmp_path):
     sim = simulation(rocket_from_text(tmp_path, LATE), PhysicsOptions(aerodynamics=False))
     p = 2.0
     free_state(sim, rates=(p, 0.0, 0.0))
-    r0 = dcm(*sim.s[6:10])
+    r0 = dcm(*sim.s[sv.QUATERNION])
     y0 = (r0[1], r0[4], r0[7])  # body y in NED
     z0 = (r0[2], r0[5], r0[8])
     for _ in range(1000):
         sim.step(0.001)
-    r1 = dcm(*sim.s[6:10])
+    r1 = dcm(*sim.s[sv.QUATERNION])
     y1 = (r1[1], r1[4], r1[7])
     ang = p * 1.0
     expect = [math.cos(ang) * a + math.sin(ang) * b for a, b in zip(y0, z0, strict=True)]
@@ -86,7 +87,7 @@ def test_vacuum_ballistic_arc(tmp_path):
     sim = simulation(
         rocket_from_text(tmp_path, LATE), PhysicsOptions(aerodynamics=False, uniform_gravity=g)
     )
-    r = dcm(*sim.s[6:10])
+    r = dcm(*sim.s[sv.QUATERNION])
     v_ned = (30.0, 10.0, -80.0)
     vb = [r[0 + i] * v_ned[0] + r[3 + i] * v_ned[1] + r[6 + i] * v_ned[2] for i in range(3)]
     free_state(sim, vel_body=vb)
@@ -94,9 +95,9 @@ def test_vacuum_ballistic_arc(tmp_path):
     for _ in range(1000):
         sim.step(0.01)
     t = sim.t
-    assert sim.s[0] - n0 == pytest.approx(30.0 * t, abs=1e-8)
-    assert sim.s[1] - e0 == pytest.approx(10.0 * t, abs=1e-8)
-    assert -(sim.s[2] - d0) == pytest.approx(80.0 * t - 0.5 * g * t * t, abs=1e-8)
+    assert sim.s[sv.N] - n0 == pytest.approx(30.0 * t, abs=1e-8)
+    assert sim.s[sv.E] - e0 == pytest.approx(10.0 * t, abs=1e-8)
+    assert -(sim.s[sv.D] - d0) == pytest.approx(80.0 * t - 0.5 * g * t * t, abs=1e-8)
 
 
 def test_vertical_fall_reaches_terminal_speed(tmp_path):
@@ -110,24 +111,24 @@ def test_vertical_fall_reaches_terminal_speed(tmp_path):
     sim = simulation(rocket_from_text(tmp_path, text), PhysicsOptions(uniform_gravity=g))
     from dynamics.quaternion import from_euler
 
-    sim.s[6:10] = list(from_euler(0.0, -math.pi / 2, 0.0))  # nose straight down
-    sim.s[2] = -1000.0  # 1 km above the pad
+    sim.s[sv.QUATERNION] = list(from_euler(0.0, -math.pi / 2, 0.0))  # nose straight down
+    sim.s[sv.D] = -1000.0  # 1 km above the pad
     free_state(sim, vel_body=(1.0, 0.0, 0.0))
     for _ in range(2500):  # 25 s: over ten time constants, about 450 m of fall
         sim.step(0.01)
     m = sim.model.mass.state(sim.t)[0]
-    rho = sim.model.atmosphere.at(-sim.s[2])[2]
+    rho = sim.model.atmosphere.at(-sim.s[sv.D])[2]
     s_ref = sim.model.sref
     v_t = math.sqrt(2 * m * g / (rho * 20.0 * s_ref))
-    assert sim.s[3] == pytest.approx(v_t, rel=3e-3)
-    assert abs(sim.s[4]) < 1e-9 and abs(sim.s[5]) < 1e-9
+    assert sim.s[sv.U] == pytest.approx(v_t, rel=3e-3)
+    assert abs(sim.s[sv.V]) < 1e-9 and abs(sim.s[sv.W]) < 1e-9
 
 
 def _coast_error(tmp_path, dt):
     rocket = rocket_from_text(tmp_path, LATE)
     sim = simulation(rocket)
     free_state(sim, vel_body=(150.0, 4.0, -6.0), rates=(1.0, 0.3, -0.2))
-    sim.s[2] = -500.0
+    sim.s[sv.D] = -500.0
     steps = round(1.0 / dt)
     for _ in range(steps):
         sim.step(dt)
@@ -149,12 +150,12 @@ def test_no_rotation_on_the_rail(tmp_path):
     # A strong crosswind on the rail: the rail takes the normal load, the attitude holds.
     rocket = rocket_from_text(tmp_path, VALID + "\n[launch]\nrail_length = 6.0\n")
     sim = simulation(rocket, wind=WindField(WindModel(speed=12.0, direction_deg=90.0), 1))
-    q0 = list(sim.s[6:10])
+    q0 = list(sim.s[sv.QUATERNION])
     while sim.phase == "rail":
         sim.step(0.001)
         if sim.phase == "rail":
-            assert sim.s[6:10] == q0
-            assert sim.s[10:13] == [0.0, 0.0, 0.0]
+            assert sim.s[sv.QUATERNION] == q0
+            assert sim.s[sv.RATES] == [0.0, 0.0, 0.0]
     # and it left the rail having travelled the rail length along the rail direction
     assert sim.record.t_rail_exit is not None and sim.record.rail_exit_speed > 5.0
 
@@ -169,7 +170,7 @@ def test_weathercocks_into_the_wind(tmp_path):
     )
     fly(sim, until="apogee", dt=0.005)
     assert sim.model.aero.static_margin(0.3, sim.model.mass.state(0.0)[1]) > 1.0
-    assert sim.s[1] > 10.0  # east of the pad at apogee
+    assert sim.s[sv.E] > 10.0  # east of the pad at apogee
 
 
 def test_canted_fins_reach_the_predicted_roll_rate(tmp_path):
@@ -188,17 +189,17 @@ def test_canted_fins_reach_the_predicted_roll_rate(tmp_path):
     rows = fly(sim, until="apogee", dt=0.002)
     i = min(range(len(rows)), key=lambda k: abs(rows[k].t - (sim.record.t_burnout + 1.0)))
     row, before, after = rows[i], rows[i - 1], rows[i + 1]
-    pdot = (after.s[10] - before.s[10]) / (after.t - before.t)
+    pdot = (after.s[sv.P] - before.s[sv.P]) / (after.t - before.t)
     d = aero_derivatives(rocket.airframe, row.mach, row.x_cg)
     ixx = sim.model.mass.state(row.t)[2]
     diam, s_ref, v = rocket.airframe.diameter, rocket.airframe.reference_area, row.airspeed
     forcing = d.Cl_0 - ixx * pdot / (row.qbar * s_ref * diam)
     p_pred = -2 * v * forcing / (diam * d.Cl_p)
-    assert abs(row.s[10]) > 10.0  # it does roll, at tens of rad/s
-    assert row.s[10] == pytest.approx(p_pred, rel=0.01)
+    assert abs(row.s[sv.P]) > 10.0  # it does roll, at tens of rad/s
+    assert row.s[sv.P] == pytest.approx(p_pred, rel=0.01)
     # and the steady-state figure alone is within the lag (a few per cent)
     p_steady = -2 * v * d.Cl_0 / (diam * d.Cl_p)
-    assert row.s[10] == pytest.approx(p_steady, rel=0.05)
+    assert row.s[sv.P] == pytest.approx(p_steady, rel=0.05)
 
 
 def test_roll_damping_law_reduces_the_roll_of_a_canted_rocket(tmp_path):
@@ -225,7 +226,7 @@ def test_roll_damping_law_reduces_the_roll_of_a_canted_rocket(tmp_path):
     for law in ("none", "roll-damping"):
         sim = simulation(rocket)
         rows = fly(sim, until="apogee", dt=0.01, controller=build_controller(rocket, law))
-        peaks[law] = max(abs(r.s[10]) for r in rows)
+        peaks[law] = max(abs(r.s[sv.P]) for r in rows)
     assert peaks["none"] > 5.0
     assert peaks["roll-damping"] < 0.5 * peaks["none"]
 
@@ -246,8 +247,8 @@ def test_tvc_pitch_gives_the_nose_down_moment_of_errata_20(tmp_path):
     h = 1e-4
     sim.step(h, tvc=(delta, 0.0))
     assert thrust > 100.0 and lever > 0.1
-    assert sim.s[11] == pytest.approx(qdot * h, rel=2e-3)
-    assert abs(sim.s[10]) < 1e-12 and abs(sim.s[12]) < 1e-12
+    assert sim.s[sv.Q] == pytest.approx(qdot * h, rel=2e-3)
+    assert abs(sim.s[sv.P]) < 1e-12 and abs(sim.s[sv.R]) < 1e-12
     # yaw gimbal: side force +T sin(delta) toward +y at the nozzle: nose-left (r < 0)
     sim2 = simulation(
         rocket_from_text(tmp_path, VALID, "r2.toml"), PhysicsOptions(aerodynamics=False)
@@ -255,7 +256,7 @@ def test_tvc_pitch_gives_the_nose_down_moment_of_errata_20(tmp_path):
     free_state(sim2)
     sim2.t = 0.5
     sim2.step(h, tvc=(0.0, delta))
-    assert sim2.s[12] == pytest.approx(qdot * h, rel=2e-3)  # same magnitude, about z
+    assert sim2.s[sv.R] == pytest.approx(qdot * h, rel=2e-3)  # same magnitude, about z
 
 
 def test_hinge_moment_load_slows_a_weak_servo(tmp_path):
@@ -270,7 +271,7 @@ def test_hinge_moment_load_slows_a_weak_servo(tmp_path):
         rocket = rocket_from_text(tmp_path, t, f"{name}.toml")
         sim = simulation(rocket)
         free_state(sim, vel_body=(250.0, 0.0, 0.0))
-        sim.s[2] = -1000.0
+        sim.s[sv.D] = -1000.0
         cmd = tuple(0.1 for _ in range(sim.n_fins))
         for _ in range(20):  # 20 ms: a rate-limited servo is still moving
             sim.step(0.001, cmd)
@@ -285,14 +286,14 @@ def test_under_a_chute_attitude_and_rates_agree(tmp_path):
     rocket = rocket_from_text(tmp_path, LATE)
     sim = simulation(rocket)
     free_state(sim, vel_body=(60.0, 2.0, -3.0), rates=(2.0, 0.4, -0.3))
-    sim.s[2] = -800.0
+    sim.s[sv.D] = -800.0
     sim.step(0.01)
     assert sim.fire_chute("drogue")
-    q0 = tuple(sim.s[6:10])
+    q0 = tuple(sim.s[sv.QUATERNION])
     for _ in range(200):
         sim.step(0.01)
-        assert tuple(sim.s[10:13]) == (0.0, 0.0, 0.0)
-    assert tuple(sim.s[6:10]) == q0
+        assert tuple(sim.s[sv.RATES]) == (0.0, 0.0, 0.0)
+    assert tuple(sim.s[sv.QUATERNION]) == q0
 
 
 CHUTE = '\n[recovery.drogue]\ncd_area = 0.8\ntrigger = "apogee"\ndelay = 0.0\nopen_time = 1.0\n'
@@ -303,7 +304,7 @@ def _after_inflation(tmp_path, n):
     rocket = rocket_from_text(tmp_path, LATE + CHUTE)
     sim = simulation(rocket)
     free_state(sim, vel_body=(60.0, 2.0, -3.0))
-    sim.s[2] = -800.0
+    sim.s[sv.D] = -800.0
     sim.step(0.01)
     assert sim.fire_chute("drogue")
     for _ in range(n):

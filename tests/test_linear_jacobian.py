@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from dynamics import state as sv
 from dynamics.aero.derivatives import aero_derivatives
 from dynamics.linear.analytic import analytic_model
 from dynamics.linear.inputs import control_inputs
@@ -110,4 +111,4 @@ def test_bad_reference_conditions_are_refused():
         user_reference(model, -0.5, 100.0)
     with pytest.raises(ConditionError, match="altitude"):
         user_reference(model, 0.5, -10.0)
-    assert math.isfinite(user_reference(model, 0.5, 100.0).s[3])
+    assert math.isfinite(user_reference(model, 0.5, 100.0).s[sv.U])
