@@ -64,6 +64,21 @@ class GpsSample:
 
 
 @dataclass(frozen=True, slots=True)
+class GroundTruth:
+    """The true state sent as HIL_STATE_QUATERNION (for a flight computer that wants it)."""
+
+    q: tuple[float, float, float, float]  # attitude, body to NED, (w, x, y, z)
+    rates: tuple[float, float, float]  # body p, q, r, rad/s
+    lat_deg: float
+    lon_deg: float
+    alt_m: float  # above mean sea level
+    v_ned: tuple[float, float, float]  # m/s
+    ind_airspeed: float  # m/s
+    true_airspeed: float  # m/s
+    accel_body: tuple[float, float, float]  # specific force, m/s^2, body FRD
+
+
+@dataclass(frozen=True, slots=True)
 class ActuatorControls:
     """One HIL_ACTUATOR_CONTROLS as received: 16 normalised outputs and flags."""
 

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from dynamics import state as sv
 from dynamics.flight import DESCENT, FREE, LANDED, RAIL
 from dynamics.quaternion import to_euler
+from dynamics.samples import GroundTruth
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
 from hil.actuator_map import ActuatorMap, EventWatch
@@ -430,15 +431,17 @@ class Session:
         air = sim.model.diag.airspeed
         self.fc.send_state(
             self.time_usec(),
-            (s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3]),
-            (s[sv.P], s[sv.Q], s[sv.R]),
-            lat,
-            lon,
-            alt,
-            sim.velocity_ned(),
-            air,
-            air,
-            f,
+            GroundTruth(
+                (s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3]),
+                (s[sv.P], s[sv.Q], s[sv.R]),
+                lat,
+                lon,
+                alt,
+                sim.velocity_ned(),
+                air,
+                air,
+                f,
+            ),
         )
 
     def log_row(self, commands, measured: bool) -> None:

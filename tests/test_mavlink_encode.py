@@ -2,7 +2,14 @@
 
 import math
 
-from dynamics.samples import BaroSample, DiffPressureSample, GpsSample, ImuSample, MagSample
+from dynamics.samples import (
+    BaroSample,
+    DiffPressureSample,
+    GpsSample,
+    GroundTruth,
+    ImuSample,
+    MagSample,
+)
 from links.mavlink import encode
 from links.mavlink.counters import FieldClamps
 from links.mavlink.wire import mavlink, new_codec
@@ -94,9 +101,7 @@ def test_hil_state_quaternion_40g_and_supersonic_clamped():
     clamps = FieldClamps()
     g0 = 9.80665
     q = (math.cos(0.3), 0.0, math.sin(0.3), 0.0)
-    msg = encode.hil_state_quaternion(
-        clamps,
-        7,
+    truth = GroundTruth(
         q,
         (0.1, -0.2, 0.3),
         47.0,
@@ -107,6 +112,7 @@ def test_hil_state_quaternion_40g_and_supersonic_clamped():
         700.0,
         (40.0 * g0, 0.5 * g0, -1.0 * g0),
     )
+    msg = encode.hil_state_quaternion(clamps, 7, truth)
     _buf, m = _roundtrip(msg)
     assert m.xacc == 32767  # 40 g = 40000 milli-g > int16
     assert m.yacc == 500 and m.zacc == -1000

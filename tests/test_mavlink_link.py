@@ -7,7 +7,14 @@ import time
 
 import pytest
 
-from dynamics.samples import BaroSample, DiffPressureSample, GpsSample, ImuSample, MagSample
+from dynamics.samples import (
+    BaroSample,
+    DiffPressureSample,
+    GpsSample,
+    GroundTruth,
+    ImuSample,
+    MagSample,
+)
 from hil.errors import UserError
 from links.mavlink.encode import fields_updated
 from links.mavlink.link import MavlinkLink
@@ -72,15 +79,17 @@ def test_gps_and_state_clamped_but_frames_valid():
         link.send_gps(10, gps)
         link.send_state(
             11,
-            (1.0, 0.0, 0.0, 0.0),
-            (0.0, 0.0, 0.0),
-            47.0,
-            8.0,
-            3000.0,
-            (0.0, 0.0, -400.0),
-            400.0,
-            400.0,
-            (40.0 * 9.80665, 0.0, 0.0),
+            GroundTruth(
+                (1.0, 0.0, 0.0, 0.0),
+                (0.0, 0.0, 0.0),
+                47.0,
+                8.0,
+                3000.0,
+                (0.0, 0.0, -400.0),
+                400.0,
+                400.0,
+                (40.0 * 9.80665, 0.0, 0.0),
+            ),
         )
         g = peer.recv_match(type="HIL_GPS", blocking=True, timeout=2)
         s = peer.recv_match(type="HIL_STATE_QUATERNION", blocking=True, timeout=2)

@@ -11,7 +11,14 @@ from __future__ import annotations
 
 import math
 
-from dynamics.samples import BaroSample, DiffPressureSample, GpsSample, ImuSample, MagSample
+from dynamics.samples import (
+    BaroSample,
+    DiffPressureSample,
+    GpsSample,
+    GroundTruth,
+    ImuSample,
+    MagSample,
+)
 from links.mavlink.counters import FieldClamps
 from links.mavlink.wire import (
     FIELDS_ACCEL,
@@ -136,24 +143,15 @@ def hil_gps(clamps: FieldClamps, time_usec: int, gps: GpsSample) -> mavlink.MAVL
 
 
 def hil_state_quaternion(
-    clamps: FieldClamps,
-    time_usec: int,
-    q: tuple[float, float, float, float],
-    rates: tuple[float, float, float],
-    lat_deg: float,
-    lon_deg: float,
-    alt_m: float,
-    v_ned: tuple[float, float, float],
-    ind_airspeed: float,
-    true_airspeed: float,
-    accel_body: tuple[float, float, float],
+    clamps: FieldClamps, time_usec: int, truth: GroundTruth
 ) -> mavlink.MAVLink_hil_state_quaternion_message:
     """HIL_STATE_QUATERNION (115), ground truth.
 
-    ``q`` is (w, x, y, z) body->NED; ``rates`` body p, q, r rad/s; ``v_ned`` m/s sent as
-    int16 cm/s; airspeeds m/s as uint16 cm/s; ``accel_body`` specific force m/s^2 in body
-    FRD, sent as int16 milli-g.
+    ``truth.q`` is (w, x, y, z) body->NED; ``rates`` body p, q, r rad/s; ``v_ned`` m/s
+    sent as int16 cm/s; airspeeds m/s as uint16 cm/s; ``accel_body`` specific force m/s^2
+    in body FRD, sent as int16 milli-g.
     """
+    q, rates, v_ned, accel_body = truth.q, truth.rates, truth.v_ned, truth.accel_body
     c = clamps.int_field
     f = clamps.float_field
     k = "HIL_STATE_QUATERNION."
@@ -165,14 +163,14 @@ def hil_state_quaternion(
         f(k + "rollspeed", rates[0]),
         f(k + "pitchspeed", rates[1]),
         f(k + "yawspeed", rates[2]),
-        c(k + "lat", lat_deg * 1e7, *INT32),
-        c(k + "lon", lon_deg * 1e7, *INT32),
-        c(k + "alt", alt_m * 1000.0, *INT32),
+        c(k + "lat", truth.lat_deg * 1e7, *INT32),
+        c(k + "lon", truth.lon_deg * 1e7, *INT32),
+        c(k + "alt", truth.alt_m * 1000.0, *INT32),
         c(k + "vx", v_ned[0] * 100.0, *INT16),
         c(k + "vy", v_ned[1] * 100.0, *INT16),
         c(k + "vz", v_ned[2] * 100.0, *INT16),
-        c(k + "ind_airspeed", ind_airspeed * 100.0, 0, UINT16_MAX),
-        c(k + "true_airspeed", true_airspeed * 100.0, 0, UINT16_MAX),
+        c(k + "ind_airspeed", truth.ind_airspeed * 100.0, 0, UINT16_MAX),
+        c(k + "true_airspeed", truth.true_airspeed * 100.0, 0, UINT16_MAX),
         c(k + "xacc", accel_body[0] * mg, *INT16),
         c(k + "yacc", accel_body[1] * mg, *INT16),
         c(k + "zacc", accel_body[2] * mg, *INT16),

@@ -18,6 +18,7 @@ from dynamics.samples import (
     BaroSample,
     DiffPressureSample,
     GpsSample,
+    GroundTruth,
     ImuSample,
     MagSample,
 )
@@ -129,19 +130,7 @@ class FlightControllerLink(abc.ABC):
         """Send one HIL_GPS."""
 
     @abc.abstractmethod
-    def send_state(
-        self,
-        time_usec: int,
-        q: tuple[float, float, float, float],
-        rates: tuple[float, float, float],
-        lat_deg: float,
-        lon_deg: float,
-        alt_m: float,
-        v_ned: tuple[float, float, float],
-        ind_airspeed: float,
-        true_airspeed: float,
-        accel_body: tuple[float, float, float],
-    ) -> None:
+    def send_state(self, time_usec: int, truth: GroundTruth) -> None:
         """Send ground truth as HIL_STATE_QUATERNION (see ``encode.hil_state_quaternion``)."""
 
     @abc.abstractmethod
@@ -316,34 +305,8 @@ class MavlinkLink(FlightControllerLink):
     def send_gps(self, time_usec: int, gps: GpsSample) -> None:
         self._send(encode.hil_gps(self.counters.clamps, time_usec, gps))
 
-    def send_state(
-        self,
-        time_usec,
-        q,
-        rates,
-        lat_deg,
-        lon_deg,
-        alt_m,
-        v_ned,
-        ind_airspeed,
-        true_airspeed,
-        accel_body,
-    ) -> None:
-        self._send(
-            encode.hil_state_quaternion(
-                self.counters.clamps,
-                time_usec,
-                q,
-                rates,
-                lat_deg,
-                lon_deg,
-                alt_m,
-                v_ned,
-                ind_airspeed,
-                true_airspeed,
-                accel_body,
-            )
-        )
+    def send_state(self, time_usec: int, truth: GroundTruth) -> None:
+        self._send(encode.hil_state_quaternion(self.counters.clamps, time_usec, truth))
 
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         self._send(encode.system_time(self.counters.clamps, time_unix_usec, time_boot_ms))
