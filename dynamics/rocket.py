@@ -120,15 +120,6 @@ class Airframe:
 
         return math.pi * self.diameter**2 / 4.0
 
-    def radius_at(self, x: float) -> float:
-        """Body radius at station x (straight-line within tubes/transitions)."""
-        from dynamics.aero.body import section_radius
-
-        for sec in self.body:
-            if sec.x_fore <= x <= sec.x_aft:
-                return section_radius(sec, x - sec.x_fore)
-        return 0.0
-
 
 @dataclass(frozen=True)
 class StructureMass:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hil.cli import main
-from tests.test_linear_cases import CONFIGS
+from tests.linear_cases import CONFIGS
 
 CANARD = str(CONFIGS / "canard-controlled.toml")
 

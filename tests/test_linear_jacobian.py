@@ -21,7 +21,7 @@ from dynamics.linear.inputs import control_inputs
 from dynamics.linear.jacobian import numerical_model
 from dynamics.linear.statespace import PHI_Y, PHI_Z, D, P, Q, U, V, W
 from dynamics.linear.trim import ConditionError, reference_at_time, user_reference
-from tests.test_linear_cases import plant
+from tests.linear_cases import plant
 
 BLOCKS = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))
 

@@ -18,7 +18,7 @@ from dynamics.linear.jacobian import numerical_model
 from dynamics.linear.modes import figures, find_mode, modes
 from dynamics.linear.subsystems import split
 from dynamics.linear.trim import reference_at_time, user_reference
-from tests.test_linear_cases import plant
+from tests.linear_cases import plant
 
 
 def _closed_forms(model, lin):

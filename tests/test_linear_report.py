@@ -13,7 +13,7 @@ import pytest
 from dynamics.linear.margins import feedback_sign
 from dynamics.linear.transfer import TransferFunction
 from hil.cli import main
-from tests.test_linear_cases import CONFIGS
+from tests.linear_cases import CONFIGS
 
 CANARD = str(CONFIGS / "canard-controlled.toml")
 MACH = ["--mach", "0.7", "--altitude", "1000"]  # vertical, coasting

@@ -13,7 +13,7 @@ import pytest
 
 from hil.cli import main
 from hil.linear_output import c_float_literal
-from tests.test_linear_cases import CONFIGS
+from tests.linear_cases import CONFIGS
 
 CANARD = str(CONFIGS / "canard-controlled.toml")
 

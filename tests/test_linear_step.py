@@ -20,7 +20,7 @@ from dynamics.linear.inputs import control_inputs
 from dynamics.linear.jacobian import numerical_model
 from dynamics.linear.statespace import PHI_Y, Q, W
 from dynamics.linear.trim import reference_at_time
-from tests.test_linear_cases import plant
+from tests.linear_cases import plant
 
 
 def _qmul(a, b):

@@ -20,7 +20,7 @@ from dynamics.linear.transfer import (
     transfer_function,
 )
 from dynamics.linear.trim import reference_at_time
-from tests.test_linear_cases import plant
+from tests.linear_cases import plant
 
 
 @pytest.fixture(scope="module")

@@ -27,23 +27,6 @@ def fin_deflections(fin: FinSet, de: float, da: float, dr: float) -> tuple[float
     return tuple(out)
 
 
-def stall_saturation(incidence: float, stall: float) -> float:
-    """Smooth saturation of a fin's local incidence (rad): stall * tanh(incidence / stall).
-
-    Slope 1 and no curvature at zero (the linear Barrowman fin is unchanged for small
-    angles); the cubic term is -incidence^3 / (3 stall^2), so at the stall angle the
-    effective incidence is 0.76 stall, and the fin's normal force never exceeds what the
-    linear fin gives at ``stall``.
-    """
-    return stall * math.tanh(incidence / stall)
-
-
-def stall_saturation_slope(incidence: float, stall: float) -> float:
-    """d stall_saturation / d incidence."""
-    t = math.tanh(incidence / stall)
-    return 1.0 - t * t
-
-
 @dataclass(frozen=True)
 class ControlDerivatives:
     """Control derivatives per radian of the elevator, aileron and rudder commands.

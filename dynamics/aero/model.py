@@ -165,6 +165,7 @@ class AeroModel:
             # roll-induced incidence at the CP arm, scaled so the strip slope is a_f
             ap = -p * inv_v * y_t * a_f * self._set_consts[j][1] / (s_ref * kf)
             a = tau * delta + cant + math.asin(sf) + ap
+            # smooth stall: stall * tanh(a / stall), slope 1 at 0, never past the stall's force
             t = math.tanh(a / stall)
             f = qs * kf * stall * t
             fy -= f * s

@@ -68,28 +68,6 @@ class PerturbedModel:
             s[12] + x[5],
         ]
 
-    def perturbation(self, s) -> np.ndarray:
-        """The 12-state perturbation of flight-model state ``s`` (inverse of ``state``)."""
-        r = self.ref.s
-        dq = _qmul(self.q_conj, tuple(s[6:10]))
-        sign = 1.0 if dq[0] >= 0.0 else -1.0
-        return np.array(
-            [
-                s[3] - r[3],
-                s[4] - r[4],
-                s[5] - r[5],
-                s[10] - r[10],
-                s[11] - r[11],
-                s[12] - r[12],
-                2.0 * sign * dq[1],
-                2.0 * sign * dq[2],
-                2.0 * sign * dq[3],
-                s[0] - r[0],
-                s[1] - r[1],
-                s[2] - r[2],
-            ]
-        )
-
     def rates(self, x, u) -> np.ndarray:
         s = self.state(x)
         ds = self.model.derivatives(self.ref.t, s, self.controls.flight_inputs(self.ref, u))

@@ -8,7 +8,7 @@ Values are float16 on the wire: 0.4 comes back as 0.39990234375.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import can
@@ -247,16 +247,6 @@ def _interpret(tr: Transfer) -> Decoded:
             int(p.vendor_specific_status_code),
         )
     return OtherTransfer(src, tid, dtid, False)
-
-
-def decode_frames(messages: Iterable[can.Message]) -> Decoded:
-    """Decode the frames of exactly one transfer (raises ValueError when they do not form one)."""
-    tr = Transfer()
-    try:
-        tr.from_frames([message_to_frame(m) for m in messages])
-    except TransferError as exc:
-        raise ValueError(str(exc)) from exc
-    return _interpret(tr)
 
 
 class Decoder:
