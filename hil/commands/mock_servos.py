@@ -4,22 +4,18 @@ from __future__ import annotations
 
 import argparse
 
+from hil.commands.can_options import add_can_servo_arguments
 from hil.errors import UserError
 from links.can.bus import open_bus_url
 from links.can.config import parse_servo_list
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--can", metavar="URL", help="INTERFACE:CHANNEL (default: the rocket file's [can])"
-    )
-    parser.add_argument(
-        "--config",
-        metavar="ROCKET",
-        help="serve the rocket file's [[can.servos]] with its [servo] dynamics",
-    )
-    parser.add_argument(
-        "--servo", metavar="NODE:ACT,...", help="the servos to serve (without --config)"
+    add_can_servo_arguments(
+        parser,
+        config_help="serve the rocket file's [[can.servos]] with its [servo] dynamics",
+        servo_metavar="NODE:ACT,...",
+        servo_help="the servos to serve (without --config)",
     )
     parser.add_argument("--status-rate", type=float, default=100.0, help="Status rate, Hz")
     parser.add_argument(

@@ -7,6 +7,7 @@ import dataclasses
 import math
 import time
 
+from hil.commands.can_options import add_can_servo_arguments
 from hil.errors import UserError
 from links.can.bus import open_bus_url, open_config_bus
 from links.can.capture import BusCapture
@@ -17,16 +18,11 @@ _STEP_S = 0.005
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--can", metavar="URL", help="INTERFACE:CHANNEL (default: the rocket file's [can])"
-    )
-    parser.add_argument(
-        "--config",
-        metavar="ROCKET",
-        help="check the rocket file's [[can.servos]] with its [can] settings and mapping",
-    )
-    parser.add_argument(
-        "--servo", metavar="NODE:ACT[:SIGN],...", help="servos in fin order (without --config)"
+    add_can_servo_arguments(
+        parser,
+        config_help="check the rocket file's [[can.servos]] with its [can] settings and mapping",
+        servo_metavar="NODE:ACT[:SIGN],...",
+        servo_help="servos in fin order (without --config)",
     )
     parser.add_argument("--bitrate", type=int, default=1_000_000)
     parser.add_argument("--node-id", type=int, default=100, help="our DroneCAN node ID")
