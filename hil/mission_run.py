@@ -366,20 +366,17 @@ class MissionRunner:
         return open_can_servos(rocket, args, log, m.seed)
 
     def _start_mock(self, link, stop: threading.Event):
+        from hil.mock_fc_setup import mock_fc_config
         from links.mocks.fc_mixer import FinChannel
-        from links.mocks.mock_fc import MockFcConfig, MockFlightController
+        from links.mocks.mock_fc import MockFlightController
 
         f = self.mission.fc
         port = link.conn.local_port
         fins = [FinChannel(c, math.radians(a), s) for c, a, s in f.fins]
-        cfg = MockFcConfig(
+        cfg = mock_fc_config(
+            f,
             **({"fins": fins} if fins else {}),
             placement=f.placement,
-            kp=f.kp,
-            kq=f.kq,
-            kr=f.kr,
-            lockstep=f.lockstep,
-            arm_after_s=f.arm_after,
             drogue_channel=f.drogue_channel,
             main_channel=f.main_channel,
             main_alt_m=f.main_alt,

@@ -321,11 +321,10 @@ def refly(rec: RunRecord, rocket: RocketFile, log_dir: str | Path) -> dict:
     import io
     import threading
 
-    from dynamics.aero.fins import fin_geometry
+    from hil.mock_fc_setup import mock_fc_for_rocket
     from hil.session import Session, SessionOptions, open_run_log, unflown_summary
     from links.mavlink.link import MavlinkLink
-    from links.mocks.fc_mixer import FinChannel
-    from links.mocks.mock_fc import MockFcConfig, MockFlightController
+    from links.mocks.mock_fc import MockFlightController
 
     m = rec.meta
     options = SessionOptions(
@@ -338,22 +337,8 @@ def refly(rec: RunRecord, rocket: RocketFile, log_dir: str | Path) -> dict:
         seed=int(m.get("seed", 1)),
         status=False,
     )
-    cfg = MockFcConfig(arm_after_s=0.0)
-    sets = {f.name: f for f in rocket.airframe.fins}
     x_cg0 = new_simulation(rocket, options.seed).model.mass.state(0.0)[1]
-    for surf in rocket.hil.surfaces:
-        if surf.mix == "direct" and surf.channels:
-            fins = sets[surf.fins]
-            az0 = math.radians(fins.roll_offset_deg)
-            cfg.fins = [
-                FinChannel(ch, az0 + 2.0 * math.pi * k / len(surf.channels))
-                for k, ch in enumerate(surf.channels)
-            ]
-            cfg.placement = "canard" if fin_geometry(fins).x_cp < x_cg0 else "tail"
-            break
-    for ev in rocket.hil.events:
-        if ev.name == "drogue" and ev.channel >= 0:
-            cfg.drogue_channel = ev.channel
+    cfg = mock_fc_for_rocket(rocket, x_cg0)
     log = open_run_log(rocket, options)
     link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
     stop = threading.Event()

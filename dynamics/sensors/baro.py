@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from dynamics.samples import BaroSample
 from dynamics.sensors.noise import NoiseStreams
-from dynamics.sensors.timing import SensorTiming
+from dynamics.sensors.timing import SensorTiming, TimedSensor
 
 P0 = 101325.0  # Pa, sea-level standard pressure
 T0 = 288.15  # K
@@ -58,7 +58,7 @@ class BaroConfig:
                 raise ValueError(f"baro {name} must be >= 0, got {getattr(self, name)!r}")
 
 
-class BaroModel:
+class BaroModel(TimedSensor):
     """Stateful barometer: ``sample(t, h_msl, qbar) -> BaroSample``."""
 
     def __init__(
@@ -96,9 +96,3 @@ class BaroModel:
         temp = c.temperature_c if self._temp is None else self._temp(h_msl) - 273.15
         temp += c.temperature_noise_c * n()
         return BaroSample(t, p, temp, pressure_altitude(p))
-
-    def poll(self, t: float, h_msl: float, qbar: float = 0.0) -> BaroSample | None:
-        """Sample if due at loop time ``t``; return the sample whose latency has elapsed."""
-        if self.timing.clock.due(t):
-            self.timing.delay.push(self.sample(t, h_msl, qbar))
-        return self.timing.delay.pop(t)

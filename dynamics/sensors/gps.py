@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from dynamics.samples import GpsSample
 from dynamics.sensors.geodesy import LocalFrame
 from dynamics.sensors.noise import NoiseStreams
-from dynamics.sensors.timing import SensorTiming
+from dynamics.sensors.timing import SensorTiming, TimedSensor
 
 G0 = 9.80665
 FIX_NONE = 0
@@ -61,7 +61,7 @@ class GpsConfig:
                 raise ValueError(f"gps {name} must be >= 0, got {getattr(self, name)!r}")
 
 
-class GpsModel:
+class GpsModel(TimedSensor):
     """Stateful receiver: ``sample(t, pos_ned, vel_ned, accel_mps2) -> GpsSample``.
 
     ``accel_mps2`` is the magnitude of the kinematic (inertial) acceleration, which is what
@@ -149,11 +149,3 @@ class GpsModel:
         out = GpsSample(t, lat, lon, h, vn, ve, vd, FIX_3D, c.eph_m, c.epv_m, c.satellites)
         self._last = out
         return out
-
-    def poll(
-        self, t: float, pos_ned: Vec3, vel_ned: Vec3, accel_mps2: float = 0.0
-    ) -> GpsSample | None:
-        """Sample if due at loop time ``t``; return the sample whose latency has elapsed."""
-        if self.timing.clock.due(t):
-            self.timing.delay.push(self.sample(t, pos_ned, vel_ned, accel_mps2))
-        return self.timing.delay.pop(t)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from dynamics.samples import ImuSample
 from dynamics.sensors._vec import Vec3, matmul, rotation_from_vector
 from dynamics.sensors.noise import NoiseStreams
-from dynamics.sensors.timing import SensorTiming
+from dynamics.sensors.timing import SensorTiming, TimedSensor
 
 G0 = 9.80665  # m/s^2, standard gravity (the "g" of accelerometer data sheets)
 _DEG = math.pi / 180.0
@@ -97,7 +97,7 @@ def _axes_matrix(scale: Vec3, misalignment: Vec3) -> tuple[float, ...]:
     return tuple(v for row in m for v in row)
 
 
-class ImuModel:
+class ImuModel(TimedSensor):
     """Stateful IMU: ``sample(t, f_cg, omega, omega_dot, thrust_fraction) -> ImuSample``."""
 
     def __init__(self, config: ImuConfig, streams: NoiseStreams, name: str = "imu") -> None:
@@ -212,19 +212,3 @@ class ImuModel:
     @property
     def config_period(self) -> float:
         return 1.0 / self.config.rate_hz
-
-    def poll(
-        self,
-        t: float,
-        specific_force: Vec3,
-        omega: Vec3,
-        omega_dot: Vec3 = _ZERO,
-        thrust_fraction: float = 0.0,
-        lever_arm: Vec3 | None = None,
-    ) -> ImuSample | None:
-        """Sample if due at loop time ``t``; return the sample whose latency has elapsed."""
-        if self.timing.clock.due(t):
-            self.timing.delay.push(
-                self.sample(t, specific_force, omega, omega_dot, thrust_fraction, lever_arm)
-            )
-        return self.timing.delay.pop(t)

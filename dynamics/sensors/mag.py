@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from dynamics.samples import MagSample
 from dynamics.sensors._vec import IDENTITY, Mat3, Vec3, as_mat3, as_vec3
 from dynamics.sensors.noise import NoiseStreams
-from dynamics.sensors.timing import SensorTiming
+from dynamics.sensors.timing import SensorTiming, TimedSensor
 
 NT_PER_GAUSS = 1.0e5
 
@@ -57,7 +57,7 @@ class MagConfig:
             )
 
 
-class MagModel:
+class MagModel(TimedSensor):
     """Stateful magnetometer: ``sample(t, q_body_to_ned) -> MagSample``.
 
     ``field_ned`` (gauss) is the Earth field; build it with ``wmm_field_ned`` or use
@@ -92,9 +92,3 @@ class MagModel:
             s[3] * bx + s[4] * by + s[5] * bz + h[1] + sig * n(),
             s[6] * bx + s[7] * by + s[8] * bz + h[2] + sig * n(),
         )
-
-    def poll(self, t: float, q: tuple[float, float, float, float]) -> MagSample | None:
-        """Sample if due at loop time ``t``; return the sample whose latency has elapsed."""
-        if self.timing.clock.due(t):
-            self.timing.delay.push(self.sample(t, q))
-        return self.timing.delay.pop(t)

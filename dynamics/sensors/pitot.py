@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from dynamics.samples import DiffPressureSample
 from dynamics.sensors.noise import NoiseStreams
-from dynamics.sensors.timing import SensorTiming
+from dynamics.sensors.timing import SensorTiming, TimedSensor
 
 GAMMA = 1.4
 
@@ -46,7 +46,7 @@ class PitotConfig:
             raise ValueError("pitot noise_pa and range_pa must be >= 0")
 
 
-class PitotModel:
+class PitotModel(TimedSensor):
     """Stateful pitot: ``sample(t, p_static, mach) -> DiffPressureSample``."""
 
     def __init__(self, config: PitotConfig, streams: NoiseStreams, name: str = "pitot") -> None:
@@ -62,9 +62,3 @@ class PitotModel:
         if c.range_pa > 0.0:
             dp = min(max(dp, -c.range_pa), c.range_pa)
         return DiffPressureSample(t, dp)
-
-    def poll(self, t: float, p_static: float, mach: float) -> DiffPressureSample | None:
-        """Sample if due at loop time ``t``; return the sample whose latency has elapsed."""
-        if self.timing.clock.due(t):
-            self.timing.delay.push(self.sample(t, p_static, mach))
-        return self.timing.delay.pop(t)

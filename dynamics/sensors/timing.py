@@ -94,3 +94,23 @@ class SensorTiming:
     def __init__(self, rate_hz: float, latency_s: float, jitter_s: float, stream: NoiseStream):
         self.clock = SampleClock(rate_hz, jitter_s, stream)
         self.delay = DelayLine(latency_s)
+
+
+class TimedSensor:
+    """Base of the sensor models: ``poll`` samples on the sensor's own clock and hands a
+    sample over once its latency has elapsed. A subclass sets ``timing`` and defines
+    ``sample(t, *inputs)``."""
+
+    timing: SensorTiming
+
+    def sample(self, t: float, *inputs, **options):
+        """One sample at time ``t`` from the true ``inputs``."""
+        raise NotImplementedError
+
+    def poll(self, t: float, *inputs, **options):
+        """Sample if due at loop time ``t`` (inputs as for ``sample``); return the sample
+        whose latency has elapsed, or None."""
+        timing = self.timing
+        if timing.clock.due(t):
+            timing.delay.push(self.sample(t, *inputs, **options))
+        return timing.delay.pop(t)

@@ -193,8 +193,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil.mock_fc_setup import mock_fc_config
     from links.mavlink.urls import exposure_warning, parse_url
-    from links.mocks.mock_fc import MockFcConfig, MockFlightController
+    from links.mocks.mock_fc import MockFlightController
 
     url = parse_url(args.url)
     for name in ("drogue_channel", "main_channel"):
@@ -204,15 +205,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rate <= 0:
         raise UserError(f"--rate: {args.rate}; expected a positive rate in Hz")
     mapped = _mapping(args)
-    cfg = MockFcConfig(
-        **mapped,
-        kp=args.kp,
-        kq=args.kq,
-        kr=args.kr,
-        lockstep=args.lockstep,
-        rate_hz=args.rate,
-        arm_after_s=args.arm_after,
-    )
+    cfg = mock_fc_config(args, **mapped, rate_hz=args.rate)
     if args.quiet_end < 0:
         raise UserError(f"--quiet-end: {args.quiet_end}; expected seconds >= 0")
     warning = exposure_warning(
