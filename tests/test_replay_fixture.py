@@ -29,28 +29,34 @@ def test_recorded_run_replays_bit_identical(capsys):
     assert out["max_position_error_m"] == 0.0
 
 
+def _first_answer(run: Path) -> list[int]:
+    return [e["tick"] for e in load_run(run).events if e["event"] == "peer_answering"]
+
+
 def test_the_same_run_flown_again_logs_the_same_states(tmp_path):
-    run = run_cli(
-        tmp_path,
-        ROCKET,
-        "--clock",
-        "lockstep",
-        "--duration",
-        "1.2",
-        "--seed",
-        "5",
-        "--rate",
-        "500",
-    )
     # until the loopback FC has answered once the session does not wait for it, so on a
     # loaded machine its first answer can land on a later tick: then the two runs start
-    # from different commands and are not comparable (lockstep holds from that answer on)
-    first = [
-        [e["tick"] for e in load_run(d).events if e["event"] == "peer_answering"]
-        for d in (FIXTURE, run)
-    ]
-    if first[0] != first[1]:
-        pytest.skip(f"the loopback FC first answered at tick {first[1]}, not {first[0]}")
+    # from different commands and are not comparable (lockstep holds from that answer
+    # on); such a run is flown again, up to three times
+    want = _first_answer(FIXTURE)
+    for attempt in range(3):
+        run = run_cli(
+            tmp_path / str(attempt),
+            ROCKET,
+            "--clock",
+            "lockstep",
+            "--duration",
+            "1.2",
+            "--seed",
+            "5",
+            "--rate",
+            "500",
+        )
+        got = _first_answer(run)
+        if got == want:
+            break
+    else:
+        pytest.skip(f"the loopback FC first answered at tick {got}, not {want}, three times")
     cols, old = read_state(FIXTURE)
     new_cols, new = read_state(run)
     assert new_cols == cols
