@@ -47,3 +47,72 @@ def test_links_take_value_types_from_dynamics_and_mocks_its_servo_model():
         if m not in ok:
             bad.append((f, m))
     assert bad == []
+
+
+def _link_uses(path: Path) -> set[str]:
+    """Attributes read off the flight-computer link (``fc``) in a module."""
+    tree = ast.parse(path.read_text(), str(path))
+    used = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute):
+            v = node.value
+            is_fc = (isinstance(v, ast.Name) and v.id == "fc") or (
+                isinstance(v, ast.Attribute) and v.attr == "fc"
+            )
+            if is_fc:
+                used.add(node.attr)
+    return used
+
+
+def test_the_session_uses_only_the_links_declared_interface():
+    # the session (and its tick's stages) talks to any FlightControllerLink: what it
+    # touches must be declared on the abstract class, and nothing is probed with getattr
+    from links.mavlink.link import FlightControllerLink
+
+    declared = {n for n in dir(FlightControllerLink) if not n.startswith("_")}
+    for name in ("hil/session.py", "hil/tick.py"):
+        path = ROOT / name
+        assert _link_uses(path) - declared == set(), name
+        calls = [
+            n
+            for n in ast.walk(ast.parse(path.read_text()))
+            if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "getattr"
+        ]
+        assert not any("fc" in ast.unparse(c.args[0]) for c in calls), name
+
+
+def test_the_tick_is_its_list_of_stages_declared_in_one_place():
+    from hil.tick import session_stages
+
+    # the order a reader sees in hil/tick.py is the order that runs
+    src = (ROOT / "hil/tick.py").read_text()
+    tree = ast.parse(src)
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "session_stages")
+    listed = [
+        c.func.id for c in ast.walk(fn) if isinstance(c, ast.Call) and c.func.id != "StageList"
+    ]
+    assert listed == [
+        "FlightComputerIn",
+        "ActuatorMap",
+        "LaunchTrigger",
+        "Servos",
+        "Physics",
+        "SensorsOut",
+        "Log",
+        "Chores",
+    ]
+    assert [type(s).__name__ for s in session_stages(object())] == listed
+    # Session.tick only runs the stages; nothing in hil overrides the tick
+    session = ast.parse((ROOT / "hil/session.py").read_text())
+    cls = next(n for n in session.body if isinstance(n, ast.ClassDef) and n.name == "Session")
+    tick = next(n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "tick")
+    assert any(
+        isinstance(n, ast.For) and ast.unparse(n.iter) == "self.stages" for n in ast.walk(tick)
+    )
+    for path in sorted((ROOT / "hil").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef) and any(
+                ast.unparse(b).endswith("Session") for b in node.bases
+            ):
+                methods = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
+                assert not methods & {"tick", "_tick", "take_answers", "_take"}, path
