@@ -50,8 +50,9 @@ class Inputs:
 
 
 @dataclass(slots=True)
-class Loads:
-    """Diagnostics of one evaluation (for logs and sensors), body axes unless noted."""
+class Evaluation:
+    """What the last evaluation of the equations of motion found: mass properties,
+    air data, forces and angular accelerations (for logs and sensors), body axes unless noted."""
 
     mass: float = 0.0
     x_cg: float = 0.0
@@ -110,7 +111,7 @@ class FlightModel:
         self.rail_travel = site.rail_travel(airframe.length)
         self.n_fins = sum(f.count for f in airframe.fins)
         self.neutral = (0.0,) * self.n_fins
-        self.diag = Loads()
+        self.last_eval = Evaluation()
         self.mean_wind = None  # callable h_agl -> (n, e, d), set by the simulation
         self._mass_t = float("nan")
         self._mass_val = None
@@ -143,7 +144,7 @@ class FlightModel:
     def derivatives(self, t: float, s: list[float], inp: Inputs) -> list[float]:
         """ds/dt at time t for state s and inputs held over the step."""
         n, e, d, u, v, w, q0, q1, q2, q3, p, q, r = s
-        diag = self.diag
+        diag = self.last_eval
         mass, x_cg, inertia, inv = self._mass_at(t)
         diag.mass = mass
         diag.x_cg = x_cg

@@ -38,7 +38,7 @@ class Motor:
         "length",
         "radius",
         "_t",
-        "_f",
+        "_thrust",
         "_slope",
         "_cum",
         "_casing_ixx",
@@ -59,7 +59,7 @@ class Motor:
             if f1 < 0.0:
                 raise ValueError(f"motor {spec.name!r}: negative thrust at {t1} s")
         self._t = tuple(t for t, _ in pts)
-        self._f = tuple(f for _, f in pts)
+        self._thrust = tuple(f for _, f in pts)
         self._slope = tuple(
             (f1 - f0) / (t1 - t0) for (t0, f0), (t1, f1) in zip(pts, pts[1:], strict=False)
         )
@@ -86,7 +86,7 @@ class Motor:
     @property
     def peak_thrust(self) -> float:
         """Largest thrust of the curve (N)."""
-        return max(self._f)
+        return max(self._thrust)
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
@@ -99,7 +99,7 @@ class Motor:
         if tau < 0.0 or tau >= self.burn_time:
             return 0.0
         i = bisect.bisect_right(self._t, tau) - 1
-        return self._f[i] + self._slope[i] * (tau - self._t[i])
+        return self._thrust[i] + self._slope[i] * (tau - self._t[i])
 
     def impulse(self, t: float) -> float:
         """Impulse (N s) delivered from ignition up to simulation time ``t``."""
@@ -110,7 +110,7 @@ class Motor:
             return self.total_impulse
         i = bisect.bisect_right(self._t, tau) - 1
         dt = tau - self._t[i]
-        return self._cum[i] + dt * (self._f[i] + 0.5 * self._slope[i] * dt)
+        return self._cum[i] + dt * (self._thrust[i] + 0.5 * self._slope[i] * dt)
 
     def propellant_mass(self, t: float) -> float:
         """Propellant (kg) left at ``t``: m_p0 (1 - I(t) / I_total)."""

@@ -76,7 +76,7 @@ def _descent_bound(sim: Simulation) -> float:
     """Under a chute the velocity relaxes at rate rho V (CdA_total) / m."""
     row = sim.last
     cda = sum(c.cd_area for c in sim.recovery.chutes()) + 0.5 * sim.model.sref
-    lam = sim.model.diag.rho * max(row.airspeed, 1.0) * cda / row.mass
+    lam = sim.model.last_eval.rho * max(row.airspeed, 1.0) * cda / row.mass
     return STABILITY / lam
 
 
@@ -88,7 +88,7 @@ def _rail_exit_step(sim: Simulation) -> float:
     u = sim.s[3]
     from dynamics.quaternion import dcm
 
-    g_x = dcm(*sim.s[sv.QUATERNION])[6] * sim.model.diag.gravity
+    g_x = dcm(*sim.s[sv.QUATERNION])[6] * sim.model.last_eval.gravity
     a = row.fx / row.mass + g_x
     rem = sim.rail_remaining()
     disc = u * u + 2.0 * a * rem

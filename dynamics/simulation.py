@@ -151,7 +151,7 @@ class Simulation:
         phase = FREE if self.phase == LANDED else self.phase
         inp = Inputs(self.deflections, self.tvc[0], self.tvc[1], *self._wind, cda, phase)
         ds = model.derivatives(self.t, self.s, inp)
-        d = model.diag
+        d = model.last_eval
         if self.phase in (RAIL, LANDED):
             r = dcm(*self.s[sv.QUATERNION])
             g = d.gravity
@@ -240,7 +240,7 @@ class Simulation:
         ur = s[3] - (r[0] * wn + r[3] * we + r[6] * wd)
         vr = s[4] - (r[1] * wn + r[4] * we + r[7] * wd)
         wr = s[5] - (r[2] * wn + r[5] * we + r[8] * wd)
-        d = model.diag
+        d = model.last_eval
         return model.aero.hinge_moments(
             ur, vr, wr, s[10], s[11], s[12], d.rho, d.mach, self.last.x_cg, self.deflections
         )
@@ -259,7 +259,7 @@ class Simulation:
         self._events(t0, s0, h)
 
     def _snapshot(self, t: float, s: list[float], inp: Inputs) -> None:
-        d = self.model.diag
+        d = self.model.last_eval
         self.last = Sample(
             t,
             tuple(s),
@@ -389,15 +389,15 @@ def _hermite_extremum(t0, x0, v0, t1, x1, v1) -> tuple[float, float]:
     # approximation the zero is close to the secant root; refine on the cubic.
     tau = v0 / (v0 - v1) if v0 != v1 else 0.5
     for _ in range(8):
-        v = _hv(tau, x0, v0, x1, v1, h)
-        dv = (_hv(tau + 1e-6, x0, v0, x1, v1, h) - v) / 1e-6
+        v = _hermite_velocity(tau, x0, v0, x1, v1, h)
+        dv = (_hermite_velocity(tau + 1e-6, x0, v0, x1, v1, h) - v) / 1e-6
         if dv == 0.0:
             break
         tau = min(1.0, max(0.0, tau - v / dv))
-    return t0 + tau * h, _hx(tau, x0, v0, x1, v1, h)
+    return t0 + tau * h, _hermite_position(tau, x0, v0, x1, v1, h)
 
 
-def _hx(tau, x0, v0, x1, v1, h):
+def _hermite_position(tau, x0, v0, x1, v1, h):
     t2, t3 = tau * tau, tau * tau * tau
     return (
         (2 * t3 - 3 * t2 + 1) * x0
@@ -407,7 +407,7 @@ def _hx(tau, x0, v0, x1, v1, h):
     )
 
 
-def _hv(tau, x0, v0, x1, v1, h):
+def _hermite_velocity(tau, x0, v0, x1, v1, h):
     t2 = tau * tau
     return (
         (6 * t2 - 6 * tau) * x0 / h

@@ -127,9 +127,9 @@ class MissionSession(Session):
 
     def _due(self, c: Condition) -> bool:
         if c.kind == "after" and c.ref == "arm":
-            return self.t_fc_armed is not None and self.t() >= self.t_fc_armed + c.value
+            return self.t_fc_armed is not None and self.session_time() >= self.t_fc_armed + c.value
         if c.kind == "after" and c.ref == "start":
-            return self.t() >= c.value
+            return self.session_time() >= c.value
         if not self.launched:
             return False
         tf = self.sim.t
@@ -391,7 +391,7 @@ class MissionRunner:
     # -- events ------------------------------------------------------------------------------
     def fire(self, session: MissionSession, ev: MissionEvent) -> None:
         """Carry out one mission event now."""
-        t = session.t()
+        t = session.session_time()
         p = ev.params
         a = ev.action
         rec = {
@@ -464,7 +464,7 @@ class MissionRunner:
         if "duration" in p:
             session.timers.append(
                 (
-                    session.t() + float(p["duration"]),
+                    session.session_time() + float(p["duration"]),
                     f"servo-{kind} {name}",
                     lambda: mock.clear(servo.actuator_id),
                 )
@@ -567,7 +567,7 @@ def _fault_effects(session: MissionSession, summary: dict) -> dict:
         "sensor_biased": dict(sensors.biased),
         "imu_saturated_samples": sensors.saturated,
         "gps_no_fix_messages": sensors.gps_no_fix,
-        "gps_fix_lost_s": sensors.fix_lost_s(session.t()),
+        "gps_fix_lost_s": sensors.fix_lost_s(session.session_time()),
         "link_fault_dropped": getattr(fc, "dropped", 0),
         "link_fault_delayed": getattr(fc, "delayed", 0),
         "link_max_delay_s": getattr(fc, "max_delay_s", 0.0),

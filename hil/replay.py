@@ -240,7 +240,7 @@ def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> 
     tr = res.trace
     tr.t.append(sim.t)
     tr.alt.append(-s[sv.D])
-    d = sim.model.diag if last is None else last
+    d = sim.model.last_eval if last is None else last
     tr.mach.append(d.mach)
     ca = math.cos(d.alpha) * math.cos(d.beta)
     tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))

@@ -62,7 +62,7 @@ class SensorSuite:
         s = sim.s
         f, wdot = sim.observe()
         self.specific_force = f  # this tick's truth, for HIL_STATE_QUATERNION too
-        diag = sim.model.diag
+        diag = sim.model.last_eval
         omega = (s[sv.P], s[sv.Q], s[sv.R])
         q = (s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
         frac = diag.thrust / self.max_thrust

@@ -198,7 +198,7 @@ class Session:
         self.t_fc_armed: float | None = None  # first seen armed, by either source
         self.launched = False
         self.t_launch: float | None = None
-        self.k = 0
+        self.ticks = 0
         self.floor = TimeFloor(Path(options.log_dir) / TIME_FLOOR_FILE, self.dt_us)
         self.time_base_us, self._floor_problem = time_base(self.floor.path, self.dt_us)
         if self._floor_problem is not None:
@@ -237,16 +237,17 @@ class Session:
         self.stages = session_stages(self)  # the tick, in running order
 
     # -- helpers ---------------------------------------------------------------------------
-    def t(self) -> float:
-        return self.k * self.dt_us / 1e6
+    def session_time(self) -> float:
+        """Session time of the current tick, s (since the first tick)."""
+        return self.ticks * self.dt_us / 1e6
 
     def time_usec(self) -> int:
-        return self.time_base_us + self.k * self.dt_us
+        return self.time_base_us + self.ticks * self.dt_us
 
     def event(self, kind: str, **detail) -> bool:
         """Log an event; False if the log's rate limit for its kind suppressed it."""
         if self.log is not None:
-            return self.log.event(self.t(), kind, tick=self.k, **detail)
+            return self.log.event(self.session_time(), kind, tick=self.ticks, **detail)
         return False
 
     def say(self, text: str) -> None:
@@ -265,7 +266,7 @@ class Session:
         """Run to landing, the duration, or Ctrl-C/SIGTERM; always writes the summary."""
         # the clocks start now, not when the session was built (before a wait for the peer)
         self.wall0 = time.perf_counter()
-        if self.k == 0:
+        if self.ticks == 0:
             self.time_base_us = time_base_us(self.floor.path, self.dt_us)
         self.log.event(0.0, "time_base", time_base_us=self.time_base_us, dt_us=self.dt_us)
         if self._floor_problem is not None:
@@ -317,7 +318,7 @@ class Session:
         landed_at = None
         try:
             while True:
-                t = self.t()
+                t = self.session_time()
                 if opt.duration_s is not None and t >= opt.duration_s:
                     self.event("end", reason="duration")
                     break
@@ -325,11 +326,11 @@ class Session:
                     self.event("end", reason="landed")
                     break
                 if realtime:
-                    self.pacer.wait(self.k, self._slack)
+                    self.pacer.wait(self.ticks, self._slack)
                 self.tick()
                 if self.sim.phase == LANDED and landed_at is None:
                     landed_at = t
-                self.k += 1
+                self.ticks += 1
         finally:
             if realtime:
                 self.quiet_gc.stop()
@@ -340,7 +341,7 @@ class Session:
 
     def _slack(self, deadline: float) -> None:
         """Real time, in the slack before a deadline: one periodic chore, else a small gc."""
-        if not self.chores.run_one_due(time.monotonic(), 0.0, self.k, self.time_usec()):
+        if not self.chores.run_one_due(time.monotonic(), 0.0, self.ticks, self.time_usec()):
             self.quiet_gc.collect_if_due()
 
     def _flush(self) -> None:
@@ -349,7 +350,7 @@ class Session:
 
     def tick(self) -> None:
         """One tick: every stage of ``self.stages``, in order."""
-        tick = Tick(self.k, self.t())
+        tick = Tick(self.ticks, self.session_time())
         for stage in self.stages:
             stage.run(tick)
 
@@ -395,7 +396,7 @@ class Session:
         if name == "ignition":
             if not self.launched:
                 self.launched = True
-                self.t_launch = self.t()
+                self.t_launch = self.session_time()
                 self.event("launch", trigger="fc ignition")
             return
         if self.launched:
@@ -428,7 +429,7 @@ class Session:
         s = sim.s
         lat, lon, alt = self.sensors.gps.frame.to_geodetic(s[sv.N], s[sv.E], s[sv.D])
         f = self.sensors.specific_force  # evaluated by this tick's sensor poll
-        air = sim.model.diag.airspeed
+        air = sim.model.last_eval.airspeed
         self.fc.send_state(
             self.time_usec(),
             GroundTruth(
@@ -449,7 +450,7 @@ class Session:
         sim = self.sim
         last = sim.last
         if last is None or not self.launched:
-            d = sim.model.diag
+            d = sim.model.last_eval
             extra = (0.0, 0.0, 0.0, 0.0, d.mass, d.x_cg, 0.0, 0.0, 0.0, 0.0)
         else:
             extra = (
@@ -467,8 +468,8 @@ class Session:
         phase = PHASE_CODE[sim.phase] if self.launched else PHASE_CODE["pad"]
         self.log.row(
             (
-                float(self.k),
-                self.t(),
+                float(self.ticks),
+                self.session_time(),
                 sim.t,
                 phase,
                 *sim.s,
@@ -486,11 +487,11 @@ class Session:
         """Print the live status line (``now``: perf_counter)."""
         sim = self.sim
         wall = now - self.wall0
-        t = self.t()
+        t = self.session_time()
         n_in = self.messages["hil_actuator_controls"]
         t0, n0 = self._status_prev
         self._status_prev = (t, n_in)
-        d = sim.model.diag
+        d = sim.model.last_eval
         fields = StatusFields(
             t=t,
             real_time_factor=t / wall if wall > 0 else None,
@@ -536,6 +537,7 @@ class Session:
     # -- the summary -------------------------------------------------------------------------
     def summary(self, ended: str) -> dict:
         wall = time.perf_counter() - self.wall0
+        t_end = self.session_time()
         flight = self.stats.result()
         rtt = sorted(self.rtt)
 
@@ -552,17 +554,17 @@ class Session:
             "flew": self.launched,
             "run_dir": str(self.log.dir) if self.log else None,
             "clock": self.opt.clock,
-            "ticks": self.k,
-            "sim_time_s": self.t(),
+            "ticks": self.ticks,
+            "sim_time_s": t_end,
             "t_launch_s": self.t_launch,
             "fc_armed": self.t_fc_armed is not None,
             "t_fc_armed_s": self.t_fc_armed,
             "wall_time_s": wall,
-            "real_time_factor": self.t() / wall if wall > 0 else None,
+            "real_time_factor": t_end / wall if wall > 0 else None,
             "realtime": rt,
             "realtime_held": None if rt is None else rt["held"],
             "messages": dict(self.messages),
-            "rates_hz": {k: v / self.t() for k, v in self.messages.items()} if self.t() else {},
+            "rates_hz": {k: v / t_end for k, v in self.messages.items()} if t_end else {},
             "round_trip_ms": {"p50": pct(50), "p99": pct(99), "n": len(rtt)},
             "link": link,
             "actuator_map": self.map.stats.as_dict(),

@@ -47,7 +47,7 @@ def statustext(codec, severity: int, text: bytes) -> bytes:
 
 def when_tick(session, k: int, limit_s: float = 30.0) -> None:
     deadline = time.monotonic() + limit_s
-    while session.k < k and time.monotonic() < deadline:
+    while session.ticks < k and time.monotonic() < deadline:
         time.sleep(0.002)
 
 
@@ -63,7 +63,7 @@ def test_nan_do_set_servo_is_refused_counted_and_a_good_one_still_fires(tmp_path
         bad = [(NAN, 1900.0), (INF, 1900.0), (-INF, 1900.0), (9.0, NAN), (9.0, INF), (9.5, 1900.0)]
         peer.fc.inject(b"".join(command_long(codec, 183, *p) for p in bad))
         when_tick(session, 800)
-        sent["t_good"] = session.t()
+        sent["t_good"] = session.session_time()
         peer.fc.inject(command_long(codec, 183, 9.0, 1900.0))
 
     summary, run = fly_session(
@@ -138,7 +138,7 @@ def test_flood_of_hostile_commands_leaves_events_jsonl_strict_and_bounded(tmp_pa
         when_tick(session, 100)
         # 200 frames every 10 ms of wall time: 20,000 frames/s for 1.5 s
         t_end = time.monotonic() + 1.5
-        while time.monotonic() < t_end and session.k < 2900:
+        while time.monotonic() < t_end and session.ticks < 2900:
             peer.fc.inject(hostile_burst(codec, 200, bursts["frames"]))
             bursts["frames"] += 200
             time.sleep(0.01)

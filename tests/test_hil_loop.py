@@ -107,10 +107,10 @@ def test_malformed_frames_and_peer_restart_in_lockstep_survived_and_counted(tmp_
     import threading
 
     def chaos():
-        while session.k < 1500:
+        while session.ticks < 1500:
             time.sleep(0.005)
         peers[0].fc.inject(b"\xfd\x09garbage\x00\xff" * 3 + _corrupt(hb) + _corrupt(hb))
-        while session.k < 2500:
+        while session.ticks < 2500:
             time.sleep(0.005)
         peers[0].close()  # the FC process dies...
         time.sleep(0.8)

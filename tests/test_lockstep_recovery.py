@@ -120,7 +120,7 @@ def test_udp_flight_computer_restarted_on_a_new_port_gets_sensors_again(tmp_path
     # the FC process dies mid-run and a new one starts on a new UDP port: the link takes
     # the new address over like a TCP reconnect, the new FC gets HIL_SENSORs and answers
     def chaos(session, peers, url, cfg):
-        while session.k < 1200:
+        while session.ticks < 1200:
             time.sleep(0.005)
         peers[0].close()
         time.sleep(0.4)

@@ -125,7 +125,7 @@ def flight_condition(model: FlightModel, ref: ReferenceCondition):
     from dynamics.linear.statespace import FlightCondition
 
     model.derivatives(ref.t, list(ref.s), _inputs(ref))
-    d = model.diag
+    d = model.last_eval
     m, x_cg, ixx, iyy, izz = model.mass.state(ref.t)[:5]
     q0, q1, q2, q3 = ref.s[6:10]
     # body x in NED is the first column of R; its elevation is asin(-x_d)
