@@ -103,6 +103,7 @@ class ActuatorMap:
         return tuple(out)
 
     def tvc(self, controls: tuple[float, ...]) -> tuple[float, float]:
+        """Thrust-vector (pitch, yaw) angles in rad from the controls."""
         t = self.spec.tvc
         if t is None:
             return (0.0, 0.0)
@@ -128,6 +129,7 @@ class EventWatch:
         self.rejected = 0  # commands with a non-finite servo number, PWM or parachute action
 
     def channels(self, t: float, controls: tuple[float, ...]) -> list[str]:
+        """The events whose channel crossed its threshold at session time ``t``."""
         out = []
         for ev in self.events:
             if ev.name in self.fired or ev.channel < 0 or ev.channel >= len(controls):

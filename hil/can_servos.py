@@ -173,6 +173,7 @@ class CanServos:
         return f"CAN fault: {', '.join(kinds)}" if kinds else "CAN ok"
 
     def summary(self) -> dict:
+        """The summary's ``can`` table: frames, faults, health events."""
         link = self.link
         return {
             "url": self.config.url,

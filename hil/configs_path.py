@@ -9,6 +9,7 @@ from hil.errors import UserError
 
 
 def configs_dir() -> Path:
+    """The folder of the shipped rocket files, motors and missions."""
     try:
         root = Path(str(resources.files("hil.configs")))
         if (root / "motors").is_dir():
@@ -22,6 +23,7 @@ def configs_dir() -> Path:
 
 
 def shipped_config(name: str) -> Path:
+    """The path of a shipped config by name."""
     path = configs_dir() / name
     if not path.is_file():
         raise UserError(f"no shipped config named {name!r} in {configs_dir()}")

@@ -122,6 +122,7 @@ class EventLimiter:
         return self.take_pending(t)
 
     def take_pending(self, t: float) -> dict[str, int] | None:
+        """The suppressed counts not yet reported, or None."""
         if not self.pending:
             return None
         out = dict(sorted(self.pending.items()))

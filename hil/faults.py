@@ -46,6 +46,7 @@ class FaultySensors:
         return getattr(self.suite, name)
 
     def poll(self, t: float) -> SensorFrame:
+        """The suite's samples with the injected dropouts, biases and saturation."""
         f = self.suite.poll(t)
         for name, until in self.dropouts.items():
             attr = FRAME_FIELD[name]
@@ -104,6 +105,7 @@ class FaultySensors:
         return self.gps_fix_lost_s + open_s
 
     def mask(self, frame: SensorFrame) -> int:
+        """fields_updated of a frame (as the suite)."""
         return self.suite.mask(frame)
 
 
@@ -140,10 +142,12 @@ class FaultyLink(MavlinkLink):
         return super()._epoch() + self._drops
 
     def drop(self, until: float) -> None:
+        """Drop everything to and from the FC until session time ``until``."""
         self.down_until = until
         self._drops += 1
 
     def down(self) -> bool:
+        """Whether the link is dropped now."""
         return self.now < self.down_until
 
     def _out(self, name: str, *args) -> None:

@@ -8,6 +8,7 @@ from hil.errors import UserError
 
 
 def write_junit(path: str, mission: str, outcomes, wall_time_s: float, run_dir: str) -> None:
+    """Write the mission outcomes as a JUnit XML report."""
     failures = sum(1 for o in outcomes if not o.passed)
     suite = ET.Element(
         "testsuite",

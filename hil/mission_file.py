@@ -226,6 +226,8 @@ class Condition:
 
 @dataclass(frozen=True)
 class MissionEvent:
+    """One [[events]] entry: when, what, with which parameters."""
+
     when: Condition
     action: str
     params: dict[str, Any]
@@ -247,6 +249,8 @@ class Expectation:
 
 @dataclass(frozen=True)
 class FcSpec:
+    """[fc]: the flight computer (a URL, or the loopback mock with its gains)."""
+
     url: str = "mock"  # "mock": the loopback FC in this process; else a URL for `run`
     listen: str = "tcpin:127.0.0.1:0"  # where we listen when the FC is the mock
     kp: float = 0.05
@@ -263,6 +267,8 @@ class FcSpec:
 
 @dataclass(frozen=True)
 class CanSpec:
+    """[can]: the servo bus of a mission."""
+
     url: str = ""
     mode: str = "sim-drives"
     mock_servos: bool = True
@@ -270,6 +276,8 @@ class CanSpec:
 
 @dataclass(frozen=True)
 class Mission:
+    """A mission file, checked: rocket, overrides, events, expectations."""
+
     path: str
     name: str
     rocket: Path
@@ -289,6 +297,7 @@ class Mission:
 
 
 def parse_condition(t: Table, key: str) -> Condition:
+    """An event's ``when`` text as a Condition."""
     text = " ".join(str(t.get(key, str)).strip().lower().split())
     if m := _T.match(text):
         return Condition("time", value=float(m.group(1)), text=text)
@@ -438,6 +447,7 @@ def _arm_after(t: Table, default: float | None) -> float | None:
 
 
 def load_mission(path: str | Path) -> Mission:
+    """Read and check a mission file (UserError naming what is wrong)."""
     path = Path(path)
     top = Table(load_toml(path), path)
     m = top.table("mission", required=True)

@@ -37,6 +37,8 @@ from links.mavlink.wire import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
 @dataclass
 class Outcome:
+    """One expectation checked: passed, the value seen, what was expected."""
+
     name: str
     passed: bool
     value: object
@@ -72,6 +74,7 @@ class MissionSession(Session):
     """A session with the mission's events and continuous expectations in every tick."""
 
     def attach(self, mission: Mission, runner: MissionRunner) -> None:
+        """Bind the mission and its runner; insert the mission's stages into the tick."""
         self.mission = mission
         self.runner = runner
         self.sensors = FaultySensors(self.sensors)
@@ -238,6 +241,7 @@ class MissionRunner:
         self.fired: list[dict] = []
 
     def run(self) -> tuple[list[Outcome], dict]:
+        """Fly the mission; (outcomes, summary), the summary also in the run folder."""
         m = self.mission
         options = SessionOptions(
             clock=m.clock,

@@ -32,6 +32,7 @@ class EngMotor:
 
     @property
     def dry_kg(self) -> float:
+        """Dry mass, kg (total minus propellant)."""
         return self.total_kg - self.propellant_kg
 
 

@@ -86,6 +86,7 @@ class RealtimeGrant:
         return text
 
     def as_dict(self) -> dict:
+        """The grant for the summary."""
         return {
             "sched_fifo_priority": self.priority,
             "memory_locked": self.memory_locked,
@@ -193,6 +194,7 @@ class QuietGc:
         self._active = False
 
     def start(self) -> None:
+        """Freeze what exists out of the collector's sight; collect by hand."""
         self._was_enabled = gc.isenabled()
         gc.collect()
         gc.freeze()
@@ -209,6 +211,7 @@ class QuietGc:
         return True
 
     def stop(self) -> None:
+        """Give the collector back its automatic collections."""
         if not self._active:
             return
         self._active = False
@@ -249,6 +252,7 @@ class Pacer:
         self._run = 0  # overruns in a row so far
 
     def start(self) -> None:
+        """The first deadline is one tick from now."""
         self.t0 = self.clock()
 
     def wait(self, k: int, idle: Callable[[float], object] | None = None) -> float:

@@ -66,6 +66,7 @@ class ReplayResult:
     trace: Trace = field(default_factory=Trace)
 
     def report(self) -> dict:
+        """The JSON of ``rocket-hil replay --json``."""
         return {
             "identical": self.identical,
             "rows_recorded": self.rows_recorded,
@@ -297,6 +298,7 @@ def recorded_figures(rec: RunRecord) -> dict:
 
 
 def recorded_positions(rec: RunRecord) -> list[tuple[float, float, float]]:
+    """The recorded (n, e, d) of every launched tick."""
     c = rec.col
     i_l, i_n = c("launched"), c("n")
     return [(r[i_n], r[i_n + 1], r[i_n + 2]) for r in rec.rows if r[i_l] == 1.0]

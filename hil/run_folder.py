@@ -281,6 +281,7 @@ class RunRecord:
     summary: dict | None  # summary.json, None after a SIGKILL
 
     def col(self, name: str) -> int:
+        """The index of column ``name``."""
         return self.columns.index(name)
 
 

@@ -46,6 +46,7 @@ class SensorSuite:
         self.specific_force = (0.0, 0.0, 0.0)
 
     def bind(self, sim: Simulation) -> None:
+        """Sample the state of ``sim`` from now on."""
         self._atm = sim.model.atmosphere
         self.sim = sim
         self.max_thrust = sim.model.motor.peak_thrust or 1.0
@@ -79,6 +80,7 @@ class SensorSuite:
 
     @staticmethod
     def mask(frame: SensorFrame) -> int:
+        """HIL_SENSOR fields_updated for the samples in ``frame``."""
         return fields_updated(
             accel=frame.imu is not None,
             gyro=frame.imu is not None,

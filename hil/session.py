@@ -64,6 +64,8 @@ class Stop(Exception):
 
 @dataclass(frozen=True)
 class SessionOptions:
+    """How a session runs: clock, rates, duration, launch trigger, log folder, seed."""
+
     clock: str = "realtime"
     rate_hz: float = 1000.0
     sensor_rate_hz: float = 250.0
@@ -78,6 +80,7 @@ class SessionOptions:
 
 
 def parse_launch(text: str) -> tuple[str, float]:
+    """--launch-on as (kind, time): now, arm or time:T."""
     if text in ("now", "arm"):
         return text, 0.0
     if text.startswith("time:"):
@@ -242,6 +245,7 @@ class Session:
         return self.ticks * self.dt_us / 1e6
 
     def time_usec(self) -> int:
+        """time_usec of the current tick (the run's time base plus the ticks)."""
         return self.time_base_us + self.ticks * self.dt_us
 
     def event(self, kind: str, **detail) -> bool:
@@ -251,6 +255,7 @@ class Session:
         return False
 
     def say(self, text: str) -> None:
+        """A line on the console, also logged as a message event."""
         print(f"rocket-hil run: {text}", file=self.out, flush=True)
         self.event("message", text=text)
 
@@ -536,6 +541,7 @@ class Session:
 
     # -- the summary -------------------------------------------------------------------------
     def summary(self, ended: str) -> dict:
+        """The run's summary (summary.json) as it stands."""
         wall = time.perf_counter() - self.wall0
         t_end = self.session_time()
         flight = self.stats.result()

@@ -39,6 +39,7 @@ def _is_table_array(v: Any) -> bool:
 
 
 def dumps(data: dict[str, Any]) -> str:
+    """A dict as TOML text (the subset rocket files use)."""
     lines: list[str] = []
     _table(data, [], lines)
     return "\n".join(lines).lstrip("\n") + "\n"

@@ -35,6 +35,7 @@ BASE_COLUMNS = [
 
 
 def fin_columns(sim: Simulation) -> list[str]:
+    """The trajectory CSV's per-fin column names."""
     cols = []
     for fins in sim.model.airframe.fins:
         for k in range(fins.count):
@@ -43,6 +44,7 @@ def fin_columns(sim: Simulation) -> list[str]:
 
 
 def row_values(row: Sample, sim: Simulation) -> list:
+    """One trajectory CSV row from a flight sample."""
     s = row.s
     roll, pitch, yaw = to_euler(s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
     speed = math.sqrt(s[sv.U] ** 2 + s[sv.V] ** 2 + s[sv.W] ** 2)
@@ -74,6 +76,7 @@ def row_values(row: Sample, sim: Simulation) -> list:
 
 
 def write_csv(path: str, rows: list[Sample], sim: Simulation) -> None:
+    """Write a flight's trajectory as CSV."""
     try:
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)

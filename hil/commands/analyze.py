@@ -11,6 +11,7 @@ from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("config", help="rocket file (TOML)")
     p.add_argument(
         "--mach", default="0.3", help="Mach number, or a sweep START:STOP:STEP (default 0.3)"
@@ -59,6 +60,7 @@ def parse_mach(text: str) -> list[float]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from hil.analysis_report import analysis, format_report
     from hil.config import load_rocket
 
@@ -100,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def format_sweep(results: list[dict]) -> str:
+    """The Mach sweep as a printed table."""
     lines = [
         "",
         "Mach sweep",

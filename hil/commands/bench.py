@@ -14,6 +14,7 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("--config", help="rocket file (default: the shipped high-power example)")
     p.add_argument("--steps", type=int, default=20000, help="RK4 steps to time (default 20000)")
     p.add_argument("--dt", type=float, default=0.001, help="real-time step in s (default 1 ms)")
@@ -208,6 +209,7 @@ def can_path(duration_s: float, rate_hz: float = 100.0, status_rate_hz: float = 
 
 
 def machine() -> dict:
+    """The machine's Python, platform and CPUs, for the benchmark report."""
     info = {
         "python": platform.python_version(),
         "platform": platform.platform(),
@@ -251,6 +253,7 @@ def aims(out: dict) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from dataclasses import replace
 
     from dynamics.flight import FREE

@@ -12,6 +12,7 @@ from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("config", help="rocket file (TOML)")
     p.add_argument("--until", choices=("apogee", "ground"), default="ground")
     p.add_argument("--dt", type=float, default=0.02, help="step in s (default 0.02)")
@@ -37,6 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def parse_wind(text: str, model):
+    """A --wind value (SPEED[@FROM_DEG], m/s and degrees) applied to the wind ``model``."""
     speed, _, direction = text.partition("@")
     try:
         s = float(speed)
@@ -49,6 +51,7 @@ def parse_wind(text: str, model):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from dynamics.offline import FlightDiverged, fly
     from dynamics.summary import FlightStats
     from dynamics.wind import TURBULENCE_W20
@@ -120,6 +123,8 @@ def warn(warnings: list[str], command: str) -> None:
 
 
 def format_summary(s: dict) -> str:
+    """The printed summary of a flight."""
+
     def f(key: str, fmt: str, unit: str = "") -> str:
         v = s.get(key)
         return "n/a" if v is None else f"{v:{fmt}}{unit}"

@@ -17,6 +17,7 @@ from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("config", help="rocket file (TOML)")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--t", type=float, metavar="T", help="time on the trajectory (s)")
@@ -65,6 +66,7 @@ def plant(rocket, dt: float = 0.02):
 
 
 def controls_for(rocket, fins: str | None, tvc: bool):
+    """The control inputs of a rocket's movable fin sets and TVC."""
     from dynamics.linear.inputs import control_inputs
 
     try:
@@ -74,6 +76,7 @@ def controls_for(rocket, fins: str | None, tvc: bool):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from dynamics.linear.analytic import analytic_model
     from dynamics.linear.jacobian import numerical_model
     from dynamics.linear.modes import modes

@@ -8,6 +8,7 @@ import sys
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("mission", help="mission file (TOML)")
     p.add_argument("--junit", metavar="FILE.xml", help="write a JUnit XML report")
     p.add_argument("--out", default="runs", metavar="DIR", help="folder for the run folder")
@@ -16,6 +17,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from hil.mission_file import load_mission
     from hil.mission_run import MissionRunner
     from hil.session import Stop
@@ -33,6 +35,7 @@ EXIT_CODES = {"interrupted": 130, "terminated": 143}
 
 
 def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -> int:
+    """Print (or as JSON, and JUnit XML if asked) a mission's outcomes; the exit code."""
     if junit:
         from hil.junit import write_junit
 

@@ -103,6 +103,7 @@ def _parse_fins(text: str) -> list:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The command's options."""
     parser.add_argument(
         "url",
         metavar="URL",
@@ -193,6 +194,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from hil.mock_fc_setup import mock_fc_config
     from links.mavlink.urls import exposure_warning, parse_url
     from links.mocks.mock_fc import MockFlightController

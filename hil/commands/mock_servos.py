@@ -11,6 +11,7 @@ from links.can.config import parse_servo_list
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The command's options."""
     add_can_servo_arguments(
         parser,
         config_help="serve the rocket file's [[can.servos]] with its [servo] dynamics",
@@ -72,6 +73,7 @@ def servo_set(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from links.mocks.mock_servos import FAILURES, MockServoNodes
 
     url, servos, params, full_scale = servo_set(args)

@@ -37,6 +37,7 @@ FIGURES = (
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("source", metavar="RUN_DIR|FILE.tlog", help="a run folder, or a .tlog")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument(
@@ -67,6 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     src = Path(args.source)
     if src.suffix == ".tlog" or src.is_file():
         return _tlog(args, src)

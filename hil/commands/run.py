@@ -11,6 +11,7 @@ from hil.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("config", help="rocket file (TOML)")
     p.add_argument(
         "--fc",
@@ -87,6 +88,7 @@ EXIT_CODES = {"completed": 0, "interrupted": 130, "terminated": 143}
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from dataclasses import replace
 
     from hil.can_servos import can_config, open_can_servos

@@ -13,6 +13,7 @@ from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("config", help="rocket file (TOML)")
     p.add_argument("--out", required=True, metavar="DIR", help="directory for the tables")
     at = p.add_mutually_exclusive_group()
@@ -24,6 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from dynamics.linear.schedule import build_schedule, times_at_mach, times_every
     from dynamics.linear.trim import ConditionError
     from hil.commands.linearize import controls_for, plant

@@ -18,6 +18,7 @@ _STEP_S = 0.005
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The command's options."""
     add_can_servo_arguments(
         parser,
         config_help="check the rocket file's [[can.servos]] with its [can] settings and mapping",
@@ -92,6 +93,7 @@ def check_config(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     angles = _angles(args.angles)
     cfg, params = check_config(args)
     servos = cfg.servos

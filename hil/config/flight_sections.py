@@ -38,11 +38,14 @@ class ControlSpec:
 
 @dataclass(frozen=True)
 class Environment:
+    """[environment]: the temperature offset and the run seed."""
+
     temperature_offset: float = 0.0
     seed: int = 1
 
 
 def launch_site(t: Table, body_length: float) -> LaunchSite:
+    """[launch] as a LaunchSite (the rail, its buttons checked against the body)."""
     buttons = None
     if t.has("rail_buttons"):
         buttons = t.numbers("rail_buttons", length=2, lo=-100.0, hi=100.0, unit="m")
@@ -85,6 +88,7 @@ def _chute(t: Table, name: str, default_trigger: str) -> Parachute:
 
 
 def recovery(t: Table) -> Recovery:
+    """[recovery]: the drogue and main chutes."""
     drogue = _chute(t.table("drogue"), "drogue", "apogee") if t.has("drogue") else None
     main = _chute(t.table("main"), "main", "altitude") if t.has("main") else None
     t.finish()
@@ -92,6 +96,7 @@ def recovery(t: Table) -> Recovery:
 
 
 def servo(t: Table) -> ServoParams:
+    """[servo]: the fin servo model."""
     d = ServoParams()
     params = ServoParams(
         order=t.get("order", int, d.order, lo=1, hi=2),
@@ -118,6 +123,7 @@ def servo(t: Table) -> ServoParams:
 
 
 def control(t: Table, airframe: Airframe) -> ControlSpec:
+    """[control]: the built-in fin controller."""
     law = t.get("law", str, "none", choices=("none", "roll-damping", "schedule"))
     movable = [f.name for f in airframe.fins if f.movable]
     fins = t.get("fins", str, movable[0] if movable else "")
@@ -148,6 +154,7 @@ def control(t: Table, airframe: Airframe) -> ControlSpec:
 
 
 def wind(t: Table) -> WindModel:
+    """[wind]: the wind model."""
     profile = t.get("profile", str, "constant", choices=("constant", "log", "power", "table"))
     turb = t.raw("turbulence", "none")
     if isinstance(turb, str):
@@ -184,6 +191,7 @@ def wind(t: Table) -> WindModel:
 
 
 def environment(t: Table) -> Environment:
+    """[environment]: the temperature offset and the run seed."""
     env = Environment(
         temperature_offset=t.get("temperature_offset", float, 0.0, lo=-60.0, hi=60.0, unit="K"),
         seed=t.get("seed", int, 1, lo=0, hi=2**63 - 1),

@@ -31,6 +31,8 @@ class SurfaceMap:
 
 @dataclass(frozen=True)
 class TvcMap:
+    """How two channels drive the thrust vector."""
+
     pitch: int = -1
     yaw: int = -1
     max_deg: float = 5.0
@@ -51,6 +53,8 @@ class FcEventMap:
 
 @dataclass(frozen=True)
 class SensorSpec:
+    """The sensor models of [hil.sensors]."""
+
     imu: ImuConfig = field(default_factory=ImuConfig)
     baro: BaroConfig = field(default_factory=BaroConfig)
     mag: MagConfig = field(default_factory=MagConfig)
@@ -61,6 +65,8 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class HilOptions:
+    """[hil] options: rates, lockstep timing, ground truth."""
+
     rate_hz: float = 1000.0
     sensor_rate_hz: float = 250.0
     ground_truth: bool = False  # HIL_STATE_QUATERNION (off by default: HITL takes it as state)
@@ -72,6 +78,8 @@ class HilOptions:
 
 @dataclass(frozen=True)
 class HilSpec:
+    """[hil]: the channel map, events, sensors and options."""
+
     surfaces: tuple[SurfaceMap, ...] = ()
     tvc: TvcMap | None = None
     events: tuple[FcEventMap, ...] = ()

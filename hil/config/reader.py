@@ -89,6 +89,7 @@ def range_text(name: str, lo=None, hi=None, positive=False, nonneg=False) -> str
 
 
 def in_range(value: float, lo=None, hi=None, positive=False, nonneg=False) -> bool:
+    """Whether ``value`` is within [lo, hi] (and > 0 or >= 0 when asked)."""
     if positive and not value > 0:
         return False
     if nonneg and not value >= 0:
@@ -114,17 +115,21 @@ class Table:
         self._seen: set[str] = set()
 
     def key(self, name: str) -> str:
+        """The dotted key of ``name`` in this table."""
         return f"{self.path}.{name}" if self.path else name
 
     def error(
         self, name: str, problem: str, value: object = None, expected: str = ""
     ) -> ConfigError:
+        """A UserError naming this table's key, what was wrong and what was expected."""
         return ConfigError(self.file, self.key(name), problem, value, expected)
 
     def has(self, name: str) -> bool:
+        """Whether the table sets ``name``."""
         return name in self.data
 
     def raw(self, name: str, default: Any = _MISSING) -> Any:
+        """The value as written, or ``default``."""
         self._seen.add(name)
         if name not in self.data:
             if default is _MISSING:
@@ -266,12 +271,14 @@ class Table:
         return tuple(out)
 
     def table(self, name: str, required: bool = False) -> Table:
+        """The sub-table ``name`` (empty if absent)."""
         value = self.raw(name, _MISSING if required else {})
         if not isinstance(value, dict):
             raise self.error(name, "must be a table", value, f"a [{self.key(name)}] table")
         return Table(value, self.file, self.key(name))
 
     def tables(self, name: str, required: bool = False) -> list[Table]:
+        """The array of tables ``name``."""
         value = self.raw(name, _MISSING if required else [])
         if isinstance(value, dict):
             value = [value]
