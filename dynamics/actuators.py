@@ -131,10 +131,12 @@ class ServoModel:
 
     @property
     def shaft_position(self) -> float:
+        """The output shaft's angle now, rad."""
         return self._shaft
 
     @property
     def shaft_rate(self) -> float:
+        """The output shaft's rate now, rad/s."""
         return self._shaft_rate
 
     def _transition(self, dt: float) -> tuple[float, float, float, float]:

@@ -26,6 +26,7 @@ class FinMixer:
         self.limit = math.radians(self.fins.max_deflection_deg)
 
     def mix(self, de: float, da: float, dr: float) -> tuple[float, ...]:
+        """Per-fin deflections (limited) for elevator, aileron, rudder commands."""
         out = [0.0] * self.n
         a, b = self.slice
         for k, dk in enumerate(fin_deflections(self.fins, de, da, dr)):

@@ -75,25 +75,33 @@ class MassModel:
         return m, x_cg, inertia
 
     def mass(self, t: float) -> float:
+        """Mass at time ``t``, kg."""
         return self.state(t)[0]
 
     def x_cg(self, t: float) -> float:
+        """CG station from the nose tip at ``t``, m."""
         return self.state(t)[1]
 
     def ixx(self, t: float) -> float:
+        """Roll inertia about the CG at ``t``, kg m^2."""
         return self.state(t)[2]
 
     def iyy(self, t: float) -> float:
+        """Pitch inertia about the CG at ``t``, kg m^2."""
         return self.state(t)[3]
 
     def izz(self, t: float) -> float:
+        """Yaw inertia about the CG at ``t``, kg m^2."""
         return self.state(t)[4]
 
     def ixy(self, t: float) -> float:
+        """Product of inertia xy at ``t``, kg m^2."""
         return self.state(t)[5]
 
     def ixz(self, t: float) -> float:
+        """Product of inertia xz at ``t``, kg m^2."""
         return self.state(t)[6]
 
     def iyz(self, t: float) -> float:
+        """Product of inertia yz at ``t``, kg m^2."""
         return self.state(t)[7]

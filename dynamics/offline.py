@@ -20,6 +20,7 @@ Controller = Callable[[float, list[float]], tuple[float, ...]]
 
 
 def breakpoints(sim: Simulation) -> list[float]:
+    """The motor's thrust-curve times and burnout, where a step should land."""
     motor = sim.model.motor
     return sorted(set(motor.breakpoints) | {motor.burnout_time})
 

@@ -46,6 +46,7 @@ def dcm(q0: float, q1: float, q2: float, q3: float) -> tuple[float, ...]:
 
 
 def body_to_ned(r: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Rotate body-axis vector (x, y, z) to NED with the DCM ``r``."""
     return (
         r[0] * x + r[1] * y + r[2] * z,
         r[3] * x + r[4] * y + r[5] * z,

@@ -22,10 +22,13 @@ class Parachute:
 
 @dataclass(frozen=True)
 class Recovery:
+    """The chutes: a drogue and a main, each optional."""
+
     drogue: Parachute | None = None
     main: Parachute | None = None
 
     def chutes(self) -> tuple[Parachute, ...]:
+        """The chutes present, drogue first."""
         return tuple(c for c in (self.drogue, self.main) if c is not None)
 
 

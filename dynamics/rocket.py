@@ -37,6 +37,7 @@ class BodySection:
 
     @property
     def x_aft(self) -> float:
+        """Station of the section's aft end from the nose tip, m."""
         return self.x_fore + self.length
 
 
@@ -76,10 +77,12 @@ class FinSet:
 
     @property
     def x_trailing_root(self) -> float:
+        """Station of the root chord's trailing edge, m."""
         return self.position + self.root_chord
 
     @property
     def movable(self) -> bool:
+        """Whether the set is a control surface (not fixed)."""
         return self.control != "fixed"
 
 
@@ -111,6 +114,7 @@ class Airframe:
 
     @property
     def length(self) -> float:
+        """Body length, nose tip to the aft end, m."""
         return self.body[-1].x_aft
 
     @property

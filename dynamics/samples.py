@@ -89,8 +89,10 @@ class ActuatorControls:
 
     @property
     def armed(self) -> bool:
+        """The armed bit of the mode field."""
         return bool(self.mode & 128)
 
     @property
     def lockstep(self) -> bool:
+        """The lockstep bit of the flags field."""
         return bool(self.flags & 1)

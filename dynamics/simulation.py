@@ -20,6 +20,8 @@ from dynamics.recovery import Recovery, open_fraction
 
 @dataclass(frozen=True)
 class Event:
+    """Something that happened in flight (liftoff, rail exit, apogee...) at flight time ``t``."""
+
     t: float
     name: str
     detail: str = ""
@@ -162,6 +164,7 @@ class Simulation:
         return (d.fx / m, d.fy / m, d.fz / m), (d.pdot, d.qdot, d.rdot)
 
     def velocity_ned(self) -> tuple[float, float, float]:
+        """The velocity in NED, m/s."""
         s = self.s
         return body_to_ned(dcm(*s[sv.QUATERNION]), s[sv.U], s[sv.V], s[sv.W])
 

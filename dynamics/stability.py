@@ -30,9 +30,11 @@ class StabilityCheck:
 
     @property
     def negative(self) -> bool:
+        """Whether the static margin is negative (unstable)."""
         return self.margin_cal < 0.0
 
     def warnings(self) -> list[str]:
+        """What a user must hear before flying this rocket."""
         out = []
         if not self.has_fins:
             out.append("the rocket has no fins: nothing holds it nose-first (add a [[fins]] set)")

@@ -36,6 +36,7 @@ class FlightStats:
         self._h_site = model.site.altitude
 
     def update(self, row: Sample, margin: bool = True) -> None:
+        """Take one flight sample into the maxima (and the margin, if ``margin``)."""
         s = row.s
         speed = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
         if speed > self.max_speed:
@@ -70,6 +71,7 @@ class FlightStats:
             self.first_sm = self.sim.model.aero.static_margin(row.mach, row.x_cg)
 
     def result(self) -> dict:
+        """The flight's figures (the ``fly`` summary keys)."""
         sim, rec = self.sim, self.sim.record
         min_sm = self.min_sm if not math.isinf(self.min_sm) else self.first_sm
         landed = rec.t_landing is not None

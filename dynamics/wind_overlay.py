@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Overlay:
+    """A wind step or gust (NED, m/s) added from flight time ``t0``."""
+
     t0: float
     n: float
     e: float
@@ -21,6 +23,7 @@ class Overlay:
     duration: float = 1.0
 
     def at(self, t: float) -> float:
+        """The overlay's weight at flight time ``t`` (0 to 1)."""
         if t < self.t0:
             return 0.0
         if self.shape == "step":
@@ -38,12 +41,15 @@ class OverlaidWind:
         self.overlays: list[Overlay] = []
 
     def add(self, overlay: Overlay) -> None:
+        """Add an overlay from now on."""
         self.overlays.append(overlay)
 
     def mean(self, h_agl: float) -> tuple[float, float, float]:
+        """The base model's mean wind at height ``h_agl``."""
         return self.base.mean(h_agl) if self.base is not None else (0.0, 0.0, 0.0)
 
     def velocity(self, h_agl: float, t: float, airspeed: float, dt: float):
+        """The base wind plus every overlay, NED, m/s."""
         if self.base is not None:
             n, e, d = self.base.velocity(h_agl, t, airspeed, dt)
         else:

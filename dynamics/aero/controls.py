@@ -55,6 +55,7 @@ class ControlDerivatives:
         )
 
     def as_dict(self) -> dict[str, float]:
+        """The derivatives by field name."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 

@@ -282,6 +282,7 @@ class RollSlopeTable:
     hi_slope: float
 
     def value(self, mach: float) -> float:
+        """The roll-damping slope at ``mach``."""
         st = self.slope
         if self.mode == "finite-span":
             return st.value(mach) * st.ref_area / st.geom.area

@@ -39,6 +39,7 @@ class Jet:
 
     @classmethod
     def variable(cls, x: float) -> Jet:
+        """The jet of the independent variable at ``x`` (derivative 1)."""
         return cls(x, 1.0)
 
     def derivatives(self) -> tuple[float, float, float, float]:
@@ -79,6 +80,7 @@ class Jet:
     __rmul__ = __mul__
 
     def reciprocal(self) -> Jet:
+        """1 / self, as a jet."""
         x = self.c[0]
         return self.compose(1.0 / x, -1.0 / x**2, 2.0 / x**3, -6.0 / x**4)
 
@@ -111,22 +113,26 @@ def jsqrt(x):
 
 
 def jsin(x: Jet) -> Jet:
+    """sin of a jet."""
     s, c = math.sin(x.c[0]), math.cos(x.c[0])
     return x.compose(s, c, -s, -c)
 
 
 def jcos(x: Jet) -> Jet:
+    """cos of a jet."""
     s, c = math.sin(x.c[0]), math.cos(x.c[0])
     return x.compose(c, -s, -c, s)
 
 
 def jasin(x: Jet) -> Jet:
+    """asin of a jet."""
     v = x.c[0]
     k = 1.0 - v * v
     return x.compose(math.asin(v), k**-0.5, v * k**-1.5, (1.0 + 2.0 * v * v) * k**-2.5)
 
 
 def jtanh(x: Jet) -> Jet:
+    """tanh of a jet."""
     t = math.tanh(x.c[0])
     g1 = 1.0 - t * t
     return x.compose(t, g1, -2.0 * t * g1, -2.0 * g1 * (1.0 - 3.0 * t * t))

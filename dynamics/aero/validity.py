@@ -76,6 +76,7 @@ class ValidityTracker:
         self.time_outside = 0.0
 
     def update(self, mach: float, alpha: float, beta: float, dt: float) -> list[str]:
+        """Add ``dt`` to the time outside the envelope; the issues new at this point."""
         issues = self._static + flight_issues(self.airframe, mach, alpha, beta)
         new = []
         for code, msg in issues:

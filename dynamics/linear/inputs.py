@@ -27,10 +27,12 @@ class ControlInputs:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The input names, in B's column order."""
         return input_names(self.fin_index is not None, self.tvc)
 
     @property
     def fin_set(self) -> str:
+        """The name of the fin set driven ('' without fins)."""
         return "" if self.fin_index is None else self.airframe.fins[self.fin_index].name
 
     def flight_inputs(self, ref: ReferenceCondition, u: list[float]) -> Inputs:

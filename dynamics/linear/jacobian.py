@@ -69,6 +69,7 @@ class PerturbedModel:
         ]
 
     def rates(self, x, u) -> np.ndarray:
+        """The 12 perturbation rates at perturbation ``x`` and input ``u``."""
         s = self.state(x)
         ds = self.model.derivatives(self.ref.t, s, self.controls.flight_inputs(self.ref, u))
         qd = _qmul(self.q_conj, tuple(ds[6:10]))

@@ -72,6 +72,7 @@ class Mode:
 
     @property
     def oscillatory(self) -> bool:
+        """Whether the mode is an oscillation (the upper of a complex pair)."""
         return self.eigenvalue.imag > 0.0
 
 

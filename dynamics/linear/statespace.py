@@ -77,6 +77,7 @@ class LinearModel:
 
     @property
     def state_names(self) -> tuple[str, ...]:
+        """The 12 perturbation state names, in A's order."""
         return STATE_NAMES
 
     def input_index(self, name: str) -> int:
@@ -84,6 +85,7 @@ class LinearModel:
         return self.input_names.index(name)
 
     def has_input(self, name: str) -> bool:
+        """Whether the model has the input ``name``."""
         return name in self.input_names
 
 

@@ -58,10 +58,12 @@ class Split:
 
     @property
     def decoupled(self) -> bool:
+        """Whether the coupling between the two parts is small enough to ignore."""
         return self.coupling < COUPLING_SMALL
 
 
 def subsystem(lin: LinearModel, name: str, states: tuple[int, ...]) -> Subsystem:
+    """The rows and columns of ``states`` of a linear model, as a subsystem."""
     idx = list(states)
     return Subsystem(name, tuple(states), lin.A[np.ix_(idx, idx)], lin.B[idx, :])
 

@@ -86,6 +86,7 @@ class TransferFunction:
 
     @property
     def key(self) -> str:
+        """'output/input', the transfer function's name."""
         return f"{self.output}/{self.input}"
 
     def __call__(self, s: complex | np.ndarray) -> complex | np.ndarray:

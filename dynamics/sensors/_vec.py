@@ -27,6 +27,7 @@ def rotation_from_vector(rv: Vec3) -> Mat3:
 
 
 def matmul(a: Mat3, b: Mat3) -> Mat3:
+    """The 3x3 matrix product a b."""
     return tuple(
         tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)) for i in range(3)
     )  # type: ignore[return-value]
@@ -44,6 +45,7 @@ def as_mat3(m: object, what: str) -> Mat3:
 
 
 def as_vec3(v: object, what: str) -> Vec3:
+    """``v`` as 3 floats (ValueError naming ``what`` otherwise)."""
     try:
         t = tuple(float(x) for x in v)  # type: ignore[union-attr]
     except (TypeError, ValueError) as exc:

@@ -81,6 +81,7 @@ class BaroModel(TimedSensor):
 
     @property
     def drift_pa(self) -> float:
+        """The random-walk drift now, Pa."""
         return self._drift
 
     def sample(self, t: float, h_msl: float, qbar: float = 0.0) -> BaroSample:

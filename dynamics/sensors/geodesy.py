@@ -19,6 +19,7 @@ Vec3 = tuple[float, float, float]
 
 
 def geodetic_to_ecef(lat_deg: float, lon_deg: float, h_m: float) -> Vec3:
+    """WGS-84 latitude, longitude (deg) and height (m) to ECEF, m."""
     phi, lam = math.radians(lat_deg), math.radians(lon_deg)
     s, c = math.sin(phi), math.cos(phi)
     n = A / math.sqrt(1.0 - E2 * s * s)
@@ -66,6 +67,7 @@ class LocalFrame:
         self._r = ((-sp * cl, -sp * sl, cp), (-sl, cl, 0.0), (-cp * cl, -cp * sl, -sp))
 
     def ned_to_ecef(self, n: float, e: float, d: float) -> Vec3:
+        """A NED offset from the origin to ECEF, m."""
         (a, b, c), (f, g, h), (i, j, k) = self._r
         ox, oy, oz = self._o
         return (ox + a * n + f * e + i * d, oy + b * n + g * e + j * d, oz + c * n + h * e + k * d)
@@ -75,6 +77,7 @@ class LocalFrame:
         return ecef_to_geodetic(*self.ned_to_ecef(n, e, d))
 
     def to_ned(self, lat_deg: float, lon_deg: float, h_m: float) -> Vec3:
+        """A geodetic point as NED from the origin, m."""
         x, y, z = geodetic_to_ecef(lat_deg, lon_deg, h_m)
         ox, oy, oz = self._o
         dx, dy, dz = x - ox, y - oy, z - oz

@@ -91,6 +91,7 @@ class GpsModel(TimedSensor):
 
     @property
     def has_fix(self) -> bool:
+        """Whether the receiver has a fix now."""
         return self._locked
 
     def _update_lock(self, t: float, speed: float, accel: float) -> None:
@@ -107,6 +108,7 @@ class GpsModel(TimedSensor):
                 self._ok_since = None
 
     def sample(self, t: float, pos_ned: Vec3, vel_ned: Vec3, accel_mps2: float = 0.0) -> GpsSample:
+        """Measure at time ``t`` from the true NED position, velocity and acceleration."""
         c = self.config
         n = self._n.normal
         dt = 1.0 / c.rate_hz if self._t_last is None else max(t - self._t_last, 0.0)

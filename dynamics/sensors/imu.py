@@ -211,4 +211,5 @@ class ImuModel(TimedSensor):
 
     @property
     def config_period(self) -> float:
+        """The configured sample period, s."""
         return 1.0 / self.config.rate_hz

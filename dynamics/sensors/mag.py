@@ -80,6 +80,7 @@ class MagModel(TimedSensor):
         self._s = tuple(v for row in c.soft_iron for v in row)
 
     def sample(self, t: float, q: tuple[float, float, float, float]) -> MagSample:
+        """Measure at time ``t`` with the body at attitude ``q``."""
         c = self.config
         n = self._n.normal
         bx, by, bz = ned_to_body(q, self.field_ned)

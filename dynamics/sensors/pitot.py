@@ -57,6 +57,7 @@ class PitotModel(TimedSensor):
         self.timing = SensorTiming(c.rate_hz, c.latency_s, c.jitter_s, streams.get(name + ".clock"))
 
     def sample(self, t: float, p_static: float, mach: float) -> DiffPressureSample:
+        """Measure at time ``t`` from static pressure (Pa) and Mach."""
         c = self.config
         dp = impact_pressure(p_static, abs(mach)) + c.offset_pa + c.noise_pa * self._n.normal()
         if c.range_pa > 0.0:

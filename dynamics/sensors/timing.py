@@ -37,6 +37,7 @@ class SampleClock:
 
     @property
     def next_due(self) -> float:
+        """The next sample instant, s."""
         return self._next
 
     def due(self, t: float) -> bool:
@@ -67,6 +68,7 @@ class DelayLine:
         self._q: deque[Any] = deque()
 
     def push(self, sample: Any) -> None:
+        """Queue a sample for release after the latency."""
         self._q.append(sample)
 
     def pop(self, t: float) -> Any | None:

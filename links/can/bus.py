@@ -59,6 +59,7 @@ class DropMessages(logging.Filter):
         self.fragments = fragments
 
     def filter(self, record: logging.LogRecord) -> bool:
+        """False for the records to drop."""
         text = record.getMessage()
         return not any(f in text for f in self.fragments)
 

@@ -47,6 +47,7 @@ class BusCapture:
         self.count += 1
 
     def flush(self) -> None:
+        """Push the capture to its file."""
         if not self._closed:
             flush = getattr(self._writer, "flush", None) or getattr(
                 getattr(self._writer, "file", None), "flush", None

@@ -264,6 +264,7 @@ class Decoder:
         self.last_transfer_id: dict[tuple[int, int], int] = {}
 
     def feed(self, msg: can.Message) -> Decoded | None:
+        """Take one message; the decoded transfer if it completes one, else None."""
         if msg.is_error_frame or not msg.is_extended_id or not msg.data or msg.is_remote_frame:
             return None
         frames = self._tm.receive_frame(message_to_frame(msg))

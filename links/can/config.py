@@ -91,6 +91,7 @@ class CanConfig:
 
     @property
     def url(self) -> str:
+        """The bus as INTERFACE:CHANNEL."""
         return f"{self.interface}:{self.channel}"
 
     def with_url(self, url: str) -> CanConfig:

@@ -21,6 +21,7 @@ class SentFrames:
         self._pending: dict[tuple[int, bytes], int] = {}  # insertion-ordered: oldest first
 
     def remember(self, msg: can.Message) -> None:
+        """Note a frame we sent, so its echo is not taken for a servo's."""
         key = (msg.arbitration_id, bytes(msg.data))
         pending = self._pending
         pending[key] = pending.pop(key, 0) + 1

@@ -151,6 +151,7 @@ class ServoWatch:
         return math.inf if self.t_status is None else t - self.t_status
 
     def on_status(self, t: float, position: float) -> None:
+        """Take one position report at time ``t``."""
         if self.t_start is None:
             self.t_start = t
         self.t_status = t
@@ -169,6 +170,7 @@ class ServoWatch:
         self.invalid_count += 1
 
     def on_node_status(self, t: float, health: int, mode: int, uptime: int, events: list) -> None:
+        """Take one NodeStatus; health events go to ``events``."""
         if self.t_start is None:
             self.t_start = t
         if self.uptime is not None and uptime < self.uptime:

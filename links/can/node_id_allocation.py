@@ -69,9 +69,11 @@ class AllocationServer:
         self.node.spin(0)
 
     def table(self) -> list[tuple[bytes | None, int]]:
+        """The allocations made: (unique ID, node ID)."""
         return [(uid, nid) for uid, nid in self.server.get_allocation_table()]
 
     def close(self) -> None:
+        """Stop serving and close the node."""
         self.server.close()
         self.monitor.close()
         self.node.close()

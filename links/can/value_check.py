@@ -40,6 +40,7 @@ class ServoLimits:
 
     @classmethod
     def of(cls, servo: CanServo, margin_deg: float = DEFAULT_MARGIN_DEG) -> ServoLimits:
+        """The limits of ``servo``, with ``margin_deg`` of slack for the reported position."""
         return cls(
             (servo.min_deg - margin_deg) * _DEG,
             (servo.max_deg + margin_deg) * _DEG,

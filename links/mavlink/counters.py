@@ -18,6 +18,7 @@ class BoundedTally:
         self.counts: dict = {}
 
     def add(self, key) -> None:
+        """Count ``key`` once (past the key limit, as 'other')."""
         c = self.counts
         if key in c:
             c[key] += 1
@@ -27,6 +28,7 @@ class BoundedTally:
             c[OTHER] = c.get(OTHER, 0) + 1
 
     def get(self, key, default: int = 0) -> int:
+        """The count of ``key``."""
         return self.counts.get(key, default)
 
     def as_dict(self) -> dict[str, int]:
@@ -75,6 +77,7 @@ class FieldClamps:
 
     @property
     def total(self) -> int:
+        """Every field clamped or replaced for NaN."""
         return sum(self.clamped.values()) + sum(self.nan.values())
 
 
@@ -95,22 +98,27 @@ class LinkCounters:
         self.clamps = FieldClamps()
 
     def count_sent(self, mtype: str, nbytes: int) -> None:
+        """Count a frame sent."""
         self.sent[mtype] = self.sent.get(mtype, 0) + 1
         self.bytes_sent += nbytes
 
     def count_received(self, mtype: str) -> None:
+        """Count a frame received."""
         self.received[mtype] = self.received.get(mtype, 0) + 1
 
     def count_ignored(self, mtype: str) -> None:
+        """Count a frame received and not used."""
         self.ignored[mtype] = self.ignored.get(mtype, 0) + 1
 
     def count_malformed(self, reason: str) -> None:
+        """Count a malformed frame and why."""
         self.malformed += 1
         # reasons carry numbers (CRC values, lengths); keep only the leading words
         key = " ".join(str(reason).split()[:3])
         self.malformed_reasons.add(key)
 
     def count_unknown(self, msgid: int) -> None:
+        """Count a frame of a message ID the dialect does not know."""
         self.malformed += 1
         self.unknown_ids.add(msgid)
 

@@ -71,6 +71,7 @@ class Framer:
         return len(self._buf)
 
     def feed(self, data: bytes | bytearray) -> None:
+        """Take received bytes (beyond the buffer bound, the overflow is discarded and counted)."""
         self._buf += data
         over = len(self._buf) - self._max_buffer
         if over > 0:

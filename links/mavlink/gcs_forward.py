@@ -84,4 +84,5 @@ class GcsForwarder:
         }
 
     def close(self) -> None:
+        """Close the ground-station port."""
         self.conn.close()

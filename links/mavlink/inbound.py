@@ -33,6 +33,7 @@ class InboundCheck:
         self.rejected: dict[str, int] = {}
 
     def count(self, key: str, n: int = 1) -> None:
+        """Count ``n`` refusals of ``key`` (message.field.reason)."""
         self.rejected[key] = self.rejected.get(key, 0) + n
 
     def command_params(self, params: Sequence) -> tuple[float, ...]:
@@ -62,6 +63,7 @@ class InboundCheck:
         return sev, clean
 
     def as_dict(self) -> dict[str, int]:
+        """The refusals by key, for the summary."""
         return dict(sorted(self.rejected.items()))
 
 

@@ -23,6 +23,7 @@ class ApogeeDetector:
 
     @property
     def detected(self) -> bool:
+        """Whether apogee has been detected."""
         return self.detect_time is not None
 
     def update(self, t: float, alt: float) -> bool:

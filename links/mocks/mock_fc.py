@@ -194,11 +194,13 @@ class MockFlightController:
     # -- state changes -------------------------------------------------------------------
 
     def arm(self, why: str = "") -> None:
+        """Arm (and say so in a STATUSTEXT)."""
         if not self.armed:
             self.armed = True
             self._event("armed" + (f" ({why})" if why else ""))
 
     def disarm(self, why: str = "") -> None:
+        """Disarm (and say so in a STATUSTEXT)."""
         if self.armed:
             self.armed = False
             self._event("disarmed" + (f" ({why})" if why else ""))
@@ -383,4 +385,5 @@ class MockFlightController:
         )
 
     def close(self) -> None:
+        """Close the link."""
         self.conn.close()
