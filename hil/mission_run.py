@@ -30,7 +30,7 @@ from hil.session import (
     open_run_log,
     unflown_summary,
 )
-from hil.tick import Tick
+from hil.tick import SessionStage, Tick
 from hil.toml_write import dumps
 from links.mavlink.wire import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
@@ -194,37 +194,28 @@ class MissionSession(Session):
                 self.least[e.key] = v if lo is None or v < lo else lo
 
 
-class MissionEvents:
+class MissionEvents(SessionStage):
     """Mission stage: fault timers and the events due, before the flight computer is read."""
 
     name = "mission events"
-
-    def __init__(self, session: MissionSession) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         self.session.run_mission_events(tick.t)
 
 
-class AnswerLag:
+class AnswerLag(SessionStage):
     """Mission stage: how far the lockstep answers lag behind the sensors they answer."""
 
     name = "answer lag"
-
-    def __init__(self, session: MissionSession) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         self.session.note_answer_lag(tick)
 
 
-class ContinuousExpectations:
+class ContinuousExpectations(SessionStage):
     """Mission stage: the expectations checked every tick, once the tick is done."""
 
     name = "continuous expectations"
-
-    def __init__(self, session: MissionSession) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         self.session.watch(tick.t)

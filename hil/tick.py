@@ -60,6 +60,15 @@ class StageList(list):
         self.insert(self.index_of(name) + 1, stage)
 
 
+class SessionStage:
+    """Base of the stages that act on one session: it holds the session."""
+
+    name = ""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+
 def session_stages(session: Session) -> StageList:
     """The tick of a session, in the order it runs."""
     return StageList(
@@ -76,13 +85,10 @@ def session_stages(session: Session) -> StageList:
     )
 
 
-class FlightComputerIn:
+class FlightComputerIn(SessionStage):
     """Read the flight computer: actuator controls, commands, status texts (no wait)."""
 
     name = "flight computer in"
-
-    def __init__(self, session: Session) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         s = self.session
@@ -94,13 +100,10 @@ class FlightComputerIn:
             s.controls = (0.0,) * 16  # held the last command long enough: neutral
 
 
-class ActuatorMap:
+class ActuatorMap(SessionStage):
     """Channels to fin and TVC commands; channel-driven flight-computer events."""
 
     name = "actuator map"
-
-    def __init__(self, session: Session) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         s = self.session
@@ -110,13 +113,10 @@ class ActuatorMap:
             s.fc_event(name, "channel")
 
 
-class LaunchTrigger:
+class LaunchTrigger(SessionStage):
     """Note when the flight computer first arms, and launch when the trigger is due."""
 
     name = "launch trigger"
-
-    def __init__(self, session: Session) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         s = self.session
@@ -130,13 +130,10 @@ class LaunchTrigger:
             s.event("launch", trigger=s.launch_kind)
 
 
-class Servos:
+class Servos(SessionStage):
     """Real servos (CAN): send the commands, read back the measured positions."""
 
     name = "servos"
-
-    def __init__(self, session: Session) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         servos = self.session.servos
@@ -144,13 +141,10 @@ class Servos:
             tick.measured = servos.exchange(tick.t, tick.commands)
 
 
-class Physics:
+class Physics(SessionStage):
     """Advance the 6DOF one step once launched (on the pad: hold the commands only)."""
 
     name = "physics"
-
-    def __init__(self, session: Session) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         s = self.session
@@ -164,14 +158,14 @@ class Physics:
                 sim.deflections = tick.measured
 
 
-class SensorsOut:
+class SensorsOut(SessionStage):
     """Sample the sensors; send HIL_SENSOR at its rate and phase (lockstep: await the
     answer), HIL_GPS when a fix is due, the heartbeat."""
 
     name = "sensors out"
 
     def __init__(self, session: Session) -> None:
-        self.session = session
+        super().__init__(session)
         self.imu = self.baro = self.mag = self.diff = None  # the latest sample of each
         self.fresh = 0  # fields_updated bits of samples that arrived since the last send
 
@@ -209,13 +203,10 @@ class SensorsOut:
         fc.heartbeat_tick(time.monotonic())
 
 
-class Log:
+class Log(SessionStage):
     """The tick's row of the state log, and the flight statistics."""
 
     name = "log"
-
-    def __init__(self, session: Session) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         s = self.session
@@ -225,15 +216,12 @@ class Log:
             s.stats.update(last, margin=tick.index % 10 == 0)
 
 
-class Chores:
+class Chores(SessionStage):
     """The clock's chores: real time leaves them to the slack before the next deadline
     (here only when a loaded machine left none for half a second); lockstep and fast
     runs do them after every tick."""
 
     name = "chores"
-
-    def __init__(self, session: Session) -> None:
-        self.session = session
 
     def run(self, tick: Tick) -> None:
         s = self.session

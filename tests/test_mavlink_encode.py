@@ -2,11 +2,11 @@
 
 import math
 
+import dynamics.samples as samples
 from dynamics.samples import (
     BaroSample,
     DiffPressureSample,
     GpsSample,
-    GroundTruth,
     ImuSample,
     MagSample,
 )
@@ -101,7 +101,7 @@ def test_hil_state_quaternion_40g_and_supersonic_clamped():
     clamps = FieldClamps()
     g0 = 9.80665
     q = (math.cos(0.3), 0.0, math.sin(0.3), 0.0)
-    truth = GroundTruth(
+    truth = samples.GroundTruth(
         q,
         (0.1, -0.2, 0.3),
         47.0,

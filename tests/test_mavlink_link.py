@@ -7,11 +7,11 @@ import time
 
 import pytest
 
+import dynamics.samples as samples
 from dynamics.samples import (
     BaroSample,
     DiffPressureSample,
     GpsSample,
-    GroundTruth,
     ImuSample,
     MagSample,
 )
@@ -79,7 +79,7 @@ def test_gps_and_state_clamped_but_frames_valid():
         link.send_gps(10, gps)
         link.send_state(
             11,
-            GroundTruth(
+            samples.GroundTruth(
                 (1.0, 0.0, 0.0, 0.0),
                 (0.0, 0.0, 0.0),
                 47.0,

@@ -4,11 +4,24 @@ from __future__ import annotations
 
 import argparse
 
+# per command: what --config does with the rocket file, and the --servo list's form
+_SERVOS = {
+    "mock-servos": (
+        "serve the rocket file's [[can.servos]] with its [servo] dynamics",
+        "NODE:ACT,...",
+        "the servos to serve (without --config)",
+    ),
+    "servo-check": (
+        "check the rocket file's [[can.servos]] with its [can] settings and mapping",
+        "NODE:ACT[:SIGN],...",
+        "servos in fin order (without --config)",
+    ),
+}
 
-def add_can_servo_arguments(
-    parser: argparse.ArgumentParser, config_help: str, servo_metavar: str, servo_help: str
-) -> None:
+
+def add_can_servo_arguments(parser: argparse.ArgumentParser, command: str) -> None:
     """--can, --config and --servo: which bus, and the servos from a rocket file or a list."""
+    config_help, servo_metavar, servo_help = _SERVOS[command]
     parser.add_argument(
         "--can", metavar="URL", help="INTERFACE:CHANNEL (default: the rocket file's [can])"
     )

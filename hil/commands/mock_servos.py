@@ -12,12 +12,7 @@ from links.can.config import parse_servo_list
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The command's options."""
-    add_can_servo_arguments(
-        parser,
-        config_help="serve the rocket file's [[can.servos]] with its [servo] dynamics",
-        servo_metavar="NODE:ACT,...",
-        servo_help="the servos to serve (without --config)",
-    )
+    add_can_servo_arguments(parser, "mock-servos")
     parser.add_argument("--status-rate", type=float, default=100.0, help="Status rate, Hz")
     parser.add_argument(
         "--max-deflection",

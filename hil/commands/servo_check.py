@@ -19,12 +19,7 @@ _STEP_S = 0.005
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The command's options."""
-    add_can_servo_arguments(
-        parser,
-        config_help="check the rocket file's [[can.servos]] with its [can] settings and mapping",
-        servo_metavar="NODE:ACT[:SIGN],...",
-        servo_help="servos in fin order (without --config)",
-    )
+    add_can_servo_arguments(parser, "servo-check")
     parser.add_argument("--bitrate", type=int, default=1_000_000)
     parser.add_argument("--node-id", type=int, default=100, help="our DroneCAN node ID")
     parser.add_argument("--angles", default="5,-5,0", help="deflections to visit, deg")

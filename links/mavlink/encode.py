@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
+import dynamics.samples as samples
 from dynamics.samples import (
     BaroSample,
     DiffPressureSample,
     GpsSample,
-    GroundTruth,
     ImuSample,
     MagSample,
 )
@@ -143,7 +143,7 @@ def hil_gps(clamps: FieldClamps, time_usec: int, gps: GpsSample) -> mavlink.MAVL
 
 
 def hil_state_quaternion(
-    clamps: FieldClamps, time_usec: int, truth: GroundTruth
+    clamps: FieldClamps, time_usec: int, truth: samples.GroundTruth
 ) -> mavlink.MAVLink_hil_state_quaternion_message:
     """HIL_STATE_QUATERNION (115), ground truth.
 

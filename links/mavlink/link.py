@@ -13,12 +13,12 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import dynamics.samples as samples
 from dynamics.samples import (
     ActuatorControls,
     BaroSample,
     DiffPressureSample,
     GpsSample,
-    GroundTruth,
     ImuSample,
     MagSample,
 )
@@ -130,7 +130,7 @@ class FlightControllerLink(abc.ABC):
         """Send one HIL_GPS."""
 
     @abc.abstractmethod
-    def send_state(self, time_usec: int, truth: GroundTruth) -> None:
+    def send_state(self, time_usec: int, truth: samples.GroundTruth) -> None:
         """Send ground truth as HIL_STATE_QUATERNION (see ``encode.hil_state_quaternion``)."""
 
     @abc.abstractmethod
@@ -305,7 +305,7 @@ class MavlinkLink(FlightControllerLink):
     def send_gps(self, time_usec: int, gps: GpsSample) -> None:
         self._send(encode.hil_gps(self.counters.clamps, time_usec, gps))
 
-    def send_state(self, time_usec: int, truth: GroundTruth) -> None:
+    def send_state(self, time_usec: int, truth: samples.GroundTruth) -> None:
         self._send(encode.hil_state_quaternion(self.counters.clamps, time_usec, truth))
 
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
