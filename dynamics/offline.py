@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from dynamics import state as sv
 from dynamics.aero.derivatives import aero_derivatives
 from dynamics.flight import DESCENT, LANDED, RAIL
 from dynamics.simulation import Event, Sample, Simulation
@@ -19,6 +20,7 @@ Controller = Callable[[float, list[float]], tuple[float, ...]]
 
 
 def breakpoints(sim: Simulation) -> list[float]:
+    """The motor's thrust-curve times and burnout, where a step should land."""
     motor = sim.model.motor
     return sorted(set(motor.breakpoints) | {motor.burnout_time})
 
@@ -78,7 +80,7 @@ def _descent_bound(sim: Simulation) -> float:
     """Under a chute the velocity relaxes at rate rho V (CdA_total) / m."""
     row = sim.last
     cda = sum(c.cd_area for c in sim.recovery.chutes()) + 0.5 * sim.model.sref
-    lam = sim.model.diag.rho * max(row.airspeed, 1.0) * cda / row.mass
+    lam = sim.model.last_eval.rho * max(row.airspeed, 1.0) * cda / row.mass
     return STABILITY / lam
 
 
@@ -90,7 +92,7 @@ def _rail_exit_step(sim: Simulation) -> float:
     u = sim.s[3]
     from dynamics.quaternion import dcm
 
-    g_x = dcm(*sim.s[6:10])[6] * sim.model.diag.gravity
+    g_x = dcm(*sim.s[sv.QUATERNION])[6] * sim.model.last_eval.gravity
     a = row.fx / row.mass + g_x
     rem = sim.rail_remaining()
     disc = u * u + 2.0 * a * rem

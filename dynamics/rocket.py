@@ -37,6 +37,7 @@ class BodySection:
 
     @property
     def x_aft(self) -> float:
+        """Station of the section's aft end from the nose tip, m."""
         return self.x_fore + self.length
 
 
@@ -76,10 +77,12 @@ class FinSet:
 
     @property
     def x_trailing_root(self) -> float:
+        """Station of the root chord's trailing edge, m."""
         return self.position + self.root_chord
 
     @property
     def movable(self) -> bool:
+        """Whether the set is a control surface (not fixed)."""
         return self.control != "fixed"
 
 
@@ -112,6 +115,7 @@ class Airframe:
 
     @property
     def length(self) -> float:
+        """Body length, nose tip to the aft end, m."""
         return self.body[-1].x_aft
 
     @property
@@ -120,15 +124,6 @@ class Airframe:
         import math
 
         return math.pi * self.diameter**2 / 4.0
-
-    def radius_at(self, x: float) -> float:
-        """Body radius at station x (straight-line within tubes/transitions)."""
-        from dynamics.aero.body import section_radius
-
-        for sec in self.body:
-            if sec.x_fore <= x <= sec.x_aft:
-                return section_radius(sec, x - sec.x_fore)
-        return 0.0
 
 
 @dataclass(frozen=True)

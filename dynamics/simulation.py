@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from dynamics import state as sv
 from dynamics.actuators import ServoModel, ServoParams
 from dynamics.flight import DESCENT, FREE, LANDED, RAIL, FlightModel, Inputs, rk4_step
 from dynamics.quaternion import body_to_ned, dcm, from_euler
@@ -19,6 +20,8 @@ from dynamics.recovery import Recovery, open_fraction
 
 @dataclass(frozen=True)
 class Event:
+    """Something that happened in flight (liftoff, rail exit, apogee...) at flight time ``t``."""
+
     t: float
     name: str
     detail: str = ""
@@ -150,9 +153,9 @@ class Simulation:
         phase = FREE if self.phase == LANDED else self.phase
         inp = Inputs(self.deflections, self.tvc[0], self.tvc[1], *self._wind, cda, phase)
         ds = model.derivatives(self.t, self.s, inp)
-        d = model.diag
+        d = model.last_eval
         if self.phase in (RAIL, LANDED):
-            r = dcm(*self.s[6:10])
+            r = dcm(*self.s[sv.QUATERNION])
             g = d.gravity
             gx, gy, gz = r[6] * g, r[7] * g, r[8] * g
             along = ds[3] if self.phase == RAIL else 0.0
@@ -161,8 +164,9 @@ class Simulation:
         return (d.fx / m, d.fy / m, d.fz / m), (d.pdot, d.qdot, d.rdot)
 
     def velocity_ned(self) -> tuple[float, float, float]:
+        """The velocity in NED, m/s."""
         s = self.s
-        return body_to_ned(dcm(*s[6:10]), s[3], s[4], s[5])
+        return body_to_ned(dcm(*s[sv.QUATERNION]), s[sv.U], s[sv.V], s[sv.W])
 
     def altitude(self) -> float:
         """Height of the CG above the pad (m)."""
@@ -239,7 +243,7 @@ class Simulation:
         ur = s[3] - (r[0] * wn + r[3] * we + r[6] * wd)
         vr = s[4] - (r[1] * wn + r[4] * we + r[7] * wd)
         wr = s[5] - (r[2] * wn + r[5] * we + r[8] * wd)
-        d = model.diag
+        d = model.last_eval
         return model.aero.hinge_moments(
             ur, vr, wr, s[10], s[11], s[12], d.rho, d.mach, self.last.x_cg, self.deflections
         )
@@ -258,7 +262,7 @@ class Simulation:
         self._events(t0, s0, h)
 
     def _snapshot(self, t: float, s: list[float], inp: Inputs) -> None:
-        d = self.model.diag
+        d = self.model.last_eval
         self.last = Sample(
             t,
             tuple(s),
@@ -388,15 +392,15 @@ def _hermite_extremum(t0, x0, v0, t1, x1, v1) -> tuple[float, float]:
     # approximation the zero is close to the secant root; refine on the cubic.
     tau = v0 / (v0 - v1) if v0 != v1 else 0.5
     for _ in range(8):
-        v = _hv(tau, x0, v0, x1, v1, h)
-        dv = (_hv(tau + 1e-6, x0, v0, x1, v1, h) - v) / 1e-6
+        v = _hermite_velocity(tau, x0, v0, x1, v1, h)
+        dv = (_hermite_velocity(tau + 1e-6, x0, v0, x1, v1, h) - v) / 1e-6
         if dv == 0.0:
             break
         tau = min(1.0, max(0.0, tau - v / dv))
-    return t0 + tau * h, _hx(tau, x0, v0, x1, v1, h)
+    return t0 + tau * h, _hermite_position(tau, x0, v0, x1, v1, h)
 
 
-def _hx(tau, x0, v0, x1, v1, h):
+def _hermite_position(tau, x0, v0, x1, v1, h):
     t2, t3 = tau * tau, tau * tau * tau
     return (
         (2 * t3 - 3 * t2 + 1) * x0
@@ -406,7 +410,7 @@ def _hx(tau, x0, v0, x1, v1, h):
     )
 
 
-def _hv(tau, x0, v0, x1, v1, h):
+def _hermite_velocity(tau, x0, v0, x1, v1, h):
     t2 = tau * tau
     return (
         (6 * t2 - 6 * tau) * x0 / h

@@ -11,13 +11,16 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+from dynamics import state as sv
 from dynamics.summary import ALPHA_MIN_AIRSPEED
 from dynamics.wind_overlay import OverlaidWind, Overlay
-from hil.commands.run import NoPeer, sigterm_as_stop, unflown_reason
+from hil.can_servos import open_can_servos
 from hil.config import load_rocket
 from hil.errors import UserError
 from hil.faults import FaultyLink, FaultySensors
 from hil.mission_file import MAV_CMDS, Condition, Mission, MissionEvent, check_against_rocket
+from hil.run_folder import read_json, write_json
+from hil.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
 from hil.session import (
     Session,
     SessionOptions,
@@ -26,11 +29,15 @@ from hil.session import (
     open_run_log,
     unflown_summary,
 )
+from hil.tick import SessionStage, Tick
 from hil.toml_write import dumps
+from links.mavlink.wire import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
 
 @dataclass
 class Outcome:
+    """One expectation checked: passed, the value seen, what was expected."""
+
     name: str
     passed: bool
     value: object
@@ -67,6 +74,7 @@ class MissionSession(Session):
     """A session with the mission's events and continuous expectations in every tick."""
 
     def attach(self, mission: Mission, runner: MissionRunner) -> None:
+        """Bind the mission and its runner; insert the mission's stages into the tick."""
         self.mission = mission
         self.runner = runner
         self.sensors = FaultySensors(self.sensors)
@@ -80,29 +88,33 @@ class MissionSession(Session):
         self._answers = 0
         self._last_answer_t: float | None = None
         self.max_answer_lag_s = 0.0
+        # the mission's stages: its events and faults before the flight computer is read,
+        # the answer lag once the tick's answers are in, its expectations at the end
+        self.stages.insert_before("flight computer in", MissionEvents(self))
+        self.stages.insert_after("sensors out", AnswerLag(self))
+        self.stages.append(ContinuousExpectations(self))
 
-    def _take(self, msgs, now: float) -> None:
-        if msgs and msgs[-1].flags & 1:
-            # a lockstep answer carries the time_usec of the HIL_SENSOR it answers
-            lag = (self.time_usec() - msgs[-1].time_usec) * 1e-6
-            if lag > self.max_answer_lag_s:
-                self.max_answer_lag_s = lag
-        super()._take(msgs, now)
-
-    def _tick(self) -> None:
-        t = self.t()
+    def run_mission_events(self, t: float) -> None:
+        """Clear the faults whose time is up, fire the mission events now due."""
         if isinstance(self.fc, FaultyLink):
             self.fc.tick(t)
         if self.timers:
             for due in [x for x in self.timers if t >= x[0]]:
                 self.timers.remove(due)
                 due[2]()
-                self._event("mission_fault_cleared", what=due[1])
+                self.event("mission_fault_cleared", what=due[1])
         for ev in [e for e in self.pending if self._due(e.when)]:
             self.pending.remove(ev)
             self.runner.fire(self, ev)
-        super()._tick()
-        self._watch(t)
+
+    def note_answer_lag(self, tick: Tick) -> None:
+        """The largest lag of a lockstep answer behind the sensor time it answers."""
+        for msgs in tick.answers:
+            if msgs[-1].flags & HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP:
+                # a lockstep answer carries the time_usec of the HIL_SENSOR it answers
+                lag = (self.time_usec() - msgs[-1].time_usec) * 1e-6
+                if lag > self.max_answer_lag_s:
+                    self.max_answer_lag_s = lag
 
     def _flight_ref(self, ref: str) -> float | None:
         rec = self.sim.record
@@ -118,9 +130,9 @@ class MissionSession(Session):
 
     def _due(self, c: Condition) -> bool:
         if c.kind == "after" and c.ref == "arm":
-            return self.t_fc_armed is not None and self.t() >= self.t_fc_armed + c.value
+            return self.t_fc_armed is not None and self.session_time() >= self.t_fc_armed + c.value
         if c.kind == "after" and c.ref == "start":
-            return self.t() >= c.value
+            return self.session_time() >= c.value
         if not self.launched:
             return False
         tf = self.sim.t
@@ -136,7 +148,7 @@ class MissionSession(Session):
         last = self.sim.last
         s = self.sim.s
         if name == "altitude" or name == "altitude_m":
-            return -s[2]
+            return -s[sv.D]
         if name == "t":
             return self.sim.t
         if last is None:
@@ -150,15 +162,16 @@ class MissionSession(Session):
                 math.acos(max(-1.0, min(1.0, math.cos(last.alpha) * math.cos(last.beta))))
             )
         if name in ("roll_rate", "roll_rate_dps"):
-            return abs(math.degrees(s[10]))
+            return abs(math.degrees(s[sv.P]))
         if name == "q_dps":
-            return abs(math.degrees(s[11]))
+            return abs(math.degrees(s[sv.Q]))
         raise UserError(f"mission {self.mission.path}: unknown quantity {name!r}")
 
-    def _watch(self, t: float) -> None:
+    def watch(self, t: float) -> None:
+        """Update the continuous expectations, the roll rate and the link-loss time."""
         if not self.launched:
             return
-        p = abs(math.degrees(self.sim.s[10]))
+        p = abs(math.degrees(self.sim.s[sv.P]))
         if p > self.max_roll_rate:
             self.max_roll_rate = p
         n = self.messages["hil_actuator_controls"]
@@ -181,6 +194,33 @@ class MissionSession(Session):
                 self.least[e.key] = v if lo is None or v < lo else lo
 
 
+class MissionEvents(SessionStage):
+    """Mission stage: fault timers and the events due, before the flight computer is read."""
+
+    name = "mission events"
+
+    def run(self, tick: Tick) -> None:
+        self.session.run_mission_events(tick.t)
+
+
+class AnswerLag(SessionStage):
+    """Mission stage: how far the lockstep answers lag behind the sensors they answer."""
+
+    name = "answer lag"
+
+    def run(self, tick: Tick) -> None:
+        self.session.note_answer_lag(tick)
+
+
+class ContinuousExpectations(SessionStage):
+    """Mission stage: the expectations checked every tick, once the tick is done."""
+
+    name = "continuous expectations"
+
+    def run(self, tick: Tick) -> None:
+        self.session.watch(tick.t)
+
+
 class MissionRunner:
     """Builds and runs one mission; ``run()`` returns (outcomes, summary)."""
 
@@ -192,6 +232,7 @@ class MissionRunner:
         self.fired: list[dict] = []
 
     def run(self) -> tuple[list[Outcome], dict]:
+        """Fly the mission; (outcomes, summary), the summary also in the run folder."""
         m = self.mission
         options = SessionOptions(
             clock=m.clock,
@@ -274,14 +315,11 @@ class MissionRunner:
         outcomes = [self._check(e, summary, session) for e in m.expectations]
         summary["passed"] = all(o.passed for o in outcomes)
         summary["expectations"] = [o.__dict__ for o in outcomes]
-        from hil.run_log import _write_json
-
-        _write_json(log.dir / "summary.json", summary)
+        write_json(log.dir / "summary.json", summary)
         return outcomes, summary
 
     def _preflight(self, rocket, options: SessionOptions, rocket_path: Path) -> str:
         """Everything checkable before a folder is made or anything waits; the FC URL."""
-        from hil.commands.run import FC_EXPOSES
         from links.mavlink.urls import exposure_warning, parse_url
 
         m = self.mission
@@ -314,8 +352,6 @@ class MissionRunner:
             return None
         from argparse import Namespace
 
-        from hil.commands.run import open_can_servos
-
         if rocket.can is None:
             raise UserError(
                 f"mission {m.name}: [can] is set but {rocket.path} has no [can] "
@@ -325,20 +361,17 @@ class MissionRunner:
         return open_can_servos(rocket, args, log, m.seed)
 
     def _start_mock(self, link, stop: threading.Event):
+        from hil.mock_fc_setup import mock_fc_config
         from links.mocks.fc_mixer import FinChannel
-        from links.mocks.mock_fc import MockFcConfig, MockFlightController
+        from links.mocks.mock_fc import MockFlightController
 
         f = self.mission.fc
         port = link.conn.local_port
         fins = [FinChannel(c, math.radians(a), s) for c, a, s in f.fins]
-        cfg = MockFcConfig(
+        cfg = mock_fc_config(
+            f,
             **({"fins": fins} if fins else {}),
             placement=f.placement,
-            kp=f.kp,
-            kq=f.kq,
-            kr=f.kr,
-            lockstep=f.lockstep,
-            arm_after_s=f.arm_after,
             drogue_channel=f.drogue_channel,
             main_channel=f.main_channel,
             main_alt_m=f.main_alt,
@@ -353,7 +386,7 @@ class MissionRunner:
     # -- events ------------------------------------------------------------------------------
     def fire(self, session: MissionSession, ev: MissionEvent) -> None:
         """Carry out one mission event now."""
-        t = session.t()
+        t = session.session_time()
         p = ev.params
         a = ev.action
         rec = {
@@ -364,7 +397,7 @@ class MissionRunner:
             **{k: v for k, v in p.items()},
         }
         self.fired.append(rec)
-        session._event("mission_event", **{k: v for k, v in rec.items() if k != "t_s"})
+        session.event("mission_event", **{k: v for k, v in rec.items() if k != "t_s"})
         dur = float(p.get("duration", math.inf))
         if a.startswith("servo-"):
             self._servo_fault(session, a[6:], p)
@@ -426,7 +459,7 @@ class MissionRunner:
         if "duration" in p:
             session.timers.append(
                 (
-                    session.t() + float(p["duration"]),
+                    session.session_time() + float(p["duration"]),
                     f"servo-{kind} {name}",
                     lambda: mock.clear(servo.actuator_id),
                 )
@@ -476,7 +509,7 @@ class MissionRunner:
             duration=float(p.get("duration", 2.0)),
         )
         session.sim.wind.add(o)
-        session._event(
+        session.event(
             "wind_overlay", t0=o.t0, n=o.n, e=o.e, d=o.d, shape=o.shape, duration=o.duration
         )
 
@@ -508,16 +541,12 @@ class MissionRunner:
 
 
 def _move_effective(path: Path, log) -> None:
-    import json
-
     dest = log.dir / "config" / "effective-rocket.toml"
     dest.write_text(path.read_text())
 
-    info = json.loads((log.dir / "run.json").read_text())
+    info = read_json(log.dir / "run.json")
     info["effective_rocket"] = "config/effective-rocket.toml"
-    from hil.run_log import _write_json
-
-    _write_json(log.dir / "run.json", info)
+    write_json(log.dir / "run.json", info)
 
 
 def _fault_effects(session: MissionSession, summary: dict) -> dict:
@@ -533,13 +562,13 @@ def _fault_effects(session: MissionSession, summary: dict) -> dict:
         "sensor_biased": dict(sensors.biased),
         "imu_saturated_samples": sensors.saturated,
         "gps_no_fix_messages": sensors.gps_no_fix,
-        "gps_fix_lost_s": sensors.fix_lost_s(session.t()),
+        "gps_fix_lost_s": sensors.fix_lost_s(session.session_time()),
         "link_fault_dropped": getattr(fc, "dropped", 0),
         "link_fault_delayed": getattr(fc, "delayed", 0),
         "link_max_delay_s": getattr(fc, "max_delay_s", 0.0),
         "fc_answer_lag_max_s": session.max_answer_lag_s,
         "wind_overlays": len(session.sim.wind.overlays),
-        "drift_m": math.hypot(session.sim.s[0], session.sim.s[1]),
+        "drift_m": math.hypot(session.sim.s[sv.N], session.sim.s[sv.E]),
         "can_error_frames": (summary.get("can") or {}).get("error_frames", 0),
     }
 

@@ -16,6 +16,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dynamics import state as sv
 from dynamics.flight import FREE, LANDED
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
@@ -23,28 +24,9 @@ from dynamics.wind_overlay import OverlaidWind, Overlay
 from hil.config import RocketFile, load_rocket
 from hil.errors import UserError
 from hil.flight_setup import build_simulation
-from hil.run_log import read_state
-from hil.session import STATE_NAMES, state_columns
+from hil.run_folder import RunRecord, load_run  # noqa: F401 (the reader, re-exported)
 
 MAX_EXTRA_FLIGHT_S = 600.0  # open-loop flights past the record end stop here at the latest
-
-
-@dataclass
-class RunRecord:
-    """A run folder read back: metadata, state log, events."""
-
-    dir: Path
-    meta: dict
-    columns: list[str]
-    rows: list[list[float]]
-    events: list[dict]
-    dt: float
-    n_fins: int
-    torn_bytes: int  # bytes of a torn last row (a run cut short), dropped
-    summary: dict | None  # summary.json, None after a SIGKILL
-
-    def col(self, name: str) -> int:
-        return self.columns.index(name)
 
 
 @dataclass
@@ -84,6 +66,7 @@ class ReplayResult:
     trace: Trace = field(default_factory=Trace)
 
     def report(self) -> dict:
+        """The JSON of ``rocket-hil replay --json``."""
         return {
             "identical": self.identical,
             "rows_recorded": self.rows_recorded,
@@ -99,110 +82,6 @@ class ReplayResult:
             "chute_fires": self.chute_fires,
             "wind_overlays": self.wind_overlays,
         }
-
-
-def load_run(run_dir: str | Path) -> RunRecord:
-    """Read a run folder; UserError if it is not one, if a file in it is corrupt, or if
-    there is nothing to replay (a run refused or stopped before the rocket launched)."""
-    d = Path(run_dir)
-    if not d.is_dir():
-        raise UserError(f"{d}: no such run folder")
-    meta_path = d / "run.json"
-    if not meta_path.is_file():
-        raise UserError(f"{d}: not a run folder (no run.json; `rocket-hil run` writes one)")
-    meta = _json(meta_path)
-    summary = _json(d / "summary.json") if (d / "summary.json").is_file() else None
-    if summary is not None and summary.get("flew") is False and "why" in summary:
-        raise UserError(
-            f"{d}: nothing to replay: the run never flew ({summary.get('ended')}): "
-            f"{summary.get('why')}"
-        )
-    if not (d / "state.f64").is_file() or not (d / "state.json").is_file():
-        raise UserError(f"{d}: the state log (state.f64, state.json) is missing")
-    columns = _json(d / "state.json").get("columns")
-    if not isinstance(columns, list) or not all(isinstance(c, str) for c in columns):
-        raise UserError(f"{d}/state.json: 'columns' is not a list of column names")
-    if not columns:
-        raise UserError(f"{d}/state.json: no columns")
-    try:
-        columns, data = read_state(d)
-    except (OSError, ValueError, KeyError) as exc:
-        raise UserError(f"{d}: unreadable state log: {exc}") from None
-    size = (d / "state.f64").stat().st_size
-    torn = size - data.shape[0] * 8 * len(columns)
-    missing = [c for c in ("tick", "launched", "measured", *STATE_NAMES) if c not in columns]
-    if missing:
-        raise UserError(f"{d}/state.json: columns {missing} missing; not a replayable state log")
-    n_fins = sum(1 for c in columns if c.startswith("cmd_"))
-    if columns != state_columns(n_fins):
-        raise UserError(
-            f"{d}/state.json: the columns are not the ones this version logs "
-            f"(recorded with version {meta.get('version')}); cannot replay"
-        )
-    if data.shape[0] == 0:
-        raise UserError(
-            f"{d}: nothing to replay: state.f64 holds no whole row ({size} bytes, a row is "
-            f"{8 * len(columns)})"
-        )
-    if not (data[:, columns.index("launched")] == 1.0).any():
-        ended = "" if summary is None else f"; it ended: {summary.get('ended')}"
-        raise UserError(
-            f"{d}: nothing to replay: the rocket never launched in its {data.shape[0]} "
-            f"logged ticks{ended}"
-        )
-    seed = meta.get("seed", 1)
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise UserError(f"{meta_path}: seed = {seed!r}; expected an integer")
-    events = _events(d / "events.jsonl")
-    dt = 1.0 / _number(meta.get("rate_hz") or 1000.0, meta_path, "rate_hz")
-    for e in events:
-        if e.get("event") == "time_base" and e.get("dt_us"):
-            dt = _number(e["dt_us"], d / "events.jsonl", "time_base dt_us") / 1e6
-            break
-    return RunRecord(d, meta, columns, data.tolist(), events, dt, n_fins, torn, summary)
-
-
-def _events(path: Path) -> list[dict]:
-    """events.jsonl, one JSON object a line; a torn last line (a kill) is dropped."""
-    if not path.is_file():
-        return []
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise UserError(
-            f"{path}: not UTF-8 text (byte {exc.start}); corrupt events log, cannot replay"
-        ) from None
-    except OSError as exc:
-        raise UserError(f"{path}: unreadable: {exc.strerror}") from None
-    lines = text.splitlines()
-    events = []
-    for i, line in enumerate(lines):
-        try:
-            e = json.loads(line)
-        except json.JSONDecodeError:
-            if i == len(lines) - 1:
-                break  # a torn last line after a kill
-            raise UserError(f"{path}:{i + 1}: not a JSON line; corrupt events log") from None
-        if not isinstance(e, dict):
-            raise UserError(f"{path}:{i + 1}: expected a JSON object, got {type(e).__name__}")
-        events.append(e)
-    return events
-
-
-def _number(v, path: Path, key: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise UserError(f"{path}: {key} = {v!r}; expected a positive number")
-    return float(v)
-
-
-def _json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise UserError(f"{path}: unreadable: {exc}") from None
-    if not isinstance(data, dict):
-        raise UserError(f"{path}: expected a JSON object, got {type(data).__name__}")
-    return data
 
 
 def recorded_rocket(rec: RunRecord) -> RocketFile:
@@ -358,11 +237,11 @@ def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> 
     if last is not None:
         stats.update(last, margin=k % 10 == 0)
     s = sim.s
-    res.positions.append((s[0], s[1], s[2]))
+    res.positions.append((s[sv.N], s[sv.E], s[sv.D]))
     tr = res.trace
     tr.t.append(sim.t)
-    tr.alt.append(-s[2])
-    d = sim.model.diag if last is None else last
+    tr.alt.append(-s[sv.D])
+    d = sim.model.last_eval if last is None else last
     tr.mach.append(d.mach)
     ca = math.cos(d.alpha) * math.cos(d.beta)
     tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))
@@ -378,7 +257,7 @@ def _compare(res: ReplayResult, s: list[float], row: list[float], i: int, tick: 
         if s[k] != row[i + k]:
             same = False
             break
-    dn, de, dd = s[0] - row[i], s[1] - row[i + 1], s[2] - row[i + 2]
+    dn, de, dd = s[sv.N] - row[i], s[sv.E] - row[i + 1], s[sv.D] - row[i + 2]
     pos = math.sqrt(dn * dn + de * de + dd * dd)
     res.final_position_error_m = pos
     if same:
@@ -387,11 +266,11 @@ def _compare(res: ReplayResult, s: list[float], row: list[float], i: int, tick: 
     res.differing_rows += 1
     if res.first_differing_tick is None:
         res.first_differing_tick = tick
-    du, dv, dw = s[3] - row[i + 3], s[4] - row[i + 4], s[5] - row[i + 5]
+    du, dv, dw = s[sv.U] - row[i + 3], s[sv.V] - row[i + 4], s[sv.W] - row[i + 5]
     vel = math.sqrt(du * du + dv * dv + dw * dw)
-    dot = abs(sum(s[6 + k] * row[i + 6 + k] for k in range(4)))
+    dot = abs(sum(s[sv.Q0 + k] * row[i + sv.Q0 + k] for k in range(4)))
     att = math.degrees(2.0 * math.acos(min(1.0, dot)))
-    dp, dq, dr = s[10] - row[i + 10], s[11] - row[i + 11], s[12] - row[i + 12]
+    dp, dq, dr = s[sv.P] - row[i + 10], s[sv.Q] - row[i + 11], s[sv.R] - row[i + 12]
     rate = math.degrees(math.sqrt(dp * dp + dq * dq + dr * dr))
     res.max_position_error_m = max(res.max_position_error_m, pos)
     res.max_velocity_error_mps = max(res.max_velocity_error_mps, vel)
@@ -419,6 +298,7 @@ def recorded_figures(rec: RunRecord) -> dict:
 
 
 def recorded_positions(rec: RunRecord) -> list[tuple[float, float, float]]:
+    """The recorded (n, e, d) of every launched tick."""
     c = rec.col
     i_l, i_n = c("launched"), c("n")
     return [(r[i_n], r[i_n + 1], r[i_n + 2]) for r in rec.rows if r[i_l] == 1.0]
@@ -443,11 +323,10 @@ def refly(rec: RunRecord, rocket: RocketFile, log_dir: str | Path) -> dict:
     import io
     import threading
 
-    from dynamics.aero.fins import fin_geometry
+    from hil.mock_fc_setup import mock_fc_for_rocket
     from hil.session import Session, SessionOptions, open_run_log, unflown_summary
     from links.mavlink.link import MavlinkLink
-    from links.mocks.fc_mixer import FinChannel
-    from links.mocks.mock_fc import MockFcConfig, MockFlightController
+    from links.mocks.mock_fc import MockFlightController
 
     m = rec.meta
     options = SessionOptions(
@@ -460,22 +339,8 @@ def refly(rec: RunRecord, rocket: RocketFile, log_dir: str | Path) -> dict:
         seed=int(m.get("seed", 1)),
         status=False,
     )
-    cfg = MockFcConfig(arm_after_s=0.0)
-    sets = {f.name: f for f in rocket.airframe.fins}
     x_cg0 = new_simulation(rocket, options.seed).model.mass.state(0.0)[1]
-    for surf in rocket.hil.surfaces:
-        if surf.mix == "direct" and surf.channels:
-            fins = sets[surf.fins]
-            az0 = math.radians(fins.roll_offset_deg)
-            cfg.fins = [
-                FinChannel(ch, az0 + 2.0 * math.pi * k / len(surf.channels))
-                for k, ch in enumerate(surf.channels)
-            ]
-            cfg.placement = "canard" if fin_geometry(fins).x_cp < x_cg0 else "tail"
-            break
-    for ev in rocket.hil.events:
-        if ev.name == "drogue" and ev.channel >= 0:
-            cfg.drogue_channel = ev.channel
+    cfg = mock_fc_for_rocket(rocket, x_cg0)
     log = open_run_log(rocket, options)
     link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
     stop = threading.Event()

@@ -14,13 +14,14 @@ import math
 import numpy as np
 import pytest
 
+from dynamics import state as sv
 from dynamics.aero.derivatives import aero_derivatives
 from dynamics.linear.analytic import analytic_model
 from dynamics.linear.inputs import control_inputs
 from dynamics.linear.jacobian import numerical_model
 from dynamics.linear.statespace import PHI_Y, PHI_Z, D, P, Q, U, V, W
 from dynamics.linear.trim import ConditionError, reference_at_time, user_reference
-from tests.test_linear_cases import plant
+from tests.linear_cases import plant
 
 BLOCKS = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))
 
@@ -110,4 +111,4 @@ def test_bad_reference_conditions_are_refused():
         user_reference(model, -0.5, 100.0)
     with pytest.raises(ConditionError, match="altitude"):
         user_reference(model, 0.5, -10.0)
-    assert math.isfinite(user_reference(model, 0.5, 100.0).s[3])
+    assert math.isfinite(user_reference(model, 0.5, 100.0).s[sv.U])

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from dynamics.samples import GpsSample
 from dynamics.sensors.geodesy import LocalFrame
 from dynamics.sensors.noise import NoiseStreams
-from dynamics.sensors.timing import SensorTiming
+from dynamics.sensors.timing import SensorTiming, TimedSensor
 
 G0 = 9.80665
 FIX_NONE = 0
@@ -61,7 +61,7 @@ class GpsConfig:
                 raise ValueError(f"gps {name} must be >= 0, got {getattr(self, name)!r}")
 
 
-class GpsModel:
+class GpsModel(TimedSensor):
     """Stateful receiver: ``sample(t, pos_ned, vel_ned, accel_mps2) -> GpsSample``.
 
     ``accel_mps2`` is the magnitude of the kinematic (inertial) acceleration, which is what
@@ -91,6 +91,7 @@ class GpsModel:
 
     @property
     def has_fix(self) -> bool:
+        """Whether the receiver has a fix now."""
         return self._locked
 
     def _update_lock(self, t: float, speed: float, accel: float) -> None:
@@ -107,6 +108,7 @@ class GpsModel:
                 self._ok_since = None
 
     def sample(self, t: float, pos_ned: Vec3, vel_ned: Vec3, accel_mps2: float = 0.0) -> GpsSample:
+        """Measure at time ``t`` from the true NED position, velocity and acceleration."""
         c = self.config
         n = self._n.normal
         dt = 1.0 / c.rate_hz if self._t_last is None else max(t - self._t_last, 0.0)
@@ -149,11 +151,3 @@ class GpsModel:
         out = GpsSample(t, lat, lon, h, vn, ve, vd, FIX_3D, c.eph_m, c.epv_m, c.satellites)
         self._last = out
         return out
-
-    def poll(
-        self, t: float, pos_ned: Vec3, vel_ned: Vec3, accel_mps2: float = 0.0
-    ) -> GpsSample | None:
-        """Sample if due at loop time ``t``; return the sample whose latency has elapsed."""
-        if self.timing.clock.due(t):
-            self.timing.delay.push(self.sample(t, pos_ned, vel_ned, accel_mps2))
-        return self.timing.delay.pop(t)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from dynamics.samples import DiffPressureSample
 from dynamics.sensors.noise import NoiseStreams
-from dynamics.sensors.timing import SensorTiming
+from dynamics.sensors.timing import SensorTiming, TimedSensor
 
 GAMMA = 1.4
 
@@ -46,7 +46,7 @@ class PitotConfig:
             raise ValueError("pitot noise_pa and range_pa must be >= 0")
 
 
-class PitotModel:
+class PitotModel(TimedSensor):
     """Stateful pitot: ``sample(t, p_static, mach) -> DiffPressureSample``."""
 
     def __init__(self, config: PitotConfig, streams: NoiseStreams, name: str = "pitot") -> None:
@@ -57,14 +57,9 @@ class PitotModel:
         self.timing = SensorTiming(c.rate_hz, c.latency_s, c.jitter_s, streams.get(name + ".clock"))
 
     def sample(self, t: float, p_static: float, mach: float) -> DiffPressureSample:
+        """Measure at time ``t`` from static pressure (Pa) and Mach."""
         c = self.config
         dp = impact_pressure(p_static, abs(mach)) + c.offset_pa + c.noise_pa * self._n.normal()
         if c.range_pa > 0.0:
             dp = min(max(dp, -c.range_pa), c.range_pa)
         return DiffPressureSample(t, dp)
-
-    def poll(self, t: float, p_static: float, mach: float) -> DiffPressureSample | None:
-        """Sample if due at loop time ``t``; return the sample whose latency has elapsed."""
-        if self.timing.clock.due(t):
-            self.timing.delay.push(self.sample(t, p_static, mach))
-        return self.timing.delay.pop(t)

@@ -7,6 +7,7 @@ import dataclasses
 import math
 import time
 
+from hil.commands.can_options import add_can_servo_arguments
 from hil.errors import UserError
 from links.can.bus import open_bus_url, open_config_bus
 from links.can.capture import BusCapture
@@ -17,17 +18,8 @@ _STEP_S = 0.005
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--can", metavar="URL", help="INTERFACE:CHANNEL (default: the rocket file's [can])"
-    )
-    parser.add_argument(
-        "--config",
-        metavar="ROCKET",
-        help="check the rocket file's [[can.servos]] with its [can] settings and mapping",
-    )
-    parser.add_argument(
-        "--servo", metavar="NODE:ACT[:SIGN],...", help="servos in fin order (without --config)"
-    )
+    """The command's options."""
+    add_can_servo_arguments(parser, "servo-check")
     parser.add_argument("--bitrate", type=int, default=1_000_000)
     parser.add_argument("--node-id", type=int, default=100, help="our DroneCAN node ID")
     parser.add_argument("--angles", default="5,-5,0", help="deflections to visit, deg")
@@ -96,6 +88,7 @@ def check_config(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     angles = _angles(args.angles)
     cfg, params = check_config(args)
     servos = cfg.servos

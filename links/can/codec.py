@@ -8,7 +8,7 @@ Values are float16 on the wire: 0.4 comes back as 0.39990234375.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import can
@@ -249,16 +249,6 @@ def _interpret(tr: Transfer) -> Decoded:
     return OtherTransfer(src, tid, dtid, False)
 
 
-def decode_frames(messages: Iterable[can.Message]) -> Decoded:
-    """Decode the frames of exactly one transfer (raises ValueError when they do not form one)."""
-    tr = Transfer()
-    try:
-        tr.from_frames([message_to_frame(m) for m in messages])
-    except TransferError as exc:
-        raise ValueError(str(exc)) from exc
-    return _interpret(tr)
-
-
 class Decoder:
     """Reassembles DroneCAN transfers from python-can messages.
 
@@ -274,6 +264,7 @@ class Decoder:
         self.last_transfer_id: dict[tuple[int, int], int] = {}
 
     def feed(self, msg: can.Message) -> Decoded | None:
+        """Take one message; the decoded transfer if it completes one, else None."""
         if msg.is_error_frame or not msg.is_extended_id or not msg.data or msg.is_remote_frame:
             return None
         frames = self._tm.receive_frame(message_to_frame(msg))

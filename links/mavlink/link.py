@@ -13,6 +13,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import dynamics.samples as samples
 from dynamics.samples import (
     ActuatorControls,
     BaroSample,
@@ -28,6 +29,7 @@ from links.mavlink.framer import Framer
 from links.mavlink.gcs_forward import NOT_FORWARDED_FROM_FC, GcsForwarder
 from links.mavlink.tlog import TlogWriter
 from links.mavlink.wire import (
+    HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
     MAV_AUTOPILOT_INVALID,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_TYPE_ROCKET,
@@ -128,19 +130,7 @@ class FlightControllerLink(abc.ABC):
         """Send one HIL_GPS."""
 
     @abc.abstractmethod
-    def send_state(
-        self,
-        time_usec: int,
-        q: tuple[float, float, float, float],
-        rates: tuple[float, float, float],
-        lat_deg: float,
-        lon_deg: float,
-        alt_m: float,
-        v_ned: tuple[float, float, float],
-        ind_airspeed: float,
-        true_airspeed: float,
-        accel_body: tuple[float, float, float],
-    ) -> None:
+    def send_state(self, time_usec: int, truth: samples.GroundTruth) -> None:
         """Send ground truth as HIL_STATE_QUATERNION (see ``encode.hil_state_quaternion``)."""
 
     @abc.abstractmethod
@@ -315,34 +305,8 @@ class MavlinkLink(FlightControllerLink):
     def send_gps(self, time_usec: int, gps: GpsSample) -> None:
         self._send(encode.hil_gps(self.counters.clamps, time_usec, gps))
 
-    def send_state(
-        self,
-        time_usec,
-        q,
-        rates,
-        lat_deg,
-        lon_deg,
-        alt_m,
-        v_ned,
-        ind_airspeed,
-        true_airspeed,
-        accel_body,
-    ) -> None:
-        self._send(
-            encode.hil_state_quaternion(
-                self.counters.clamps,
-                time_usec,
-                q,
-                rates,
-                lat_deg,
-                lon_deg,
-                alt_m,
-                v_ned,
-                ind_airspeed,
-                true_airspeed,
-                accel_body,
-            )
-        )
+    def send_state(self, time_usec: int, truth: samples.GroundTruth) -> None:
+        self._send(encode.hil_state_quaternion(self.counters.clamps, time_usec, truth))
 
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         self._send(encode.system_time(self.counters.clamps, time_unix_usec, time_boot_ms))
@@ -648,7 +612,7 @@ class MavlinkLink(FlightControllerLink):
                 self.gcs.to_gcs(buf)
         if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
             self.last_fc_time_usec = m.time_usec
-            if m.flags & 1:
+            if m.flags & HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP:
                 self.fc_lockstep_seen = True
                 due = self._resent.get(m.time_usec, 0)
                 if due and m.time_usec != self._sensor_usec:
