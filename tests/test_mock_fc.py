@@ -257,3 +257,25 @@ def test_cli_mock_fc_runs_and_prints_status(capsys):
     out = capsys.readouterr().out
     assert f"mock-fc tcp:127.0.0.1:{port}: up ARMED" in out
     assert main(["mock-fc", "tcp:127.0.0.1:1", "--fins", "0:zero"]) == 2
+
+
+def test_a_fast_lockstep_peer_is_never_taken_for_a_flood():
+    # the bucket gets no tokens from time at all (frames_per_s 0): only the
+    # FRAMES_PER_SENSOR each HIL_SENSOR adds. A peer answering every exchange as fast as the
+    # sockets go, with a STATUSTEXT late in the run (its apogee, as above), is read whole:
+    # the flood budget must not skim it
+    cfg = MockFcConfig(arm_after_s=0.0, drogue_channel=7, apogee_hysteresis_m=5.0)
+    link = MavlinkLink("tcpin:127.0.0.1:0", frames_per_s=0.0)
+    peer = Peer(link.conn.local_port, cfg)
+    try:
+        assert link.wait_for_peer(3.0)
+        for i in range(650):
+            t = i / 50.0
+            h = 100.0 * t - 0.5 * G0 * t * t
+            _step(link, 1_000_000 + i * 20_000, baro=BaroSample(t, 0.0, 15.0, 100.0 + h))
+        assert peer.fc.apogee.detected
+        assert any(s.text == "apogee detected" for s in link.statustexts)
+        assert link.stats()["flood_dropped_frames"] == 0
+    finally:
+        peer.close()
+        link.close()

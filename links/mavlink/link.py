@@ -43,6 +43,10 @@ DEFAULT_SOURCE_COMPONENT = 220
 GCS_POLL_S = 0.005  # longest a blocking poll goes without reading the ground station
 FRAMES_PER_POLL = 128  # frames one poll decodes at most (a burst); the rest counted, not decoded
 FRAMES_PER_S = 5000.0  # and on average over time (a token bucket): a flood's cost is bounded
+# each HIL_SENSOR sent adds this many frames to the bucket: a flight computer answering a
+# fast lockstep run (its answer, a STATUSTEXT, a HEARTBEAT per exchange) is never taken
+# for a flood, whatever the pace, while unsolicited frames stay bounded by the time rate
+FRAMES_PER_SENSOR = 4
 BYTES_PER_POLL = 1 << 18  # read at most this much per poll (the newest answer is in there)
 RESEND_S = 0.2  # lockstep: resend the unanswered HIL_SENSOR after this long
 # udpin: a new address takes the peer over only once the current one has been quiet this
@@ -301,6 +305,7 @@ class MavlinkLink(FlightControllerLink):
             encode.hil_sensor(self.counters.clamps, time_usec, imu, baro, mag, diff, fields_updated)
         )
         self._sensor_usec = time_usec
+        self._tokens = min(float(self.frames_per_poll), self._tokens + FRAMES_PER_SENSOR)
 
     def send_gps(self, time_usec: int, gps: GpsSample) -> None:
         self._send(encode.hil_gps(self.counters.clamps, time_usec, gps))
