@@ -238,3 +238,37 @@ def test_url_forms():
     with pytest.raises(UserError, match="bad baud"):
         parse_url("/dev/ttyACM0,fast")
     assert os.environ["MAVLINK20"] == "1"
+
+
+def test_texts_and_commands_the_loop_has_not_taken_are_bounded_in_memory():
+    # 6,000 STATUSTEXTs and 6,000 COMMAND_LONGs with nobody taking them (a flood while no
+    # session runs): the queues keep the newest PENDING_MAX, the look-back list the newest
+    # STATUSTEXTS_KEPT, and every frame is counted
+    from links.mavlink.link import PENDING_MAX, STATUSTEXTS_KEPT
+
+    link = MavlinkLink("tcpin:127.0.0.1:0", frames_per_poll=100_000, frames_per_s=1e9)
+    port = link.conn.local_port
+    raw = socket.create_connection(("127.0.0.1", port))
+    codec = new_codec(1, 1)
+    n = 6000
+    try:
+        blob = b"".join(
+            mavlink.MAVLink_statustext_message(6, b"text %d" % i).pack(codec)
+            + mavlink.MAVLink_command_long_message(1, 1, 208, 0, i, 0, 0, 0, 0, 0, 0).pack(codec)
+            for i in range(n)
+        )
+        raw.sendall(blob)
+        deadline = time.monotonic() + 10.0
+        while link.stats()["statustexts"] < n and time.monotonic() < deadline:
+            link.poll(0.01)
+        st = link.stats()
+        assert st["statustexts"] == n and st["received"]["COMMAND_LONG"] == n
+        assert len(link.statustexts) == STATUSTEXTS_KEPT
+        assert link.statustexts[-1].text == f"text {n - 1}"
+        texts, cmds = link.take_statustexts(), link.take_commands()
+        assert len(texts) == len(cmds) == PENDING_MAX
+        assert texts[-1].text == f"text {n - 1}" and cmds[-1].params[0] == n - 1
+        assert st["pending_dropped"] == 2 * (n - PENDING_MAX)
+    finally:
+        raw.close()
+        link.close()

@@ -52,6 +52,10 @@ RESEND_S = 0.2  # lockstep: resend the unanswered HIL_SENSOR after this long
 # udpin: a new address takes the peer over only once the current one has been quiet this
 # long (a restarted FC), never while it talks (a ground station sending to the wrong port)
 UDP_TAKEOVER_QUIET_S = 0.3
+# memory bounds under a flood: the recent STATUSTEXTs kept for a look, and the texts and
+# commands waiting for the loop to take them (past these the oldest are dropped, counted)
+STATUSTEXTS_KEPT = 256
+PENDING_MAX = 4096
 _SKIM_KEPT = 4  # under a flood, the last few frames of each salvaged id (the newest may be bad)
 _RESENT_KEPT = 8  # time_usec of resent HIL_SENSORs whose late duplicate answers are dropped
 # under a flood the newest of these is still decoded: the answer, the peer, its commands
@@ -273,9 +277,11 @@ class MavlinkLink(FlightControllerLink):
         self.last_peer_heartbeat: float | None = None
         self.last_fc_time_usec: int | None = None
         self.fc_lockstep_seen = False
-        self.statustexts: list[StatusText] = []
-        self._texts_taken = 0
+        self.statustexts: deque[StatusText] = deque(maxlen=STATUSTEXTS_KEPT)  # the newest
+        self.statustexts_received = 0
+        self._texts_pending: deque[StatusText] = deque()
         self.commands: deque[CommandLong] = deque()
+        self.pending_dropped = 0  # texts and commands dropped before the loop took them
         # lockstep state: the last HIL_SENSOR as sent, and whether this peer answers
         self._sensor_buf: bytes | None = None
         self._sensor_usec: int | None = None
@@ -480,14 +486,21 @@ class MavlinkLink(FlightControllerLink):
             self._emit("peer_back", "actuator commands again")
         return quiet
 
+    def _pending(self, queue: deque, item) -> None:
+        """Queue ``item`` for the loop; past PENDING_MAX the oldest is dropped and counted."""
+        if len(queue) >= PENDING_MAX:
+            queue.popleft()
+            self.pending_dropped += 1
+        queue.append(item)
+
     def take_commands(self) -> list[CommandLong]:
         out = list(self.commands)
         self.commands.clear()
         return out
 
     def take_statustexts(self) -> list[StatusText]:
-        out = self.statustexts[self._texts_taken :]
-        self._texts_taken = len(self.statustexts)
+        out = list(self._texts_pending)
+        self._texts_pending.clear()
         return out
 
     # -- in ----------------------------------------------------------------------------------
@@ -637,17 +650,20 @@ class MavlinkLink(FlightControllerLink):
             text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
             st = StatusText(self._clock(), m.severity, text)
             self.statustexts.append(st)
+            self.statustexts_received += 1
+            self._pending(self._texts_pending, st)
             if self.on_statustext is not None:
                 self.on_statustext(st)
         elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
-            self.commands.append(
+            self._pending(
+                self.commands,
                 CommandLong(
                     self._clock(),
                     m.command,
                     (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7),
                     m.get_srcSystem(),
                     m.get_srcComponent(),
-                )
+                ),
             )
         else:
             self.counters.count_ignored(mtype)
@@ -670,7 +686,8 @@ class MavlinkLink(FlightControllerLink):
             frames_decoded=self._framer.frames,
             bytes_discarded=self._framer.discarded_bytes,
             last_fc_time_usec=self.last_fc_time_usec,
-            statustexts=len(self.statustexts),
+            statustexts=self.statustexts_received,
+            pending_dropped=self.pending_dropped,
             tlog_frames=self.tlog.frames if self.tlog is not None else 0,
         )
         if self.gcs is not None:
