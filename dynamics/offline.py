@@ -112,7 +112,8 @@ class FlightDiverged(ValueError):
 SPEED_LIMIT = 30_000.0  # m/s: four times orbital speed; beyond it the numbers are lost
 
 
-def _check_state(sim: Simulation) -> None:
+def check_state(sim: Simulation) -> None:
+    """Raise ``FlightDiverged`` when the state is not finite or beyond SPEED_LIMIT."""
     s = sim.s
     if not all(math.isfinite(x) for x in s):
         raise FlightDiverged(sim.t, "the state is not finite")
@@ -185,7 +186,7 @@ def fly(
             sim.step(h, commands)
         except (ArithmeticError, ValueError) as exc:  # inf or nan met in the physics
             raise FlightDiverged(t0, f"{type(exc).__name__}: {exc}") from None
-        _check_state(sim)
+        check_state(sim)
         n_steps += 1
         last = sim.last
         if last is not None:

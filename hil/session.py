@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from dynamics import state as sv
 from dynamics.flight import DESCENT, FREE, LANDED, RAIL
+from dynamics.offline import FlightDiverged
 from dynamics.quaternion import to_euler
 from dynamics.samples import GroundTruth
 from dynamics.simulation import Simulation
@@ -168,12 +169,7 @@ class Session:
         log: RunLog | None = None,
     ) -> None:
         check_options(options, real_time_servos=getattr(servos, "real_time_only", False))
-        hil_opt = rocket.hil.options
-        if not 0.01 <= hil_opt.lockstep_resend_s <= 10.0:
-            raise UserError(
-                f"{rocket.path}: [hil] lockstep_resend_s = {hil_opt.lockstep_resend_s:g}: "
-                "expected 0.01..10 s (how long a lockstep exchange waits before it resends)"
-            )
+        hil_opt = rocket.hil.options  # validated at load ([hil] ranges)
         self.rocket = rocket
         self.fc = fc
         from links.mavlink.link import LockstepPolicy
@@ -287,6 +283,12 @@ class Session:
         except (KeyboardInterrupt, Stop) as exc:
             ended = "interrupted" if isinstance(exc, KeyboardInterrupt) else "terminated"
             self.event("end", reason=ended)
+        except FlightDiverged as exc:
+            # the physics lost the flight (a tumble or spin-up the step cannot follow): the
+            # run ends with its logs and a summary that says so, not with a traceback
+            ended = f"diverged: {exc}"
+            self.event("end", reason=ended)
+            self.say(f"{exc}: the run ends here; check the rocket file, or a higher --rate")
         except Exception as exc:
             ended = f"error: {type(exc).__name__}: {exc}"
             self.event("end", reason=ended)

@@ -15,6 +15,8 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
+from dynamics.offline import FlightDiverged, check_state
+
 if TYPE_CHECKING:
     from hil.session import Session
 
@@ -150,7 +152,13 @@ class Physics(SessionStage):
         s = self.session
         sim = s.sim
         if s.launched:
-            sim.step(s.dt, tick.commands, tick.measured, tick.tvc)
+            try:
+                sim.step(s.dt, tick.commands, tick.measured, tick.tvc)
+                check_state(sim)
+            except (ArithmeticError, ValueError) as exc:
+                if isinstance(exc, FlightDiverged):
+                    raise
+                raise FlightDiverged(sim.t, f"{type(exc).__name__}: {exc}") from None
             s.log_sim_events()
         else:
             sim.commands = tick.commands
