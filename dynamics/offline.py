@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dynamics.aero.derivatives import aero_derivatives
 from dynamics.flight import DESCENT, LANDED, RAIL
 from dynamics.simulation import Event, Sample, Simulation
+from dynamics.wind import MIN_AIRSPEED, dryden_parameters
 
 Controller = Callable[[float, list[float]], tuple[float, ...]]
 
@@ -82,6 +83,43 @@ def _descent_bound(sim: Simulation) -> float:
     return STABILITY / lam
 
 
+# Under a chute (after apogee) the step may grow past ``fly``'s dt: the body is a point
+# mass with its attitude held, relaxing toward the terminal velocity at rate
+# lambda = rho V CdA / m (= 2 g / V_terminal at terminal speed: 0.8 /s under a 25 m/s
+# drogue, 3.3 /s under a 6 m/s main). RK4's error on that slow manifold is set by how
+# fast V_terminal and the mean wind change along the descent, not by lambda, so the step
+# is held to DESCENT_ACCURACY / lambda (a transient such as an inflation is still resolved:
+# RK4's relative error on exp(-lambda h) at lambda h = 0.8 is 3e-4 per step), to a fifth
+# of the shortest Dryden time constant L / V (the gust is held over a step), and ends just
+# past every altitude the flight must meet exactly: an altitude trigger and the ground.
+DESCENT_MAX_STEP = 1.0  # s
+DESCENT_ACCURACY = 0.8  # largest lambda h under a chute (half the stability bound)
+GUST_FRACTION = 0.2  # largest step as a share of the turbulence's L / V
+CROSSING_MARGIN = 1e-3  # a crossing step overshoots its prediction by this share (+1 us)
+
+
+def _long_descent_step(sim: Simulation, h_max: float) -> float:
+    """Step under a chute after apogee: see the comment above."""
+    row = sim.last
+    fired = sim.record.chute_fired  # the chutes out (fully open: the largest rate)
+    cda = sum(c.cd_area for c in sim.recovery.chutes() if c.name in fired)
+    cda += 0.5 * sim.model.sref
+    speed = max(row.airspeed, 1.0)
+    lam = sim.model.diag.rho * speed * cda / row.mass
+    h = min(h_max, DESCENT_ACCURACY / lam)
+    alt = sim.altitude()
+    wind = sim.wind
+    if wind is not None and wind.model.turbulence_w20 > 0.0:
+        lengths = dryden_parameters(max(alt, 0.0), wind.model.turbulence_w20)[:3]
+        h = min(h, GUST_FRACTION * min(lengths) / max(speed, MIN_AIRSPEED))
+    v_down = sim.velocity_ned()[2]
+    if v_down > 0.0:
+        for target in sim.altitudes_ahead():
+            if target < alt:
+                h = min(h, (alt - target) / v_down * (1.0 + CROSSING_MARGIN) + 1e-6)
+    return h
+
+
 def _rail_exit_step(sim: Simulation) -> float:
     """Step that ends (just past) the rail's end, from u and the along-rail acceleration."""
     row = sim.last
@@ -134,6 +172,7 @@ def fly(
     record: bool = True,
     on_step: Callable[[Sample], None] | None = None,
     max_rows: int = MAX_ROWS,
+    descent_dt: float | None = DESCENT_MAX_STEP,
 ) -> list[Sample]:
     """Fly until ``apogee`` or ``ground`` (or ``max_time``); return the logged samples.
 
@@ -143,6 +182,10 @@ def fly(
     always), so memory stays bounded. ``on_step`` sees every step's sample (for figures
     that must not depend on the thinning, e.g. ``FlightStats.update``). A flight the
     integration loses (a state not finite, beyond 30 km/s) raises ``FlightDiverged``.
+
+    Under a chute after apogee the step grows up to ``descent_dt`` where the error allows
+    (``_long_descent_step``), ending on the altitude trigger and on the ground;
+    ``descent_dt=None`` keeps ``dt`` there too. The ascent and apogee do not change.
     """
     rows: list[Sample] = []
     stride = 1
@@ -166,6 +209,8 @@ def fly(
             h = min(rail_dt, _rail_exit_step(sim))
         elif sim.last is None:
             h = dt
+        elif sim.phase == DESCENT and sim.record.t_apogee is not None and descent_dt:
+            h = _long_descent_step(sim, descent_dt)
         elif sim.phase == DESCENT:
             h = min(dt, _descent_bound(sim))
         else:

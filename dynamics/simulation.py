@@ -339,6 +339,21 @@ class Simulation:
                 out.append(fired + chute.open_time)  # end of inflation: a kink in the drag
         return [t for t in out if t > self.t]
 
+    def altitudes_ahead(self) -> list[float]:
+        """Heights above the pad the descent will cross with an event there: every
+        altitude trigger not yet met (after apogee) and, after apogee, the ground (0)."""
+        if self.record.t_apogee is None:
+            return []
+        out = [
+            c.altitude
+            for c in self._chutes
+            if c.trigger == "altitude"
+            and c.name not in self._chute_t
+            and c.name not in self._trigger_met
+        ]
+        out.append(0.0)
+        return out
+
     def _vdown(self, s: list[float]) -> float:
         r = dcm(s[6], s[7], s[8], s[9])
         return r[6] * s[3] + r[7] * s[4] + r[8] * s[5]
