@@ -19,7 +19,7 @@ from hil.campaign.runner import OUTPUT_KEYS, Result
 from hil.campaign.spec import Campaign
 from hil.errors import UserError
 
-OUTPUT_COLUMNS = ("flight", "status", "error", *OUTPUT_KEYS, "warnings")
+OUTPUT_COLUMNS = ("flight", "status", "error", *OUTPUT_KEYS, "warnings", "expectations")
 FORMAT = 1
 
 
@@ -31,6 +31,7 @@ def fingerprint(campaign: Campaign) -> str:
         "vary": [[v.key, v.kind, list(v.params)] for v in campaign.vary],
         "seed": campaign.seed,
         "until": campaign.until,
+        **({"mission": campaign.mission_path} if campaign.mission_path else {}),
     }
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -38,6 +39,8 @@ def fingerprint(campaign: Campaign) -> str:
 def _cell(v: object) -> str:
     if v is None:
         return ""
+    if isinstance(v, dict):  # a mission flight's expectations: name -> passed
+        return json.dumps(v, sort_keys=True) if v else ""
     if isinstance(v, float):
         return repr(v)
     return str(v)
@@ -109,6 +112,8 @@ class Folder:
                     }
                     for key in OUTPUT_KEYS:
                         row[key] = _number(rec[key])
+                    text = rec["expectations"]
+                    row["expectations"] = json.loads(text) if text else {}
                 except (TypeError, ValueError):
                     continue
                 if row["status"] in ("ok", "failed"):

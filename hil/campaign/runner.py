@@ -49,6 +49,8 @@ def fly_flight(campaign: Campaign, i: int) -> Result:
     out: Result = {"flight": i, "status": "ok", "error": "", "warnings": ""}
     out.update(dict.fromkeys(OUTPUT_KEYS))
     inputs = flight_inputs(campaign, i)
+    if campaign.mission_path is not None:
+        return _mission_flight(campaign, i, inputs, out)
     try:
         rocket = flight_rocket(campaign, i, inputs)
         sim = build_simulation(rocket, seed=int(inputs.get(SEED_KEY, rocket.environment.seed)))
@@ -68,6 +70,61 @@ def fly_flight(campaign: Campaign, i: int) -> Result:
     why = _failure(summary, campaign.until)
     if why:
         out.update(status="failed", error=why)
+    return out
+
+
+def _mission_flight(campaign: Campaign, i: int, inputs: dict, out: Result) -> Result:
+    """Flight ``i`` as the campaign's mission (its loopback flight computer, servos and
+    faults, in its clock) with the flight's rocket, written as ``rocket.toml`` into its
+    own folder ``flight-NNNNN`` under the campaign's run folder. The mission's sensor
+    noise and turbulence take the flight's seed. Expectations that fail do not fail the
+    flight: they are counted (``out["expectations"]``: name -> passed)."""
+    import io
+    import shutil
+    import tempfile
+    from dataclasses import replace
+    from pathlib import Path
+
+    from hil.campaign.sampling import flight_data
+    from hil.mission_file import load_mission
+    from hil.mission_run import MissionRunner
+    from hil.toml_write import dumps
+
+    out["expectations"] = {}
+    own = campaign.run_dir is None
+    base = Path(tempfile.mkdtemp(prefix="rocket-hil-campaign-")) if own else Path(campaign.run_dir)
+    folder = base / f"flight-{i:05d}"
+    try:
+        flight_rocket(campaign, i, inputs)  # a drawn value the rocket file refuses
+        shutil.rmtree(folder, ignore_errors=True)  # a flight cut short flies again
+        folder.mkdir(parents=True)
+        rocket_file = folder / "rocket.toml"
+        rocket_file.write_text(
+            f"# flight {i} of campaign {Path(campaign.path).name}\n"
+            + dumps(flight_data(campaign, inputs))
+        )
+        seed = int(inputs.get(SEED_KEY, 0)) % 2**31
+        mission = replace(
+            load_mission(campaign.mission_path), rocket=rocket_file, overrides={}, seed=seed
+        )
+        outcomes, summary = MissionRunner(mission, str(folder), out=io.StringIO()).run()
+    except BaseException as exc:  # noqa: BLE001 (a flight that breaks must not end the campaign)
+        if isinstance(exc, KeyboardInterrupt | SystemExit):
+            raise
+        out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+        return out
+    finally:
+        if own:
+            shutil.rmtree(base, ignore_errors=True)
+    for key in OUTPUT_KEYS:
+        v = summary.get(key)
+        if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
+            out[key] = float(v)
+    out["expectations"] = {o.name: bool(o.passed) for o in outcomes}
+    out["warnings"] = " | ".join(str(w) for w in summary.get("warnings", []) or [])
+    ended = str(summary.get("ended", ""))
+    if ended in ("interrupted", "terminated"):
+        out.update(status="failed", error=f"the mission ended {ended}")
     return out
 
 

@@ -1,4 +1,5 @@
-"""The campaign file: ``[campaign]`` (rocket, flights, seed, until) and ``[vary."key"]``.
+"""The campaign file: ``[campaign]`` (rocket or mission, flights, seed, until) and
+``[vary."key"]``.
 
 Every ``vary`` key is a dotted path into the rocket file (``mass.dry_mass``,
 ``fins.tail.cant_deg``, ``body.1.length``, ``recovery.drogue.cd_area``...): an array of
@@ -54,7 +55,8 @@ class Campaign:
     seed: int
     until: str
     vary: tuple[Variation, ...] = field(default=())
-    mission_path: str | None = None
+    mission_path: str | None = None  # a closed-loop campaign: each flight is this mission
+    run_dir: str | None = None  # where mission flights keep their run folders
 
     def with_overrides(self, flights: int | None = None, seed: int | None = None) -> Campaign:
         from dataclasses import replace
@@ -85,22 +87,36 @@ def load_campaign(path: str | Path) -> Campaign:
         )
     mission_path = None
     if has_mission:
-        c.get("mission", str)
-        raise c.error(
-            "mission",
-            "closed-loop (mission) campaigns are not available yet; vary the mission's "
-            "rocket file with rocket = ... for offline flights",
-            None,
-        )
-    rel = c.get("rocket", str)
-    rocket_path = (path.parent / rel).resolve()
-    if not rocket_path.is_file():
-        raise c.error("rocket", "no such rocket file", rel, "a path relative to the campaign file")
+        rel = c.get("mission", str)
+        mission_file = (path.parent / rel).resolve()
+        if not mission_file.is_file():
+            raise c.error(
+                "mission", "no such mission file", rel, "a path relative to the campaign file"
+            )
+        if c.has("until"):
+            raise c.error(
+                "until",
+                "a mission campaign flies each mission to its own end",
+                c.raw("until"),
+                "no until with mission = ...",
+            )
+        mission_path = str(mission_file)
+        rocket_path, data = _mission_rocket(mission_file)
+        until = "mission"
+    else:
+        rel = c.get("rocket", str)
+        rocket_path = (path.parent / rel).resolve()
+        if not rocket_path.is_file():
+            raise c.error(
+                "rocket", "no such rocket file", rel, "a path relative to the campaign file"
+            )
+        data = load_toml(rocket_path)
+        until = None
     flights = c.get("flights", int, 100, lo=1, hi=MAX_FLIGHTS)
     seed = c.get("seed", int, 0, lo=0, hi=2**63 - 1)
-    until = c.get("until", str, "ground", choices=UNTIL)
+    if until is None:
+        until = c.get("until", str, "ground", choices=UNTIL)
     c.finish()
-    data = load_toml(rocket_path)
     defaults: dict[str, object] = {}
     rocket_from_data(data, rocket_path, defaults)  # the unvaried rocket must load
     vary_table = top.table("vary")
@@ -123,6 +139,23 @@ def load_campaign(path: str | Path) -> Campaign:
         vary=tuple(variations),
         mission_path=mission_path,
     )
+
+
+def _mission_rocket(mission_file: Path) -> tuple[Path, dict]:
+    """The mission's rocket file and its data with the mission's overrides merged in (the
+    motor file made absolute, so a flight's rocket can be written anywhere)."""
+    import copy
+
+    from hil.config.rocket_file import rocket_data
+    from hil.mission_file import load_mission
+    from hil.mission_run import _merge
+
+    mission = load_mission(mission_file)
+    data = _merge(copy.deepcopy(rocket_data(mission.rocket)), mission.overrides)
+    motor = data.get("motor", {})
+    if isinstance(motor, dict) and isinstance(motor.get("thrust_curve"), str):
+        motor["thrust_curve"] = str((mission.rocket.parent / motor["thrust_curve"]).resolve())
+    return mission.rocket, data
 
 
 def _variation(t: Table, key: str, data: dict, defaults: dict, rocket: Path) -> Variation:

@@ -12,6 +12,7 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
 from hil.errors import UserError
 
@@ -42,6 +43,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         metavar="METRES",
         help="stop adding flights once the 95 %% interval of the mean apogee is narrower",
+    )
+    p.add_argument(
+        "--junit",
+        metavar="FILE.xml",
+        help="write a JUnit XML report: one case per flight and expectation",
     )
 
 
@@ -79,6 +85,12 @@ def run(args: argparse.Namespace) -> int:
         done = {i: r for i, r in previous.items() if i < campaign.flights}
         extra = {i: flight_inputs(campaign, i) for i in previous if i >= campaign.flights}
         folder.write_inputs({**inputs, **extra})
+    if campaign.mission_path is not None:
+        from dataclasses import replace
+
+        # each mission flight keeps its run folder (logs, telemetry, its rocket.toml)
+        run_dir = Path(args.out, "flights").resolve() if args.out else None
+        campaign = replace(campaign, run_dir=None if run_dir is None else str(run_dir))
     runner = _runner(args)
     wall0 = time.perf_counter()
     results = dict(done)
@@ -118,6 +130,10 @@ def run(args: argparse.Namespace) -> int:
     )
     if folder is not None:
         folder.finish({**previous, **results}, summary)
+    if args.junit:
+        from hil.campaign.junit import write_campaign_junit
+
+        write_campaign_junit(args.junit, campaign, [kept[i] for i in sorted(kept)], summary)
     if args.plot:
         from hil.campaign.plots import plot_campaign
 
@@ -183,7 +199,25 @@ def summarize(campaign, inputs: dict[int, dict], rows: dict[int, dict], wall_s: 
         "landing_ellipses": landing_ellipses(ok),
         "apogee_ci95_m": bootstrap_ci(apogees),
         "sensitivity": sensitivity(ok_inputs, ok, keys),
+        **(
+            {"mission": campaign.mission_path, "expectations": expectation_rates(ok)}
+            if campaign.mission_path
+            else {}
+        ),
     }
+
+
+def expectation_rates(rows: list[dict]) -> dict:
+    """Per expectation (in the order first met): passed, failed and the pass rate over the
+    flights that flew."""
+    out: dict[str, dict] = {}
+    for r in rows:
+        for name, ok in (r.get("expectations") or {}).items():
+            e = out.setdefault(name, {"passed": 0, "failed": 0, "rate": None})
+            e["passed" if ok else "failed"] += 1
+    for e in out.values():
+        e["rate"] = e["passed"] / (e["passed"] + e["failed"])
+    return out
 
 
 def _distribution(v) -> dict:
@@ -227,6 +261,12 @@ def format_summary(s: dict) -> str:
                 f"({_pct(d['variance_share_apogee'])})  landing distance "
                 f"{_f(d['rank_correlation_landing_distance'])} "
                 f"({_pct(d['variance_share_landing_distance'])})"
+            )
+    if s.get("expectations"):
+        lines.append("  expectations (pass rate over the flights flown):")
+        for name, e in s["expectations"].items():
+            lines.append(
+                f"    {name:28s} {e['passed']} passed, {e['failed']} failed ({e['rate']:.1%})"
             )
     for f in s["failed"][:20]:
         lines.append(f"  flight {f['flight']} failed: {f['why']}")

@@ -1,0 +1,51 @@
+"""JUnit XML of a campaign: one testcase per flight and expectation (a mission campaign),
+or per flight (offline flights); a flight that could not be flown is an error case."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from hil.errors import UserError
+
+
+def write_campaign_junit(path: str, campaign, rows: list[dict], summary: dict) -> None:
+    """Write ``rows`` (the flights in flight order) as one testsuite to ``path``."""
+    name = Path(campaign.mission_path or campaign.path).stem
+    suite = ET.Element("testsuite", name=f"campaign {Path(campaign.path).stem}")
+    props = ET.SubElement(suite, "properties")
+    ET.SubElement(props, "property", name="seed", value=str(campaign.seed))
+    if campaign.mission_path:
+        ET.SubElement(props, "property", name="mission", value=campaign.mission_path)
+    tests = failures = errors = 0
+    for r in rows:
+        classname = f"campaign.{name}.flight-{r['flight']:05d}"
+        if r["status"] != "ok":
+            tests += 1
+            errors += 1
+            case = ET.SubElement(suite, "testcase", classname=classname, name="flight", time="0")
+            err = ET.SubElement(case, "error", message=r["error"] or "failed", type="flight")
+            err.text = r["error"]
+            continue
+        cases = r.get("expectations") if campaign.mission_path else {"flight": True}
+        for expectation, passed in (cases or {}).items():
+            tests += 1
+            case = ET.SubElement(suite, "testcase", classname=classname, name=expectation, time="0")
+            if not passed:
+                failures += 1
+                ET.SubElement(
+                    case,
+                    "failure",
+                    message=f"flight {r['flight']}: {expectation} not met",
+                    type="expectation",
+                )
+    suite.set("tests", str(tests))
+    suite.set("failures", str(failures))
+    suite.set("errors", str(errors))
+    suite.set("time", f"{summary.get('wall_s') or 0.0:.3f}")
+    tree = ET.ElementTree(suite)
+    ET.indent(tree)
+    try:
+        tree.write(path, encoding="utf-8", xml_declaration=True)
+    except OSError as exc:
+        raise UserError(f"--junit {path}: cannot write ({exc.strerror or exc})") from None
