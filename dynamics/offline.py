@@ -89,7 +89,8 @@ def _descent_bound(sim: Simulation) -> float:
 # drogue, 3.3 /s under a 6 m/s main). RK4's error on that slow manifold is set by how
 # fast V_terminal and the mean wind change along the descent, not by lambda, so the step
 # is held to DESCENT_ACCURACY / lambda (a transient such as an inflation is still resolved:
-# RK4's relative error on exp(-lambda h) at lambda h = 0.8 is 3e-4 per step), to a fifth
+# RK4's amplification at lambda h = 0.8 is 0.4517 for exp(-0.8) = 0.4493, an error of
+# 2.4e-3 of the transient's amplitude per step, on a transient that itself decays), to a fifth
 # of the shortest Dryden time constant L / V (the gust is held over a step), and ends just
 # past every altitude the flight must meet exactly: an altitude trigger and the ground.
 DESCENT_MAX_STEP = 1.0  # s
