@@ -99,3 +99,26 @@ def test_a_missing_mission_file_is_refused(tmp_path, capsys):
     path.write_text('[campaign]\nmission = "nope.toml"\n')
     assert main(["campaign", str(path)]) == 2
     assert "no such mission file" in capsys.readouterr().err
+
+
+def test_a_folder_without_the_expectations_column_resumes(tmp_path, capsys):
+    # outputs.csv as the version before closed-loop campaigns wrote it (no expectations
+    # column): its flights count, the rest fly, and the rewrite has the new column
+    rocket = CONFIGS / "model-subsonic.toml"
+    f = tmp_path / "c.toml"
+    f.write_text(
+        f'[campaign]\nrocket = "{rocket}"\nflights = 3\nseed = 2\nuntil = "apogee"\n'
+        '[vary."mass.dry_mass"]\nsigma = 0.002\n'
+    )
+    out = tmp_path / "out"
+    assert main(["campaign", str(f), "--flights", "2", "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    csv_path = out / "outputs.csv"
+    old = [line.rsplit(",", 1)[0] for line in csv_path.read_text().splitlines()]
+    assert old[0].endswith(",warnings")
+    csv_path.write_text("\n".join(old) + "\n")
+    assert main(["campaign", str(f), "--out", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["resumed"] == 2 and s["flown_now"] == 1 and s["ok"] == 3
+    assert csv_path.read_text().splitlines()[0].endswith(",warnings,expectations")
+    assert "expectations" not in s  # an offline campaign has none

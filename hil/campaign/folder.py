@@ -97,7 +97,8 @@ class Folder:
         rows: dict[int, Result] = {}
         with self.outputs_path.open(newline="") as fh:
             reader = csv.DictReader(fh)
-            if tuple(reader.fieldnames or ()) != OUTPUT_COLUMNS:
+            # the columns of the version before "expectations" read too (finish rewrites)
+            if tuple(reader.fieldnames or ()) not in (OUTPUT_COLUMNS, OUTPUT_COLUMNS[:-1]):
                 raise UserError(
                     f"--out {self.path}: outputs.csv has other columns than this version "
                     "writes; give another folder"
@@ -112,7 +113,7 @@ class Folder:
                     }
                     for key in OUTPUT_KEYS:
                         row[key] = _number(rec[key])
-                    text = rec["expectations"]
+                    text = rec.get("expectations") or ""
                     row["expectations"] = json.loads(text) if text else {}
                 except (TypeError, ValueError):
                     continue
