@@ -93,26 +93,29 @@ def _descent_bound(sim: Simulation) -> float:
 # 2.4e-3 of the transient's amplitude per step, on a transient that itself decays), to a fifth
 # of the shortest Dryden time constant L / V (the gust is held over a step), and ends just
 # past every altitude the flight must meet exactly: an altitude trigger and the ground.
-DESCENT_MAX_STEP = 1.0  # s
+DEFAULT_DT = 0.02  # s: fly's step, at which the descent bounds below hold as they are
+DESCENT_MAX_STEP = 1.0  # s at DEFAULT_DT
 DESCENT_ACCURACY = 0.8  # largest lambda h under a chute (half the stability bound)
 GUST_FRACTION = 0.2  # largest step as a share of the turbulence's L / V
 CROSSING_MARGIN = 1e-3  # a crossing step overshoots its prediction by this share (+1 us)
 
 
-def _long_descent_step(sim: Simulation, h_max: float) -> float:
-    """Step under a chute after apogee: see the comment above."""
+def _long_descent_step(sim: Simulation, h_max: float, scale: float = 1.0) -> float:
+    """Step under a chute after apogee: see the comment above. ``scale`` multiplies the
+    accuracy and gust bounds (``fly`` passes dt / 0.02 s, so a smaller --dt refines the
+    descent too)."""
     row = sim.last
     fired = sim.record.chute_fired  # the chutes out (fully open: the largest rate)
     cda = sum(c.cd_area for c in sim.recovery.chutes() if c.name in fired)
     cda += 0.5 * sim.model.sref
     speed = max(row.airspeed, 1.0)
     lam = sim.model.diag.rho * speed * cda / row.mass
-    h = min(h_max, DESCENT_ACCURACY / lam)
+    h = min(h_max, scale * DESCENT_ACCURACY / lam)
     alt = sim.altitude()
     wind = sim.wind
     if wind is not None and wind.model.turbulence_w20 > 0.0:
         lengths = dryden_parameters(max(alt, 0.0), wind.model.turbulence_w20)[:3]
-        h = min(h, GUST_FRACTION * min(lengths) / max(speed, MIN_AIRSPEED))
+        h = min(h, scale * GUST_FRACTION * min(lengths) / max(speed, MIN_AIRSPEED))
     v_down = sim.velocity_ned()[2]
     if v_down > 0.0:
         for target in sim.altitudes_ahead():
@@ -185,7 +188,8 @@ def fly(
     integration loses (a state not finite, beyond 30 km/s) raises ``FlightDiverged``.
 
     Under a chute after apogee the step grows up to ``descent_dt`` where the error allows
-    (``_long_descent_step``), ending on the altitude trigger and on the ground;
+    (``_long_descent_step``), ending on the altitude trigger and on the ground; every
+    bound of it scales with ``dt`` / 0.02 s (so ``dt`` still refines the whole flight);
     ``descent_dt=None`` keeps ``dt`` there too. The ascent and apogee do not change.
     """
     rows: list[Sample] = []
@@ -211,7 +215,8 @@ def fly(
         elif sim.last is None:
             h = dt
         elif sim.phase == DESCENT and sim.record.t_apogee is not None and descent_dt:
-            h = _long_descent_step(sim, descent_dt)
+            scale = dt / DEFAULT_DT
+            h = _long_descent_step(sim, descent_dt * scale, scale)
         elif sim.phase == DESCENT:
             h = min(dt, _descent_bound(sim))
         else:

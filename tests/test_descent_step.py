@@ -90,3 +90,20 @@ def test_main_fires_at_its_altitude():
 
         fly(sim, record=False, on_step=watch, descent_dt=descent_dt)
         assert 400.0 - low < out[0] <= 400.0, (descent_dt, out[0])
+
+
+def test_a_smaller_dt_refines_the_descent_too(flights):
+    # every descent bound scales with dt / 0.02 s: halving dt about doubles the descent
+    # steps (the crossing steps near the trigger and the ground do not scale: "about")
+    # and the landing stays near the reference: within 0.1 m and 0.01 s of descent time,
+    # looser than above because the 0.01 s ascent is not the reference's 0.02 s one (its
+    # lift-off and apogee differ by a millisecond and centimetres: the main fires 9 ms off)
+    half, half_steps = _fly(_calm_rocket(), dt=0.01)
+    _, long_steps = flights["long"]
+    ref, _ = flights["ref"]
+    ratio = half_steps.count("descent") / long_steps.count("descent")
+    assert 1.7 < ratio < 2.3
+    dn = half.landing_ne[0] - ref.landing_ne[0]
+    de = half.landing_ne[1] - ref.landing_ne[1]
+    descent, ref_descent = half.t_landing - half.t_apogee, ref.t_landing - ref.t_apogee
+    assert math.hypot(dn, de) < 0.1 and abs(descent - ref_descent) < 0.01
