@@ -81,6 +81,11 @@ def test_mission_campaign_pass_rates_junit_and_run_folders(tmp_path, capsys):
         assert (folder / "rocket.toml").is_file()
         runs = [p for p in folder.iterdir() if p.is_dir()]
         assert len(runs) == 1 and (runs[0] / "summary.json").is_file()
+    # the fast clock in lockstep is deterministic: one worker flies the same flights
+    one = tmp_path / "one"
+    assert main(["campaign", str(_campaign(tmp_path)), "--workers", "1", "--out", str(one)]) == 0
+    capsys.readouterr()
+    assert (one / "outputs.csv").read_bytes() == (out / "outputs.csv").read_bytes()
     # the outputs keep the expectations: a resume judges the same
     rc = main(["campaign", str(_campaign(tmp_path)), "--json", "--out", str(out)])
     again = json.loads(capsys.readouterr().out)
