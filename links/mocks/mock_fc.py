@@ -10,6 +10,7 @@ detection driving a drogue channel and a main channel. It never reads ground tru
 
 from __future__ import annotations
 
+import math
 import random
 import threading
 import time
@@ -33,6 +34,7 @@ from links.mavlink.wire import (
 from links.mocks.fc_apogee import ApogeeDetector, MainDeployDetector
 from links.mocks.fc_estimator import AttitudeEstimator
 from links.mocks.fc_mixer import FinChannel, FinMixer, cruciform, rate_damping
+from links.mocks.fc_telemetry import NavEstimate, TelemetryConfig, TelemetryStreamer
 
 N_CONTROLS = 16
 
@@ -78,6 +80,9 @@ class MockFcConfig:
     corrupt_every: int = 0  # a noisy wire: one bit flipped in every Nth frame sent (0: none)
     stray_every: int = 0  # a stray 0xFD byte before every Nth frame sent (0: none)
     wire_seed: int = 1  # where the flipped bits land
+    # its navigation estimate sent as telemetry (ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
+    # ALTITUDE, GLOBAL_POSITION_INT, ESTIMATOR_STATUS); rate_hz 0: none (see fc_telemetry)
+    telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,8 @@ class MockFlightController:
         self.mixer = FinMixer(self.cfg.fins, self.cfg.placement)
         self.mixers = [self.mixer] + [FinMixer(list(f), p) for f, p in self.cfg.extra_surfaces]
         self.estimator = AttitudeEstimator()
+        self.nav = NavEstimate(self.cfg.telemetry)
+        self.telemetry = TelemetryStreamer(self.cfg.telemetry)
         self.apogee = ApogeeDetector(self.cfg.min_climb_m, self.cfg.apogee_hysteresis_m)
         self.main = MainDeployDetector(self.cfg.main_alt_m) if self.cfg.main_alt_m else None
         self.armed = False
@@ -232,6 +239,7 @@ class MockFlightController:
             self._last_imu_usec = t_us
             if 0.0 <= dt < 0.5:
                 self.estimator.update(dt, m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro)
+                self.nav.on_imu(dt, self.estimator, m.xacc, m.yacc, m.zacc)
         cfg = self.cfg
         if cfg.arm_after_s is not None and not self.armed and not self.apogee.detected:
             if self.sim_time_s >= cfg.arm_after_s:
@@ -240,6 +248,8 @@ class MockFlightController:
             alt = m.pressure_alt
             self.last_pressure_alt = alt
             t = self.sim_time_s
+            if math.isfinite(alt):
+                self.nav.on_baro(t, alt)
             if self.apogee.update(t, alt):
                 self._event("apogee detected", mavlink.MAV_SEVERITY_NOTICE)
                 if cfg.drogue_channel is not None and self.armed:
@@ -253,6 +263,9 @@ class MockFlightController:
             self._control(m.xgyro, m.ygyro, m.zgyro)
         if cfg.lockstep:
             self._send_controls(t_us, 1)
+        # after the answer: telemetry never delays the lockstep step
+        for tm in self.telemetry.due(t_us, self.estimator, self.nav):
+            self._send(tm)
 
     def _control(self, p: float, q: float, r: float) -> None:
         cfg = self.cfg
@@ -292,6 +305,8 @@ class MockFlightController:
             self._on_sensor(m)
         elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
             self._on_command(m)
+        elif mid == mavlink.MAVLINK_MSG_ID_HIL_GPS and self.cfg.telemetry.rate_hz > 0:
+            self.nav.on_gps(m)
         else:
             self.counters.count_ignored(m.get_type())
 
