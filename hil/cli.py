@@ -54,6 +54,11 @@ COMMANDS = {
         "hil.commands.replay",
         "Replay a recorded run (or a .tlog) through the physics; what-ifs; two runs side by side.",
     ),
+    "scorecard": (
+        "hil.commands.scorecard",
+        "Score what the flight computer believed against the truth: its estimate from the "
+        "run's telemetry (or its ULog) against the state log.",
+    ),
     "linearize": (
         "hil.commands.linearize",
         "Linearise a rocket about a flight condition: A, B, modes, transfer functions, margins.",

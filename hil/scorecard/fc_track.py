@@ -1,0 +1,183 @@
+"""The flight computer's estimate as time series on the run's session clock.
+
+Read from the run's ``telemetry.tlog``: ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
+ALTITUDE, GLOBAL_POSITION_INT and ESTIMATOR_STATUS the flight computer sent.
+
+Time alignment. In lockstep (``--clock lockstep`` or ``fast``) the flight computer's
+clock is the HIL_SENSOR time_usec the run sent, and session time is
+``(time_usec - time_base_us) / 1e6`` exactly (``time_base_us`` is the run's first
+time_usec, in events.jsonl); the only uncertainty is the message's resolution (1 ms for
+time_boot_ms, 1 µs for time_usec) and the one sensor period between the sample the
+estimate used and the answer. Otherwise the tlog's receive stamp (the machine's
+monotonic clock) is mapped to session time through the state log's ``mono_s`` column;
+the uncertainty is then the link's latency, bounded by the median round trip.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hil.errors import UserError
+
+TELEMETRY_TYPES = [
+    "ATTITUDE_QUATERNION",
+    "LOCAL_POSITION_NED",
+    "ALTITUDE",
+    "GLOBAL_POSITION_INT",
+    "ESTIMATOR_STATUS",
+]
+# ESTIMATOR_STATUS flags that say the position is usable
+EST_POS_HORIZ_ABS = 16
+EST_POS_VERT_ABS = 32
+MS_WRAP = 2**32  # time_boot_ms is a uint32
+
+
+@dataclass
+class Series:
+    """One estimated quantity: session times (s) and values (rows for vectors)."""
+
+    t: np.ndarray
+    v: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def _series(rows: list[tuple[float, ...]], width: int) -> Series:
+    if not rows:
+        return Series(np.zeros(0), np.zeros((0, width)) if width > 1 else np.zeros(0))
+    a = np.asarray(rows, dtype=float)
+    order = np.argsort(a[:, 0], kind="stable")
+    a = a[order]
+    return Series(a[:, 0], a[:, 1:] if width > 1 else a[:, 1])
+
+
+@dataclass
+class Alignment:
+    """How FC time was put on the session clock, and how well."""
+
+    method: str  # "lockstep_time_usec" or "tlog_receive_time"
+    uncertainty_s: float
+    detail: str
+
+    def as_dict(self) -> dict:
+        return {"method": self.method, "uncertainty_s": self.uncertainty_s, "detail": self.detail}
+
+
+@dataclass
+class FcTrack:
+    """The flight computer's estimate, each quantity on the session clock."""
+
+    source: str
+    alignment: Alignment
+    altitude: Series  # m above its origin (up)
+    altitude_source: str
+    vertical_speed: Series  # m/s, up positive
+    position_ne: Series  # m north, east of its origin
+    attitude: Series  # quaternion w, x, y, z (body FRD to NED)
+    status: Series  # ESTIMATOR_STATUS flags
+    counts: dict = field(default_factory=dict)
+
+    def empty(self) -> bool:
+        return not (len(self.altitude) or len(self.attitude) or len(self.position_ne))
+
+
+def read_tlog_track(
+    tlog: Path, time_base_us: int | None, lockstep: bool, mono_s: np.ndarray, t_s: np.ndarray,
+    round_trip_ms: float | None = None,
+) -> FcTrack:
+    """The FC's estimate from a run's tlog (see the module docstring for the time base)."""
+    from pymavlink import mavutil
+
+    try:
+        mlog = mavutil.mavlink_connection(str(tlog), robust_parsing=True)
+    except OSError as exc:
+        raise UserError(f"{tlog}: unreadable: {exc.strerror}") from None
+    sim_sys: set[tuple[int, int]] = set()
+    raw: dict[str, list] = {k: [] for k in TELEMETRY_TYPES}
+    fc_times: list[tuple[float, float]] = []  # (receive stamp s, FC time_usec s)
+    try:
+        while True:
+            m = mlog.recv_match(type=[*TELEMETRY_TYPES, "HIL_SENSOR", "HIL_ACTUATOR_CONTROLS"])
+            if m is None:
+                break
+            mtype = m.get_type()
+            if mtype == "HIL_SENSOR":
+                sim_sys.add((m.get_srcSystem(), m.get_srcComponent()))
+                continue
+            if mtype == "HIL_ACTUATOR_CONTROLS":
+                fc_times.append((m._timestamp, m.time_usec * 1e-6))
+                continue
+            raw[mtype].append(m)
+    finally:
+        mlog.close()
+    counts = {k: len(v) for k, v in raw.items()}
+    for k in raw:  # what the run itself sent is not the FC's estimate
+        raw[k] = [m for m in raw[k] if (m.get_srcSystem(), m.get_srcComponent()) not in sim_sys]
+
+    if lockstep and time_base_us is not None:
+        align = Alignment(
+            "lockstep_time_usec",
+            1e-3,
+            "FC time is the HIL_SENSOR time_usec the run sent: session t = (time_usec - "
+            f"time_base_us {time_base_us}) / 1e6; resolution 1 ms (time_boot_ms)",
+        )
+        base_ms = time_base_us / 1000.0
+
+        def t_ms(m, ms: int) -> float:
+            return ((ms - base_ms) % MS_WRAP) / 1000.0
+
+        def t_us(m, us: int) -> float:
+            return (us - time_base_us) * 1e-6
+    else:
+        if len(mono_s) < 2:
+            raise UserError(f"{tlog.parent}: the state log has no mono_s to align the tlog")
+        rt = round_trip_ms if round_trip_ms is not None else float("nan")
+        align = Alignment(
+            "tlog_receive_time",
+            rt / 1000.0 if math.isfinite(rt) else float("nan"),
+            "no lockstep: each message's tlog receive stamp (monotonic clock) mapped to "
+            "session time through the state log's mono_s; it lags the FC's estimate by the "
+            "link latency (bounded by the median round trip)",
+        )
+
+        def t_ms(m, ms: int) -> float:
+            return float(np.interp(m._timestamp, mono_s, t_s))
+
+        t_us = t_ms  # type: ignore[assignment]
+
+    att = [
+        (t_ms(m, m.time_boot_ms), m.q1, m.q2, m.q3, m.q4) for m in raw["ATTITUDE_QUATERNION"]
+    ]
+    lpos = raw["LOCAL_POSITION_NED"]
+    if lpos:
+        alt = [(t_ms(m, m.time_boot_ms), -m.z) for m in lpos]
+        alt_src = "LOCAL_POSITION_NED.z"
+    elif raw["ALTITUDE"]:
+        alt = [(t_us(m, m.time_usec), m.altitude_local) for m in raw["ALTITUDE"]]
+        alt_src = "ALTITUDE.altitude_local"
+    else:
+        alt = [(t_ms(m, m.time_boot_ms), m.relative_alt * 1e-3) for m in raw["GLOBAL_POSITION_INT"]]
+        alt_src = "GLOBAL_POSITION_INT.relative_alt"
+    if lpos:
+        vz = [(t_ms(m, m.time_boot_ms), -m.vz) for m in lpos]
+    else:
+        vz = [(t_ms(m, m.time_boot_ms), -m.vz * 0.01) for m in raw["GLOBAL_POSITION_INT"]]
+    ne = [(t_ms(m, m.time_boot_ms), m.x, m.y) for m in lpos]
+    st = [(t_us(m, m.time_usec), float(m.flags)) for m in raw["ESTIMATOR_STATUS"]]
+    finite = [r for r in alt if all(math.isfinite(x) for x in r)]
+    return FcTrack(
+        source=str(tlog),
+        alignment=align,
+        altitude=_series(finite, 1),
+        altitude_source=alt_src,
+        vertical_speed=_series([r for r in vz if math.isfinite(r[1])], 1),
+        position_ne=_series([r for r in ne if math.isfinite(r[1] + r[2])], 2),
+        attitude=_series([r for r in att if all(math.isfinite(x) for x in r)], 4),
+        status=_series(st, 1),
+        counts=counts,
+    )

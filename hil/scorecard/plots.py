@@ -1,0 +1,102 @@
+"""The scorecard's plots: estimate against truth through the flight, errors by phase."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hil.errors import UserError
+from hil.plots import _pyplot
+from hil.scorecard.truth import PHASES
+
+PHASE_COLOURS = ("0.85", "#fde0c5", "#d5e8f7", "#dcefd8", "0.92")
+
+
+def _shade(ax, truth) -> None:
+    """Phases as background bands, events as vertical lines."""
+    for i, _name in enumerate(PHASES):
+        t = truth.t[truth.phase == i]
+        if len(t):
+            ax.axvspan(t[0], t[-1], color=PHASE_COLOURS[i], alpha=0.6, lw=0)
+    for t, label in ((truth.t_launch_s, "launch"), (truth.t_burnout_s, "burnout"),
+                     (truth.t_apogee_s, "apogee")):
+        if t is not None:
+            ax.axvline(t, color="0.3", lw=0.8, ls=":")
+            ax.text(t, 1.0, f" {label}", transform=ax.get_xaxis_transform(), fontsize=7,
+                    va="top")
+
+
+def write_plots(sc, out_dir: Path) -> list[str]:
+    """Write scorecard.png (altitude, vertical speed, attitude error through the flight)
+    and scorecard_phases.png (RMS error by phase); their paths."""
+    plt = _pyplot()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--plot {out_dir}: cannot create the folder: {exc.strerror}") from None
+    truth, track, r = sc.truth, sc.track, sc.report
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    ax = axes[0]
+    _shade(ax, truth)
+    ax.plot(truth.t, truth.alt, "k", lw=1.2, label="truth")
+    ax.plot(track.altitude.t, track.altitude.v, "C1", lw=1.0, label="flight computer")
+    ax.set_ylabel("altitude (m)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[1]
+    _shade(ax, truth)
+    ax.plot(truth.t, truth.vz_up, "k", lw=1.2, label="truth")
+    ax.plot(track.vertical_speed.t, track.vertical_speed.v, "C1", lw=1.0, label="flight computer")
+    ax.set_ylabel("vertical speed (m/s)")
+    ax = axes[2]
+    _shade(ax, truth)
+    if len(track.altitude):
+        tr = truth.at(track.altitude.t)
+        ax.plot(track.altitude.t, track.altitude.v - tr["alt"], "C3", lw=1.0, label="altitude")
+    if len(track.vertical_speed):
+        tr = truth.at(track.vertical_speed.t)
+        ax.plot(track.vertical_speed.t, track.vertical_speed.v - tr["vz_up"], "C0", lw=1.0,
+                label="vertical speed")
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_ylabel("error, estimate - truth\n(m, m/s)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[3]
+    _shade(ax, truth)
+    if len(track.attitude):
+        from hil.scorecard.score import quat_angle_deg
+
+        q = track.attitude.v / np.linalg.norm(track.attitude.v, axis=1, keepdims=True)
+        ax.plot(track.attitude.t, quat_angle_deg(q, truth.at(track.attitude.t)["q"]), "C2", lw=1.0)
+    ax.set_ylabel("attitude error (deg)")
+    ax.set_xlabel("session time (s)")
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    fig.suptitle(f"flight computer against truth ({r['time_alignment']['method']})", fontsize=10)
+    fig.tight_layout()
+    p1 = out_dir / "scorecard.png"
+    fig.savefig(p1, dpi=110)
+    plt.close(fig)
+
+    keys = (
+        ("fc_altitude_error_m", "altitude (m)"),
+        ("fc_vertical_speed_error_mps", "vertical speed (m/s)"),
+        ("fc_position_error_m", "horizontal position (m)"),
+        ("fc_attitude_error_deg", "attitude (deg)"),
+    )
+    fig, axes = plt.subplots(1, len(keys), figsize=(12, 3.6))
+    for ax, (key, label) in zip(axes, keys, strict=True):
+        by = r[key]["by_phase"]
+        names = [p for p in PHASES if by[p]["n"]]
+        x = np.arange(len(names))
+        ax.bar(x - 0.2, [by[p]["rms"] for p in names], 0.4, label="rms", color="C0")
+        ax.bar(x + 0.2, [by[p]["max"] for p in names], 0.4, label="max", color="C3")
+        ax.set_xticks(x, names, fontsize=8)
+        ax.set_title(label, fontsize=9)
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("flight computer error by phase", fontsize=10)
+    fig.tight_layout()
+    p2 = out_dir / "scorecard_phases.png"
+    fig.savefig(p2, dpi=110)
+    plt.close(fig)
+    return [str(p1), str(p2)]
