@@ -169,6 +169,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="main deployment height above the first baro sample (m)",
     )
     parser.add_argument(
+        "--telemetry-hz",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="send its estimate as telemetry, as a PX4 on a HITL link does: "
+        "ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ALTITUDE, GLOBAL_POSITION_INT at HZ and "
+        "ESTIMATOR_STATUS at 1 Hz, for `rocket-hil scorecard` (default 0: none)",
+    )
+    parser.add_argument(
+        "--telemetry-alt-bias",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="add M metres to every altitude it reports (a known error to score; not flown)",
+    )
+    parser.add_argument(
         "--duration",
         type=float,
         default=None,
@@ -194,6 +210,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from links.mavlink.urls import exposure_warning, parse_url
+    from links.mocks.fc_telemetry import TelemetryConfig
     from links.mocks.mock_fc import MockFcConfig, MockFlightController
 
     url = parse_url(args.url)
@@ -204,7 +221,12 @@ def run(args: argparse.Namespace) -> int:
     if args.rate <= 0:
         raise UserError(f"--rate: {args.rate}; expected a positive rate in Hz")
     mapped = _mapping(args)
+    if not 0.0 <= args.telemetry_hz <= 1000.0:
+        raise UserError(f"--telemetry-hz: {args.telemetry_hz}; expected 0 (none) to 1000 Hz")
+    if not math.isfinite(args.telemetry_alt_bias):
+        raise UserError(f"--telemetry-alt-bias: {args.telemetry_alt_bias}; expected metres")
     cfg = MockFcConfig(
+        telemetry=TelemetryConfig(rate_hz=args.telemetry_hz, alt_bias_m=args.telemetry_alt_bias),
         **mapped,
         kp=args.kp,
         kq=args.kq,

@@ -1,4 +1,5 @@
-"""Score what the flight computer believed against the truth: its estimate from the run's telemetry (or its ULog) against the state log.
+"""Score what the flight computer believed against the truth: its estimate from the run's
+telemetry (or its ULog) against the state log.
 
 Errors overall and per phase (pad, boost, coast, descent, landed): altitude, vertical
 speed, horizontal position, attitude; the time the estimator declared its position

@@ -87,7 +87,11 @@ class FcTrack:
 
 
 def read_tlog_track(
-    tlog: Path, time_base_us: int | None, lockstep: bool, mono_s: np.ndarray, t_s: np.ndarray,
+    tlog: Path,
+    time_base_us: int | None,
+    lockstep: bool,
+    mono_s: np.ndarray,
+    t_s: np.ndarray,
     round_trip_ms: float | None = None,
 ) -> FcTrack:
     """The FC's estimate from a run's tlog (see the module docstring for the time base)."""
@@ -150,9 +154,7 @@ def read_tlog_track(
 
         t_us = t_ms  # type: ignore[assignment]
 
-    att = [
-        (t_ms(m, m.time_boot_ms), m.q1, m.q2, m.q3, m.q4) for m in raw["ATTITUDE_QUATERNION"]
-    ]
+    att = [(t_ms(m, m.time_boot_ms), m.q1, m.q2, m.q3, m.q4) for m in raw["ATTITUDE_QUATERNION"]]
     lpos = raw["LOCAL_POSITION_NED"]
     if lpos:
         alt = [(t_ms(m, m.time_boot_ms), -m.z) for m in lpos]

@@ -19,12 +19,14 @@ def _shade(ax, truth) -> None:
         t = truth.t[truth.phase == i]
         if len(t):
             ax.axvspan(t[0], t[-1], color=PHASE_COLOURS[i], alpha=0.6, lw=0)
-    for t, label in ((truth.t_launch_s, "launch"), (truth.t_burnout_s, "burnout"),
-                     (truth.t_apogee_s, "apogee")):
+    for t, label in (
+        (truth.t_launch_s, "launch"),
+        (truth.t_burnout_s, "burnout"),
+        (truth.t_apogee_s, "apogee"),
+    ):
         if t is not None:
             ax.axvline(t, color="0.3", lw=0.8, ls=":")
-            ax.text(t, 1.0, f" {label}", transform=ax.get_xaxis_transform(), fontsize=7,
-                    va="top")
+            ax.text(t, 1.0, f" {label}", transform=ax.get_xaxis_transform(), fontsize=7, va="top")
 
 
 def write_plots(sc, out_dir: Path) -> list[str]:
@@ -55,8 +57,13 @@ def write_plots(sc, out_dir: Path) -> list[str]:
         ax.plot(track.altitude.t, track.altitude.v - tr["alt"], "C3", lw=1.0, label="altitude")
     if len(track.vertical_speed):
         tr = truth.at(track.vertical_speed.t)
-        ax.plot(track.vertical_speed.t, track.vertical_speed.v - tr["vz_up"], "C0", lw=1.0,
-                label="vertical speed")
+        ax.plot(
+            track.vertical_speed.t,
+            track.vertical_speed.v - tr["vz_up"],
+            "C0",
+            lw=1.0,
+            label="vertical speed",
+        )
     ax.axhline(0.0, color="0.5", lw=0.6)
     ax.set_ylabel("error, estimate - truth\n(m, m/s)")
     ax.legend(loc="upper right", fontsize=8)

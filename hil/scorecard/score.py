@@ -16,7 +16,7 @@ import numpy as np
 
 from hil.errors import UserError
 from hil.scorecard.fc_track import EST_POS_HORIZ_ABS, EST_POS_VERT_ABS, FcTrack, read_tlog_track
-from hil.scorecard.truth import LANDED, PAD, PHASES, Truth, truth_from_state
+from hil.scorecard.truth import LANDED, PHASES, Truth, truth_from_state
 
 WARNING_SEVERITY = 4  # MAV_SEVERITY_WARNING and worse
 NO_TELEMETRY = (
@@ -249,7 +249,8 @@ def text_report(r: dict) -> str:
         lines.append(
             f"  {label + ' (' + unit + ')':<28}"
             + "".join(
-                f"{'-' if s[k] is None else format(s[k], '.3g'):>10}" for k in ("max", "rms", "mean")
+                f"{'-' if s[k] is None else format(s[k], '.3g'):>10}"
+                for k in ("max", "rms", "mean")
             )
             + f"  {phases or '(no samples)'}"
         )

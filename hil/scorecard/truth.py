@@ -57,7 +57,9 @@ def truth_from_state(columns: list[str], data: np.ndarray, events: list[dict]) -
     t = c["t_s"]
     launched = c["launched"] == 1.0
     t_launch = float(t[np.argmax(launched)]) if launched.any() else None
-    tf = {e["event"]: e.get("t_flight_s") for e in events if e.get("event") in ("burnout", "apogee")}
+    tf = {
+        e["event"]: e.get("t_flight_s") for e in events if e.get("event") in ("burnout", "apogee")
+    }
     phase = np.full(len(t), PAD, dtype=int)
     if t_launch is not None:
         flight_t = c["t_flight_s"]

@@ -139,9 +139,7 @@ class TelemetryStreamer:
             )
             amsl = nav.ground_alt + h
             out.append(
-                mavlink.MAVLink_altitude_message(
-                    time_usec, amsl, amsl, h, h, math.nan, math.nan
-                )
+                mavlink.MAVLink_altitude_message(time_usec, amsl, amsl, h, h, math.nan, math.nan)
             )
             if nav.gps_ok:
                 out.append(

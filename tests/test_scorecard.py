@@ -1,0 +1,172 @@
+"""rocket-hil scorecard: a lockstep run against the loopback FC sending its estimate as
+telemetry (with a known altitude bias), scored against the state log; the clear errors."""
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from hil.cli import main
+from hil.scorecard.score import error_stats, quat_angle_deg, score_run
+from hil.scorecard.truth import PHASES
+from links.mocks.fc_telemetry import TelemetryConfig
+from links.mocks.mock_fc import MockFcConfig
+from tests.hil_helpers import events, fly_session, rocket_copy, tlog_messages
+
+BIAS_M = 7.0
+ARM_S = 3.0
+pytestmark = pytest.mark.xdist_group("scorecard")
+
+
+def fc_cfg(rate_hz: float, bias: float = 0.0) -> MockFcConfig:
+    return MockFcConfig(
+        arm_after_s=ARM_S,
+        drogue_channel=8,
+        telemetry=TelemetryConfig(rate_hz=rate_hz, alt_bias_m=bias),
+    )
+
+
+@pytest.fixture(scope="module")
+def biased_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("scorecard")
+    # the simulator's own drogue timer pushed out to 60 s: the FC deploys it (channel 8)
+    path = rocket_copy(
+        tmp,
+        "model-subsonic.toml",
+        append="[events.drogue]\nchannel = 8\nthreshold = 0.5\n",
+        replace=(("delay = 3.0", "delay = 60.0"),),
+    )
+    summary, run = fly_session(
+        path,
+        tmp / "runs",
+        fc_cfg(20.0, BIAS_M),
+        clock="lockstep",
+        launch_on="arm",
+        duration_s=16.0,
+    )
+    assert summary["ended"] == "completed"
+    return run
+
+
+def test_bias_injected_in_the_fc_altitude_is_what_the_scorecard_reports(biased_run):
+    r = score_run(biased_run).report
+    alt = r["fc_altitude_error_m"]
+    # on the pad the truth is 0 m; the FC's height is its baro filter less the ground level
+    # it averaged over its first second, plus the bias. Baro noise 1.5 Pa is 0.125 m
+    # (dp/dh = rho g = 12 Pa/m); averaged over 50 samples 0.02 m; drift 0.2 Pa/sqrt(s)
+    # over 3 s is 0.03 m: 0.25 m holds the bias with a wide margin
+    pad = alt["by_phase"]["pad"]
+    assert pad["n"] > 20
+    assert abs(pad["mean"] - BIAS_M) < 0.25, pad
+    # under the chute (a few m/s): baro latency 10 ms x 5 m/s, drift over 16 s (0.06 m),
+    # the complementary filter's accelerometer-bias offset b / k_v (<0.1 m): 0.5 m
+    desc = alt["by_phase"]["descent"]
+    assert desc["n"] > 20
+    assert abs(desc["mean"] - BIAS_M) < 0.5, desc
+    assert alt["max"] >= BIAS_M - 0.25  # (the rms is lower: the boost lag pulls the other way)
+    # vertical speed carries no bias: on the pad it is noise only
+    assert abs(r["fc_vertical_speed_error_mps"]["by_phase"]["pad"]["mean"]) < 0.2
+    # the gyro-integrated attitude of a 13 s flight stays within a few degrees
+    assert r["fc_attitude_error_deg"]["max"] < 3.0
+    assert set(alt["by_phase"]) == set(PHASES)
+
+
+def test_time_base_is_the_lockstep_sensor_clock(biased_run):
+    r = score_run(biased_run)
+    assert r.report["time_alignment"]["method"] == "lockstep_time_usec"
+    assert r.report["time_alignment"]["uncertainty_s"] == pytest.approx(1e-3)
+    # every estimate lands on a physics tick (1 kHz): FC time is the HIL_SENSOR time_usec
+    t = r.track.altitude.t
+    assert np.all(np.abs(t * 1000.0 - np.round(t * 1000.0)) < 1e-6)
+    tb = next(e for e in events(biased_run) if e["event"] == "time_base")
+    lpos = tlog_messages(biased_run / "telemetry.tlog", ["LOCAL_POSITION_NED"])
+    assert lpos[0].time_boot_ms * 1000 - tb["time_base_us"] == pytest.approx(t[0] * 1e6)
+
+
+def test_position_invalid_time_matches_the_gps_fix_outages_the_run_sent(biased_run):
+    r = score_run(biased_run).report
+    sensors = tlog_messages(biased_run / "telemetry.tlog", ["HIL_GPS"])
+    tb = next(e for e in events(biased_run) if e["event"] == "time_base")["time_base_us"]
+    launch = next(e for e in events(biased_run) if e["event"] == "launch")["t_s"]
+    t = np.array([(m.time_usec - tb) * 1e-6 for m in sensors])
+    lost = np.array([m.fix_type < 3 for m in sensors])
+    dt = np.diff(np.append(t, t[-1]))
+    outage = float(np.sum(dt[lost & (t >= launch)]))
+    # the mock reports its flags once a second: its invalid time is the outage to within
+    # one report period at each end of every outage
+    spans = r["fc_estimator_invalid_intervals_s"]
+    assert r["fc_estimator_invalid_s"] is not None
+    assert abs(r["fc_estimator_invalid_s"] - outage) <= 2.0 * max(1, len(spans))
+
+
+def test_fc_drogue_scored_against_the_truth_then(biased_run):
+    r = score_run(biased_run).report
+    drogue = [e for e in r["fc_events"] if e["what"] == "drogue"]
+    assert len(drogue) == 1
+    # the FC fires after its baro saw the drop past apogee: descending, in descent
+    assert drogue[0]["true_phase"] == "descent" and drogue[0]["true_vertical_speed_mps"] < 0
+
+
+def test_cli_json_and_plots(biased_run, tmp_path, capsys):
+    assert main(["scorecard", str(biased_run), "--json", "--plot", str(tmp_path / "p")]) == 0
+    r = json.loads(capsys.readouterr().out)
+    for key in (
+        "fc_altitude_error_m",
+        "fc_vertical_speed_error_mps",
+        "fc_attitude_error_deg",
+        "fc_position_error_m",
+        "fc_estimator_invalid_s",
+        "fc_events",
+        "fc_warnings",
+    ):
+        assert key in r
+    assert {"max", "rms", "by_phase"} <= set(r["fc_altitude_error_m"])
+    for p in r["plots"]:
+        assert (tmp_path / "p").joinpath(p.rsplit("/", 1)[1]).stat().st_size > 10_000
+    assert main(["scorecard", str(biased_run)]) == 0
+    text = capsys.readouterr().out
+    assert "altitude (m)" in text and "lockstep_time_usec" in text
+
+
+def test_run_without_telemetry_is_a_clear_error(biased_run, tmp_path, capsys):
+    copy = tmp_path / "run"
+    shutil.copytree(biased_run, copy)
+    (copy / "telemetry.tlog").unlink()
+    assert main(["scorecard", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert "no telemetry.tlog" in err and "--telemetry-hz" in err and "--fc-telemetry" in err
+
+
+def test_tlog_without_fc_estimate_is_a_clear_error(tmp_path, capsys):
+    path = rocket_copy(tmp_path, "model-subsonic.toml")
+    _summary, run = fly_session(
+        path,
+        tmp_path / "runs",
+        MockFcConfig(arm_after_s=0.2),
+        clock="lockstep",
+        launch_on="arm",
+        duration_s=1.0,
+    )
+    assert main(["scorecard", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "no flight-computer telemetry" in err and "Traceback" not in err
+
+
+def test_not_a_run_folder(tmp_path, capsys):
+    assert main(["scorecard", str(tmp_path)]) == 2
+    assert "not a run folder" in capsys.readouterr().err
+
+
+def test_quaternion_angle_and_stats_by_hand():
+    # a rotation of 10 degrees about x: q = (cos 5deg, sin 5deg, 0, 0) against identity
+    h = math.radians(5.0)
+    a = np.array([[1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+    b = np.array([[math.cos(h), math.sin(h), 0.0, 0.0], [-math.cos(h), -math.sin(h), 0, 0]])
+    assert quat_angle_deg(a, b) == pytest.approx([10.0, 10.0])  # q and -q: one rotation
+    s = error_stats(np.array([3.0, -4.0]), np.array([0.0, 1.0]), np.array([0, 1]))
+    # rms = sqrt((9 + 16) / 2), max |e| = 4 at t = 1, mean -0.5
+    assert s["rms"] == pytest.approx(math.sqrt(12.5)) and s["max"] == 4.0
+    assert s["t_max_s"] == 1.0 and s["mean"] == -0.5
+    assert s["by_phase"]["pad"]["rms"] == 3.0 and s["by_phase"]["coast"]["n"] == 0
