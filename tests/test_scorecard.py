@@ -13,7 +13,7 @@ from hil.scorecard.score import error_stats, quat_angle_deg, score_run
 from hil.scorecard.truth import PHASES
 from links.mocks.fc_telemetry import TelemetryConfig
 from links.mocks.mock_fc import MockFcConfig
-from tests.hil_helpers import events, fly_session, rocket_copy, tlog_messages
+from tests.hil_helpers import events, fly_session, rocket_copy, state, tlog_messages
 
 BIAS_M = 7.0
 ARM_S = 3.0
@@ -170,3 +170,83 @@ def test_quaternion_angle_and_stats_by_hand():
     assert s["rms"] == pytest.approx(math.sqrt(12.5)) and s["max"] == 4.0
     assert s["t_max_s"] == 1.0 and s["mean"] == -0.5
     assert s["by_phase"]["pad"]["rms"] == 3.0 and s["by_phase"]["coast"]["n"] == 0
+
+
+def _ulog_from_truth(run, path, alt_offset_m, roll_err_deg, invalid, dropout):
+    """A ULog of the run's truth with known errors: altitude + ``alt_offset_m``, attitude
+    turned ``roll_err_deg`` about the body x axis, xy_valid false in ``invalid`` (s), no
+    sample at all in ``dropout`` (s); 50 Hz on the physics ticks, PX4's clock = time_usec."""
+    from tests.ulog_writer import UlogWriter
+
+    s = state(run)
+    tb = next(e for e in events(run) if e["event"] == "time_base")["time_base_us"]
+    w = UlogWriter()
+    lpos = w.topic(
+        "vehicle_local_position",
+        [("float", n) for n in ("x", "y", "z", "vz")] + [("bool", "xy_valid"), ("bool", "z_valid")],
+    )
+    att = w.topic("vehicle_attitude", [("float[4]", "q")])
+    h = math.radians(roll_err_deg) / 2.0
+    c, sn = math.cos(h), math.sin(h)
+    kept = 0
+    for i in range(0, len(s["t_s"]), 20):
+        t = s["t_s"][i]
+        if dropout[0] <= t < dropout[1]:
+            continue
+        kept += 1
+        w0, x0, y0, z0 = (s[k][i] for k in ("q0", "q1", "q2", "q3"))
+        # q (x) (cos h, sin h, 0, 0): a roll error in body axes
+        q = (w0 * c - x0 * sn, x0 * c + w0 * sn, y0 * c + z0 * sn, z0 * c - y0 * sn)
+        # the true vertical speed: -(R row 3 . body velocity)
+        vd = (
+            2 * (x0 * z0 - w0 * y0) * s["u"][i]
+            + 2 * (y0 * z0 + w0 * x0) * s["v"][i]
+            + (1 - 2 * (x0 * x0 + y0 * y0)) * s["w"][i]
+        )
+        us = tb + int(round(t * 1e6))
+        alt = -(s["d"][i] - s["d"][0])
+        valid = not (invalid[0] <= t < invalid[1])
+        w.add(
+            lpos,
+            us,
+            s["n"][i] - s["n"][0],
+            s["e"][i] - s["e"][0],
+            -(alt + alt_offset_m),
+            vd,
+            valid,
+            True,
+        )
+        w.add(att, us, list(q))
+    w.write(path)
+    return kept
+
+
+def test_ulog_with_known_offset_roll_error_invalid_window_and_dropout(biased_run, tmp_path):
+    ulg = tmp_path / "flight.ulg"
+    kept = _ulog_from_truth(biased_run, ulg, 3.0, 2.0, (5.0, 6.5), (8.0, 9.0))
+    r = score_run(biased_run, ulg).report
+    assert r["time_alignment"]["method"] == "lockstep_ulog_timestamp"
+    alt = r["fc_altitude_error_m"]
+    # by construction: +3 m everywhere (float32 of a few hundred metres: 3e-5 m)
+    assert alt["n"] == kept and abs(alt["mean"] - 3.0) < 1e-3 and abs(alt["max"] - 3.0) < 1e-3
+    for p in ("pad", "boost", "coast", "descent"):
+        assert abs(alt["by_phase"][p]["rms"] - 3.0) < 1e-3, p
+    assert r["fc_vertical_speed_error_mps"]["max"] < 1e-3
+    assert r["fc_position_error_m"]["max"] < 1e-3
+    # a 2 deg roll about the nose: the quaternion angle is 2 deg, the nose does not move
+    assert abs(r["fc_attitude_error_deg"]["mean"] - 2.0) < 0.01
+    assert r["fc_nose_direction_error_deg"]["max"] < 0.01
+    # xy_valid false from 5.0 s to the first valid sample at 6.5 s
+    assert r["fc_estimator_invalid_s"] == pytest.approx(1.5, abs=1e-6)
+    # 1 s of dropout at 50 Hz: 50 samples fewer than the 50 Hz grid
+    assert kept == len(range(0, len(state(biased_run)["t_s"]), 20)) - 50
+
+
+def test_ulog_errors_are_clear(biased_run, tmp_path, capsys):
+    assert main(["scorecard", str(biased_run), "--ulog", str(tmp_path / "none.ulg")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.ulg"
+    bad.write_bytes(b"not a ulog at all")
+    assert main(["scorecard", str(biased_run), "--ulog", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "not a readable ULog" in err and "Traceback" not in err
