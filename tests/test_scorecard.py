@@ -250,3 +250,23 @@ def test_ulog_errors_are_clear(biased_run, tmp_path, capsys):
     assert main(["scorecard", str(biased_run), "--ulog", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "not a readable ULog" in err and "Traceback" not in err
+
+
+def test_realtime_run_aligned_by_the_tlog_receive_time(tmp_path):
+    # no lockstep: the estimate is put on the session clock by its tlog receive stamp and
+    # the state log's mono_s. On the pad the truth does not change, so the bias comes back
+    # whatever the link latency
+    path = rocket_copy(tmp_path, "model-subsonic.toml")
+    _s, run = fly_session(
+        path,
+        tmp_path / "runs",
+        fc_cfg(20.0, BIAS_M),
+        clock="realtime",
+        launch_on="arm",
+        duration_s=ARM_S + 0.5,
+        rt_priority=False,
+    )
+    r = score_run(run).report
+    assert r["time_alignment"]["method"] == "tlog_receive_time"
+    pad = r["fc_altitude_error_m"]["by_phase"]["pad"]
+    assert pad["n"] > 20 and abs(pad["mean"] - BIAS_M) < 0.25, pad

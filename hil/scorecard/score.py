@@ -116,7 +116,7 @@ def score_run(run_dir: str | Path, ulog: str | Path | None = None) -> Scorecard:
         tlog = d / "telemetry.tlog"
         if not tlog.is_file():
             raise UserError(f"{d}: no telemetry.tlog; " + NO_TELEMETRY.format(where="this run"))
-        rt = ((rec.summary or {}).get("round_trip_ms") or {}).get("median")
+        rt = ((rec.summary or {}).get("round_trip_ms") or {}).get("p50")
         mono = data[:, columns.index("mono_s")]
         track = read_tlog_track(tlog, base, lockstep, mono, truth.t, rt)
         where = str(tlog)
