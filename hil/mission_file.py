@@ -124,7 +124,17 @@ MISSION_KEYS = (
     "drift_m",
     "can_error_frames",
 )
-SUMMARY_KEYS = FLIGHT_KEYS + SESSION_KEYS + MISSION_KEYS
+# the scorecard's figures (hil.scorecard), added when an [[expect]] names one
+SCORECARD_KEYS = (
+    "fc_altitude_error_m",
+    "fc_vertical_speed_error_mps",
+    "fc_attitude_error_deg",
+    "fc_nose_direction_error_deg",
+    "fc_position_error_m",
+    "fc_estimator_invalid_s",
+)
+SCORE_ENTRIES = ("max", "rms", "mean", "n", "t_max_s", "by_phase")
+SUMMARY_KEYS = FLIGHT_KEYS + SESSION_KEYS + MISSION_KEYS + SCORECARD_KEYS + ("scorecard_error",)
 # (the entries of the tables whose entries are known before the flight; the other
 # tables, such as link, can and fc_events, take any entry)
 REALTIME_KEYS = (
@@ -165,6 +175,7 @@ TABLE_ENTRIES = {
     "sensor_dropped": SENSORS,
     "sensor_biased": SENSORS,
     "servo_health_counts": HEALTH_KINDS,
+    **{k: SCORE_ENTRIES for k in SCORECARD_KEYS if k != "fc_estimator_invalid_s"},
 }
 # MAVLink commands a mission's "command" event may name (or give the number)
 MAV_CMDS = {
@@ -259,6 +270,7 @@ class FcSpec:
     main_alt: float | None = None
     arm_after: float | None = 1.0
     lockstep: bool = True
+    telemetry_hz: float = 0.0  # the mock's estimate sent as telemetry (for the scorecard)
 
 
 @dataclass(frozen=True)
@@ -470,6 +482,7 @@ def load_mission(path: str | Path) -> Mission:
         main_alt=ft.get("main_alt", float, None, positive=True),
         arm_after=_arm_after(ft, d.arm_after),
         lockstep=ft.get("lockstep", bool, True),
+        telemetry_hz=ft.get("telemetry_hz", float, 0.0, nonneg=True),
     )
     ft.finish()
     can = None

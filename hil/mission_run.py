@@ -271,6 +271,7 @@ class MissionRunner:
         rt = summary.get("realtime") or {}
         summary["overruns"] = rt.get("overruns", 0)
         summary.update(_fault_effects(session, summary))
+        summary.update(_scorecard(m, log.dir))
         outcomes = [self._check(e, summary, session) for e in m.expectations]
         summary["passed"] = all(o.passed for o in outcomes)
         summary["expectations"] = [o.__dict__ for o in outcomes]
@@ -326,6 +327,7 @@ class MissionRunner:
 
     def _start_mock(self, link, stop: threading.Event):
         from links.mocks.fc_mixer import FinChannel
+        from links.mocks.fc_telemetry import TelemetryConfig
         from links.mocks.mock_fc import MockFcConfig, MockFlightController
 
         f = self.mission.fc
@@ -342,6 +344,7 @@ class MissionRunner:
             drogue_channel=f.drogue_channel,
             main_channel=f.main_channel,
             main_alt_m=f.main_alt,
+            telemetry=TelemetryConfig(rate_hz=f.telemetry_hz),
         )
         mock = MockFlightController(f"tcp:127.0.0.1:{port}", cfg)
         thread = threading.Thread(
@@ -505,6 +508,22 @@ class MissionRunner:
             ok = ok and isinstance(value, int | float) and value <= e.max
             detail.append(f"<= {e.max:g}")
         return Outcome(e.name, bool(ok), value, " and ".join(detail))
+
+
+def _scorecard(mission: Mission, run_dir: Path) -> dict:
+    """The scorecard's figures when an expectation names one (none without the flight
+    computer's telemetry: those expectations then fail, the reason in ``scorecard_error``)."""
+    from hil.mission_file import SCORECARD_KEYS
+
+    if not any(e.key.split(".")[0] in SCORECARD_KEYS for e in mission.expectations):
+        return {}
+    from hil.scorecard.score import score_run
+
+    try:
+        report = score_run(run_dir).report
+    except UserError as exc:
+        return {"scorecard_error": str(exc)}
+    return {k: report[k] for k in SCORECARD_KEYS}
 
 
 def _move_effective(path: Path, log) -> None:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
-from hil.mission_file import SUMMARY_KEYS
+from hil.mission_file import SCORECARD_KEYS, SUMMARY_KEYS
 from links.mocks.mock_fc import MockFcConfig
 from tests.hil_helpers import CONFIGS, cli, free_port
 from tests.test_mission_run import write_mission
@@ -113,7 +113,8 @@ def test_the_summary_holds_exactly_the_keys_a_mission_may_expect_on(tmp_path, ca
     assert rc == 0, out
     keys = set(out["summary"]) - {"passed", "expectations"}
     assert keys - set(SUMMARY_KEYS) == set()  # every summary key can be expected on
-    assert set(SUMMARY_KEYS) - keys == {"can"}  # and each exists (can: with CAN servos)
+    # and each exists (can: with CAN servos; the scorecard's when an expectation names one)
+    assert set(SUMMARY_KEYS) - keys == {"can", "scorecard_error", *SCORECARD_KEYS}
     assert out["summary"]["realtime_held"] is None  # a fast run holds no real time
 
 

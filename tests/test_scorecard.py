@@ -13,7 +13,7 @@ from hil.scorecard.score import error_stats, quat_angle_deg, score_run
 from hil.scorecard.truth import PHASES
 from links.mocks.fc_telemetry import TelemetryConfig
 from links.mocks.mock_fc import MockFcConfig
-from tests.hil_helpers import events, fly_session, rocket_copy, state, tlog_messages
+from tests.hil_helpers import CONFIGS, events, fly_session, rocket_copy, state, tlog_messages
 
 BIAS_M = 7.0
 ARM_S = 3.0
@@ -270,3 +270,43 @@ def test_realtime_run_aligned_by_the_tlog_receive_time(tmp_path):
     assert r["time_alignment"]["method"] == "tlog_receive_time"
     pad = r["fc_altitude_error_m"]["by_phase"]["pad"]
     assert pad["n"] > 20 and abs(pad["mean"] - BIAS_M) < 0.25, pad
+
+
+MISSION = """
+[mission]
+rocket = "{rocket}"
+launch_on = "arm"
+clock = "lockstep"
+duration = 9.0
+
+[fc]
+arm_after = 3.0
+telemetry_hz = {hz}
+
+[[expect]]
+name = "the FC knew its altitude"
+key = "fc_altitude_error_m.max"
+max = 25.0
+
+[[expect]]
+name = "and its attitude on the pad"
+key = "fc_attitude_error_deg.by_phase.pad.max"
+max = 2.0
+"""
+
+
+@pytest.mark.parametrize("hz", [20.0, 0.0])
+def test_mission_expects_on_scorecard_keys(tmp_path, capsys, hz):
+    path = tmp_path / "m.toml"
+    path.write_text(MISSION.format(rocket=CONFIGS / "model-subsonic.toml", hz=hz))
+    rc = main(["mission", str(path), "--out", str(tmp_path / "runs"), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    summary = out["summary"]
+    if hz:
+        # the loopback FC's altitude error in boost is a few metres (baro lag): far under 25
+        assert rc == 0 and out["passed"], out["expectations"]
+        assert out["expectations"][0]["value"] == summary["fc_altitude_error_m"]["max"]
+    else:
+        # no telemetry: the expectations fail (a CI run catches a lost estimate), and why
+        assert rc == 1 and [e["passed"] for e in out["expectations"]] == [False, False]
+        assert "no flight-computer telemetry" in summary["scorecard_error"]
