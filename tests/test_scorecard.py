@@ -107,6 +107,12 @@ def test_fc_drogue_scored_against_the_truth_then(biased_run):
     assert len(drogue) == 1
     # the FC fires after its baro saw the drop past apogee: descending, in descent
     assert drogue[0]["true_phase"] == "descent" and drogue[0]["true_vertical_speed_mps"] < 0
+    # its "apogee detected": the baro must drop 5 m (hysteresis) below the peak, about
+    # sqrt(2 * 5 / g) = 1.0 s after the true apogee, plus noise and the 50 Hz baro rate
+    assert 0.5 < r["fc_apogee_detect_delay_s"] < 2.0
+    assert r["fc_apogee_detected_s"] == pytest.approx(
+        r["true_apogee_s"] + r["fc_apogee_detect_delay_s"]
+    )
 
 
 def test_cli_json_and_plots(biased_run, tmp_path, capsys):

@@ -179,6 +179,7 @@ def _report(d: Path, truth: Truth, track: FcTrack, events: list[dict]) -> dict:
     else:
         out["fc_estimator_invalid_s"], spans = invalid_time(track, t0, t1)
     out["fc_estimator_invalid_intervals_s"] = spans
+    out.update(_apogee(truth, events))
     out["fc_events"] = _fc_events(truth, events)
     out["fc_warnings"] = [
         {"t_s": e.get("t_s"), "severity": e.get("severity"), "text": e.get("text")}
@@ -188,6 +189,29 @@ def _report(d: Path, truth: Truth, track: FcTrack, events: list[dict]) -> dict:
         and e["severity"] <= WARNING_SEVERITY
     ]
     return out
+
+
+def _apogee(truth: Truth, events: list[dict]) -> dict:
+    """When the flight computer said it detected apogee (its first STATUSTEXT naming
+    apogee: the loopback FC's "apogee detected"), against the true apogee."""
+    said = next(
+        (
+            e
+            for e in events
+            if e.get("event") == "statustext"
+            and isinstance(e.get("t_s"), (int, float))
+            and "apogee" in str(e.get("text", "")).lower()
+        ),
+        None,
+    )
+    t = None if said is None else float(said["t_s"])
+    true_t = truth.t_apogee_s
+    return {
+        "fc_apogee_detected_s": t,
+        "fc_apogee_detect_delay_s": None if t is None or true_t is None else t - true_t,
+        "true_apogee_s": true_t,
+        "fc_apogee_detect_source": None if said is None else f"STATUSTEXT {said.get('text')!r}",
+    }
 
 
 def _phase_times(truth: Truth) -> dict:
@@ -260,6 +284,12 @@ def text_report(r: dict) -> str:
         "  position declared invalid in flight: "
         + ("no ESTIMATOR_STATUS" if inv is None else f"{inv:.3g} s")
     )
+    if r["fc_apogee_detected_s"] is not None:
+        d = r["fc_apogee_detect_delay_s"]
+        lines.append(
+            f"  FC apogee detected at t={r['fc_apogee_detected_s']:.3f} s"
+            + ("" if d is None else f", {d:+.3f} s from the true apogee")
+        )
     for e in r["fc_events"]:
         lines.append(
             f"  FC {e['what']} at t={e['t_s']:.3f} s: true altitude {e['true_altitude_m']:.1f} m, "
