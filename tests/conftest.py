@@ -1,14 +1,26 @@
 """Suite-wide settings: the suite spreads over the cores with pytest-xdist (``-n auto`` in
 pyproject, at most two workers); the tests that share an expensive module-scoped fixture
-stay on one worker, so the fixture runs once."""
+stay on one worker, so the fixture runs once. The fuzz tests draw the same examples on
+every run of the default suite (CI stays reproducible); ``-m soak`` draws new ones each
+time and keeps Hypothesis's example database."""
 
 from __future__ import annotations
 
 import os
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("suite", derandomize=True, database=None)
+settings.register_profile("soak", derandomize=False)
+settings.load_profile("suite")
 
 MAX_WORKERS = 2  # CI has two cores; real-time sessions in the suite want one each
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if (config.option.markexpr or "").strip() == "soak":
+        settings.load_profile("soak")
 
 
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:

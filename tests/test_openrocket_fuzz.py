@@ -41,3 +41,19 @@ def test_mutated_designs_never_crash(tmp_path, edits, cut, truncate):
         import_design(ork, Path(d / "x.toml"))
     except UserError as exc:
         assert "\n" not in str(exc)
+
+
+def test_every_single_value_replaced_by_every_nasty_one(tmp_path):
+    # exhaustive over one edit: each text value of the design replaced by each nasty value
+    # (a -1e308 length once overflowed the mass sums; Hypothesis found it)
+    d = tmp_path / "case"
+    d.mkdir()
+    shutil.copy(CONFIGS / "motors" / "rh-c6.eng", d / "rh-c6.eng")
+    for a, b in TEXTS:
+        for new in NASTY:
+            xml = BASE[:a] + new + BASE[b:]
+            ork = write(d / "x.ork", xml, "xml")
+            try:
+                import_design(ork, Path(d / "x.toml"))
+            except UserError as exc:
+                assert "\n" not in str(exc)

@@ -47,6 +47,18 @@ def import_design(
     ork: str | Path, out: str | Path, motor: str | Path | None = None, simulation: int = 1
 ) -> Imported:
     """Read ``ork`` and build the rocket-file data for a TOML written at ``out``."""
+    try:
+        return _import_design(ork, out, motor, simulation)
+    except (ArithmeticError, ValueError) as exc:  # a value no check above foresaw
+        raise UserError(
+            f"{ork}: the design holds a value that cannot be used ({type(exc).__name__}: "
+            f"{str(exc)[:80]}); expected an OpenRocket design with physical dimensions"
+        ) from None
+
+
+def _import_design(
+    ork: str | Path, out: str | Path, motor: str | Path | None, simulation: int
+) -> Imported:
     doc = read_ork(ork)
     tree = read_tree(doc)
     w = tree.warnings

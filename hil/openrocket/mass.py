@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 from dynamics.aero.body import nose_radius
+from hil.errors import UserError
 from hil.openrocket import values as v
 from hil.openrocket.tree import SHAPES, Component, Tree
 
@@ -151,12 +152,21 @@ def _fin_set_pieces(c: Component, rho: float, area: float, x_c: float, span: flo
     return [Piece(m, c.x + x_c, ixx, iyy)]
 
 
+FIN_COUNT_MAX = 64
+
+
 def fin_count(el) -> int:
     raw = v.text(el, "fincount") or v.text(el, "instancecount") or "1"
     try:
-        return max(int(float(raw)), 1)
+        count = float(raw)
     except ValueError:
         return 1
+    if not 1 <= count <= FIN_COUNT_MAX:
+        raise UserError(
+            f"<{el.tag}> {v.text(el, 'name') or ''!r} <fincount>: {raw[:20]!r}; expected a "
+            f"whole number of fins, 1 to {FIN_COUNT_MAX}"
+        )
+    return int(count)
 
 
 def _trap(c: Component, rho: float) -> list[Piece]:

@@ -17,6 +17,9 @@ class Auto:
 
 
 FILLED = "filled"
+# no design value (m, kg, kg/m^3, Pa, deg) comes near this; past it the mass sums would
+# overflow before the rocket file's own ranges could refuse the result
+MAGNITUDE_MAX = 1e9
 
 
 def _parse(text: str, where: str) -> float:
@@ -24,8 +27,11 @@ def _parse(text: str, where: str) -> float:
         value = float(text)
     except ValueError:
         raise UserError(f"{where}: expected a number, found {text[:40]!r}") from None
-    if not math.isfinite(value):
-        raise UserError(f"{where}: expected a finite number, found {text[:40]!r}")
+    if not math.isfinite(value) or abs(value) > MAGNITUDE_MAX:
+        raise UserError(
+            f"{where}: expected a finite number of magnitude at most {MAGNITUDE_MAX:g}, "
+            f"found {text[:40]!r}"
+        )
     return value
 
 
