@@ -1,8 +1,8 @@
 """Suite-wide settings: the suite spreads over the cores with pytest-xdist (``-n auto`` in
-pyproject, at most two workers); the tests that share an expensive module-scoped fixture
-stay on one worker, so the fixture runs once. The fuzz tests draw the same examples on
-every run of the default suite (CI stays reproducible); ``-m soak`` draws new ones each
-time and keeps Hypothesis's example database."""
+pyproject: one worker more than the cores, at most three); the tests that share an
+expensive module-scoped fixture stay on one worker, so the fixture runs once. The fuzz
+tests draw the same examples on every run of the default suite (CI stays reproducible);
+``-m soak`` draws new ones each time and keeps Hypothesis's example database."""
 
 from __future__ import annotations
 
