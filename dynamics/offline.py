@@ -27,6 +27,7 @@ def breakpoints(sim: Simulation) -> list[float]:
 
 
 STABILITY = 1.6  # largest |lambda| h: inside RK4's region (2.8); apogee within 0.004 % (3 rockets)
+STABILITY_UNSTABLE = 0.8  # the same for a negative static margin (the bound before 1.6)
 
 
 class StepBound:
@@ -64,7 +65,8 @@ class StepBound:
         if static is None:
             m = 0.01 * j
             static = self._static[j] = (self.aero.cn_alpha_total(m), self.aero.x_cp(m))
-        k = qsd * static[0] * abs((static[1] - x_cg) / self.d)
+        margin = (static[1] - x_cg) / self.d
+        k = qsd * static[0] * abs(margin)
         half_v = 2.0 * row.airspeed
         # the body rate itself: a spinning rocket's pitch and yaw modes turn at about p in
         # body axes (a canted-fin rocket at 20 rev/s needs a step under 20 ms)
@@ -74,7 +76,11 @@ class StepBound:
             qsd * self.d * clp / (half_v * ixx),
             math.hypot(row.s[10], row.s[11], row.s[12]),
         )
-        return STABILITY / lam if lam > 0.0 else math.inf
+        if lam <= 0.0:
+            return math.inf
+        # an unstable airframe's mode grows and then tumbles through high alpha, where the
+        # linear rate above understates the loads: it keeps the conservative bound
+        return (STABILITY if margin >= 0.0 else STABILITY_UNSTABLE) / lam
 
 
 def _descent_bound(sim: Simulation) -> float:

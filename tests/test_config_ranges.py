@@ -330,6 +330,21 @@ def test_negative_static_margin_warns_in_analyze_and_fly(tmp_path):
     assert "WARNING: negative static margin" in proc.stderr
 
 
+@pytest.mark.parametrize("dry_cg", [0.47, 0.50, 0.535])
+def test_an_unstable_model_rocket_tumbles_to_the_ground_at_the_default_step(tmp_path, dry_cg):
+    # the shipped model rocket with its CG moved aft of the CP (0.460 m at Mach 0.3):
+    # margins of about -0.8, -1.6 and -2.8 cal. It tumbles (chaotic: no apogee to compare)
+    # but the flight must stay a flight at fly's own step, landing well below the stable
+    # rocket's apogee, never "diverged"
+    path = rocket_copy(tmp_path, "model-subsonic.toml")
+    path.write_text(path.read_text().replace("dry_cg = 0.27", f"dry_cg = {dry_cg}"))
+    sim = build_simulation(load_rocket(path))
+    summary = summarize(sim, fly(sim, until="ground"))
+    assert summary["t_landing_s"] is not None
+    assert 0.0 < summary["apogee_m"] < 150.0  # the stable rocket reaches about 220 m
+    assert all(math.isfinite(x) for x in sim.s)
+
+
 def test_stable_rocket_has_no_stability_warning(tmp_path):
     proc = cli("fly", write(tmp_path, VALID), "--json", "--until", "apogee")
     out = json.loads(proc.stdout)
