@@ -34,6 +34,11 @@ def write_junit(path: str, mission: str, outcomes, wall_time_s: float, run_dir: 
                 type="expectation",
             )
             fail.text = f"measured {o.value!r}; expected {o.detail}"
+    write_suite(suite, path)
+
+
+def write_suite(suite: ET.Element, path: str) -> None:
+    """Write one JUnit testsuite element to ``path``, indented, as UTF-8 XML."""
     tree = ET.ElementTree(suite)
     ET.indent(tree)
     try:

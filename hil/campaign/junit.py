@@ -6,7 +6,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from hil.errors import UserError
+from hil.junit import write_suite
 
 
 def write_campaign_junit(path: str, campaign, rows: list[dict], summary: dict) -> None:
@@ -43,9 +43,4 @@ def write_campaign_junit(path: str, campaign, rows: list[dict], summary: dict) -
     suite.set("failures", str(failures))
     suite.set("errors", str(errors))
     suite.set("time", f"{summary.get('wall_s') or 0.0:.3f}")
-    tree = ET.ElementTree(suite)
-    ET.indent(tree)
-    try:
-        tree.write(path, encoding="utf-8", xml_declaration=True)
-    except OSError as exc:
-        raise UserError(f"--junit {path}: cannot write ({exc.strerror or exc})") from None
+    write_suite(suite, path)
