@@ -93,14 +93,7 @@ def run(args: argparse.Namespace) -> int:
             on_step=stats.update,
         )
     except FlightDiverged as exc:
-        hint = " ".join(stats.stability.warnings())
-        raise UserError(
-            f"{args.config}: {exc}: the integration cannot follow this rocket"
-            + (f" ({hint})" if hint else "")
-            + "; check [mass] and the fins, or try a smaller --dt"
-        ) from None
-    except (ArithmeticError, ValueError) as exc:
-        raise UserError(diverged(sim, exc)) from None
+        raise UserError(f"{args.config}: {diverged(sim, exc, stats)}") from None
     summary = stats.result()
     summary["wall_time_s"] = time.perf_counter() - wall0
     warn(summary["warnings"], "fly")
@@ -118,16 +111,20 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def diverged(sim, exc: Exception) -> str:
-    """One line for a flight whose state left what the models can take (a tumble or a
-    spin-up that the integration cannot follow): when, how fast it rolled, what to try."""
+def diverged(sim, exc: Exception, stats) -> str:
+    """One line for a flight the integration lost (a tumble or a spin-up it cannot
+    follow): when and why, the roll rate, the stability warnings, what to try."""
     import math
 
-    p = float(sim.s[10]) if len(getattr(sim, "s", ())) > 10 else math.nan
+    from dynamics import state as sv
+
+    hint = " ".join(stats.stability.warnings())
     return (
-        f"the flight diverged at t = {sim.t:.2f} s (roll rate {p / (2 * math.pi):.3g} rev/s "
-        f"at the last good step; {exc}): the rocket tumbled or spun up; check the fin cant "
-        "and [aero] roll_damping_slope, or a smaller --dt"
+        f"{exc}: the integration cannot follow this rocket (roll rate "
+        f"{sim.s[sv.P] / (2 * math.pi):.3g} rev/s"
+        + (f"; {hint}" if hint else "")
+        + "); check [mass], the fins, their cant and [aero] roll_damping_slope, or try a "
+        "smaller --dt"
     )
 
 
