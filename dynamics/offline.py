@@ -177,7 +177,7 @@ MAX_STEPS = 2_000_000  # steps of one flight: far above any flight's ~20,000
 def fly(
     sim: Simulation,
     until: str = "ground",
-    dt: float = 0.02,
+    dt: float = DEFAULT_DT,
     rail_dt: float | None = None,
     controller: Controller | None = None,
     max_time: float = 1800.0,

@@ -16,7 +16,6 @@ from collections.abc import Callable, Iterable, Iterator
 from hil.campaign.sampling import SEED_KEY, flight_inputs, flight_rocket
 from hil.campaign.spec import Campaign
 
-DT = 0.02  # s: the offline step of `fly`
 # the numeric summary keys of `fly` kept per flight (and landing_distance_m, derived)
 OUTPUT_KEYS = (
     "apogee_m",
@@ -55,7 +54,7 @@ def fly_flight(campaign: Campaign, i: int) -> Result:
         rocket = flight_rocket(campaign, i, inputs)
         sim = build_simulation(rocket, seed=int(inputs.get(SEED_KEY, rocket.environment.seed)))
         stats = FlightStats(sim)
-        fly(sim, until=campaign.until, dt=DT, record=False, on_step=stats.update)
+        fly(sim, until=campaign.until, record=False, on_step=stats.update)
         summary = stats.result()
     except Exception as exc:  # a flight that breaks must not end the campaign
         out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
