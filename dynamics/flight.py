@@ -51,8 +51,9 @@ class Inputs:
 
 @dataclass(slots=True)
 class Evaluation:
-    """What the last evaluation of the equations of motion found: mass properties,
-    air data, forces and angular accelerations (for logs and sensors), body axes unless noted."""
+    """What one evaluation of the equations of motion found at one (t, s): mass
+    properties, air data, forces and angular accelerations (for logs and sensors), body
+    axes unless noted. ``FlightModel.evaluate`` returns one with the derivative."""
 
     mass: float = 0.0
     x_cg: float = 0.0
@@ -111,7 +112,7 @@ class FlightModel:
         self.rail_travel = site.rail_travel(airframe.length)
         self.n_fins = sum(f.count for f in airframe.fins)
         self.neutral = (0.0,) * self.n_fins
-        self.last_eval = Evaluation()
+        self._scratch = Evaluation()  # what a bare ``derivatives`` call finds: never read
         self.mean_wind = None  # callable h_agl -> (n, e, d), set by the simulation
         self._mass_t = float("nan")
         self._mass_val = None
@@ -140,26 +141,40 @@ class FlightModel:
             self._mass_burnt = val
         return val
 
+    def gravity_at(self, h: float) -> float:
+        """Gravity (m/s^2) at height ``h`` above sea level, as the physics flies it."""
+        if self.options.uniform_gravity is None:
+            return self.gravity.at(h)
+        return self.options.uniform_gravity
+
+    def density_at(self, h: float) -> float:
+        """Air density (kg/m^3) at height ``h`` above sea level."""
+        return self.atmosphere.at_clamped(h)[2]
+
     # -- the physics function -----------------------------------------------------------
-    def derivatives(self, t: float, s: list[float], inp: Inputs) -> list[float]:
-        """ds/dt at time t for state s and inputs held over the step."""
+    def evaluate(self, t: float, s: list[float], inp: Inputs) -> tuple[list[float], Evaluation]:
+        """ds/dt at time t for state s and inputs ``inp``, and the loads found there."""
+        loads = Evaluation()
+        return self.derivatives(t, s, inp, loads), loads
+
+    def derivatives(
+        self, t: float, s: list[float], inp: Inputs, loads: Evaluation | None = None
+    ) -> list[float]:
+        """ds/dt at time t for state s and inputs held over the step; what it finds on the
+        way is written to ``loads`` when given (``evaluate`` is the usual way to get it)."""
         n, e, d, u, v, w, q0, q1, q2, q3, p, q, r = s
-        diag = self.last_eval
+        ev = self._scratch if loads is None else loads
         mass, x_cg, inertia, inv = self._mass_at(t)
-        diag.mass = mass
-        diag.x_cg = x_cg
+        ev.mass = mass
+        ev.x_cg = x_cg
         thrust = self.motor.thrust(t)
-        diag.thrust = thrust
+        ev.thrust = thrust
         rm = dcm(q0, q1, q2, q3)
         h = self.site.altitude - d
         temp, pres, rho, a_snd, mu = self.atmosphere.at_clamped(h)
-        g = (
-            self.gravity.at(h)
-            if self.options.uniform_gravity is None
-            else self.options.uniform_gravity
-        )
-        diag.gravity = g
-        diag.rho, diag.pressure, diag.temperature, diag.speed_of_sound = rho, pres, temp, a_snd
+        g = self.gravity_at(h)
+        ev.gravity = g
+        ev.rho, ev.pressure, ev.temperature, ev.speed_of_sound = rho, pres, temp, a_snd
         # air-relative velocity in body axes: V - R^T wind
         wn, we, wd = inp.wind_n, inp.wind_e, inp.wind_d
         if self.mean_wind is not None:
@@ -170,13 +185,13 @@ class FlightModel:
         wr = w - (rm[2] * wn + rm[5] * we + rm[8] * wd)
         vair = math.sqrt(ur * ur + vr * vr + wr * wr)
         mach = vair / a_snd
-        diag.airspeed, diag.mach = vair, mach
-        diag.qbar = 0.5 * rho * vair * vair
+        ev.airspeed, ev.mach = vair, mach
+        ev.qbar = 0.5 * rho * vair * vair
         if vair > V_MIN:
-            diag.alpha = math.atan2(wr, ur)
-            diag.beta = math.asin(max(-1.0, min(1.0, vr / vair)))
+            ev.alpha = math.atan2(wr, ur)
+            ev.beta = math.asin(max(-1.0, min(1.0, vr / vair)))
         else:
-            diag.alpha = diag.beta = 0.0
+            ev.alpha = ev.beta = 0.0
         phase = inp.phase
         # gravity in body axes: R^T (0, 0, g)
         gx, gy, gz = rm[6] * g, rm[7] * g, rm[8] * g
@@ -192,7 +207,7 @@ class FlightModel:
                 chute += inp.chute_cd_rate * (t - inp.t_start)
             k = -0.5 * rho * vair * (chute + body_cda)
             fx, fy, fz = k * ur, k * vr, k * wr
-            diag.fx, diag.fy, diag.fz = fx, fy, fz
+            ev.fx, ev.fy, ev.fz = fx, fy, fz
             du = fx / mass + gx
             dv = fy / mass + gy
             dw = fz / mass + gz
@@ -218,7 +233,7 @@ class FlightModel:
             ftx, fty, ftz = thrust, 0.0, 0.0
             la_t = ma_t = na_t = 0.0
         fx, fy, fz = fax + ftx, fay + fty, faz + ftz
-        diag.fx, diag.fy, diag.fz = fx, fy, fz
+        ev.fx, ev.fy, ev.fz = fx, fy, fz
 
         if phase == RAIL:
             # Constrained to the rail: along-rail motion only, no rotation. The rail takes
@@ -233,7 +248,7 @@ class FlightModel:
                     a_long = a_long - friction if a_long > friction else 0.0
             if u <= 0.0 and a_long < 0.0:
                 a_long = 0.0  # resting on the launcher
-            diag.pdot = diag.qdot = diag.rdot = 0.0
+            ev.pdot = ev.qdot = ev.rdot = 0.0
             return self._pack(
                 rm, u, 0.0, 0.0, a_long, 0.0, 0.0, 0.0, 0.0, 0.0, q0, q1, q2, q3, 0.0, 0.0, 0.0
             )
@@ -254,7 +269,7 @@ class FlightModel:
         dp = j00 * bx + j01 * by + j02 * bz
         dq = j01 * bx + j11 * by + j12 * bz
         dr = j02 * bx + j12 * by + j22 * bz
-        diag.pdot, diag.qdot, diag.rdot = dp, dq, dr
+        ev.pdot, ev.qdot, ev.rdot = dp, dq, dr
         return self._pack(rm, u, v, w, du, dv, dw, p, q, r, q0, q1, q2, q3, dp, dq, dr)
 
     @staticmethod
@@ -276,15 +291,15 @@ class FlightModel:
         ]
 
 
-def rk4_step(f, t: float, s: list[float], h: float, inp: Inputs, after_first=None) -> list[float]:
+def rk4_step(
+    f, t: float, s: list[float], h: float, inp: Inputs, k1: list[float] | None = None
+) -> list[float]:
     """One classical RK4 step with inputs held; the quaternion is renormalised after.
 
-    ``after_first(t, s, inp)`` is called right after the first stage, while the model's
-    diagnostics still describe the state at the start of the step.
+    ``k1``: the first stage, f(t, s, inp), when the caller has already evaluated it.
     """
-    k1 = f(t, s, inp)
-    if after_first is not None:
-        after_first(t, s, inp)
+    if k1 is None:
+        k1 = f(t, s, inp)
     h2 = 0.5 * h
     s2 = [a + h2 * b for a, b in zip(s, k1, strict=True)]
     k2 = f(t + h2, s2, inp)

@@ -74,7 +74,7 @@ class StepBound:
             math.sqrt(k / iyy),
             qsd * self.d * cmq / (half_v * iyy),
             qsd * self.d * clp / (half_v * ixx),
-            math.hypot(row.s[10], row.s[11], row.s[12]),
+            math.hypot(row.s[sv.P], row.s[sv.Q], row.s[sv.R]),
         )
         if lam <= 0.0:
             return math.inf
@@ -83,11 +83,16 @@ class StepBound:
         return (STABILITY if margin >= 0.0 else STABILITY_UNSTABLE) / lam
 
 
+def _density(sim: Simulation) -> float:
+    """Air density at the CG now (kg/m^3)."""
+    return sim.model.density_at(sim.model.site.altitude + sim.altitude())
+
+
 def _descent_bound(sim: Simulation) -> float:
     """Under a chute the velocity relaxes at rate rho V (CdA_total) / m."""
     row = sim.last
     cda = sum(c.cd_area for c in sim.recovery.chutes()) + 0.5 * sim.model.sref
-    lam = sim.model.last_eval.rho * max(row.airspeed, 1.0) * cda / row.mass
+    lam = _density(sim) * max(row.airspeed, 1.0) * cda / row.mass
     return STABILITY / lam
 
 
@@ -117,7 +122,7 @@ def _long_descent_step(sim: Simulation, h_max: float, scale: float = 1.0) -> flo
     cda = sum(c.cd_area for c in sim.recovery.chutes() if c.name in fired)
     cda += 0.5 * sim.model.sref
     speed = max(row.airspeed, 1.0)
-    lam = sim.model.last_eval.rho * speed * cda / row.mass
+    lam = _density(sim) * speed * cda / row.mass
     h = min(h_max, scale * DESCENT_ACCURACY / lam)
     alt = sim.altitude()
     wind = sim.wind
@@ -135,12 +140,13 @@ def _long_descent_step(sim: Simulation, h_max: float, scale: float = 1.0) -> flo
 def _rail_exit_step(sim: Simulation) -> float:
     """Step that ends (just past) the rail's end, from u and the along-rail acceleration."""
     row = sim.last
-    if row is None or sim.s[3] <= 0.0:
+    if row is None or sim.s[sv.U] <= 0.0:
         return math.inf
-    u = sim.s[3]
+    u = sim.s[sv.U]
     from dynamics.quaternion import dcm
 
-    g_x = dcm(*sim.s[sv.QUATERNION])[6] * sim.model.last_eval.gravity
+    model = sim.model
+    g_x = dcm(*sim.s[sv.QUATERNION])[6] * model.gravity_at(model.site.altitude + sim.altitude())
     a = row.fx / row.mass + g_x
     rem = sim.rail_remaining()
     disc = u * u + 2.0 * a * rem
@@ -165,7 +171,8 @@ def check_state(sim: Simulation) -> None:
     s = sim.s
     if not all(math.isfinite(x) for x in s):
         raise FlightDiverged(sim.t, "the state is not finite")
-    speed = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
+    u, v, w = s[sv.U], s[sv.V], s[sv.W]
+    speed = math.sqrt(u * u + v * v + w * w)  # not ** 2: that raises on overflow
     if speed > SPEED_LIMIT:
         raise FlightDiverged(sim.t, f"speed {speed:.3g} m/s")
 
@@ -213,7 +220,7 @@ def fly(
     while sim.phase != LANDED and sim.t < max_time:
         if until == "apogee" and sim.record.t_apogee is not None:
             break
-        if sim.phase == RAIL and sim.t > burnout and sim.s[3] <= 0.0:
+        if sim.phase == RAIL and sim.t > burnout and sim.s[sv.U] <= 0.0:
             sim.events.append(Event(sim.t, "rail_stuck", "at rest on the rail after burnout"))
             break
         if n_steps >= MAX_STEPS:

@@ -13,7 +13,16 @@ from dataclasses import dataclass, field
 
 from dynamics import state as sv
 from dynamics.actuators import ServoModel, ServoParams
-from dynamics.flight import DESCENT, FREE, LANDED, RAIL, FlightModel, Inputs, rk4_step
+from dynamics.flight import (
+    DESCENT,
+    FREE,
+    LANDED,
+    RAIL,
+    Evaluation,
+    FlightModel,
+    Inputs,
+    rk4_step,
+)
 from dynamics.quaternion import body_to_ned, dcm, from_euler
 from dynamics.recovery import Recovery, open_fraction
 
@@ -47,6 +56,15 @@ class Sample:
     fx: float
     fy: float
     fz: float
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """The physics at the end of a step, as the sensors and logs read it (body axes)."""
+
+    specific_force: tuple[float, float, float]  # m/s^2: non-gravitational force / mass
+    angular_accel: tuple[float, float, float]  # rad/s^2
+    loads: Evaluation  # mass, air data and forces found there
 
 
 @dataclass
@@ -138,30 +156,30 @@ class Simulation:
             self.phase = DESCENT
             # under a chute the body is a point mass with its attitude held: its rates are
             # zero too, or the gyros would read a spin the attitude never shows
-            self.s = [*self.s[:10], 0.0, 0.0, 0.0]
+            self.s = [*self.s[: sv.P], 0.0, 0.0, 0.0]
         return True
 
-    def observe(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """(specific force, angular acceleration) in body axes at the current state.
+    def observe(self) -> Observation:
+        """The physics evaluated at the current (t, s) with the inputs of the last step:
+        specific force and angular acceleration in body axes, and the loads found there.
 
-        Evaluates the physics at (t, s) with the inputs of the last step. On the rail and
+        No RK4 stage sits at the end state of a step, so this is the one evaluation a tick
+        adds for what the sensors, the logs and the ground truth read. On the rail and
         after landing the launcher or the ground carries the weight: the specific force is
         the kinematic acceleration minus gravity, which at rest reads +g "up".
         """
-        model = self.model
         cda = self._chute_cd_area()
         phase = FREE if self.phase == LANDED else self.phase
         inp = Inputs(self.deflections, self.tvc[0], self.tvc[1], *self._wind, cda, phase)
-        ds = model.derivatives(self.t, self.s, inp)
-        d = model.last_eval
+        ds, d = self.model.evaluate(self.t, self.s, inp)
         if self.phase in (RAIL, LANDED):
             r = dcm(*self.s[sv.QUATERNION])
             g = d.gravity
             gx, gy, gz = r[6] * g, r[7] * g, r[8] * g
-            along = ds[3] if self.phase == RAIL else 0.0
-            return (along - gx, -gy, -gz), (0.0, 0.0, 0.0)
+            along = ds[sv.U] if self.phase == RAIL else 0.0
+            return Observation((along - gx, -gy, -gz), (0.0, 0.0, 0.0), d)
         m = d.mass
-        return (d.fx / m, d.fy / m, d.fz / m), (d.pdot, d.qdot, d.rdot)
+        return Observation((d.fx / m, d.fy / m, d.fz / m), (d.pdot, d.qdot, d.rdot), d)
 
     def velocity_ned(self) -> tuple[float, float, float]:
         """The velocity in NED, m/s."""
@@ -170,7 +188,7 @@ class Simulation:
 
     def altitude(self) -> float:
         """Height of the CG above the pad (m)."""
-        return -self.s[2]
+        return -self.s[sv.D]
 
     # -- one step ----------------------------------------------------------------------
     def step(
@@ -235,17 +253,18 @@ class Simulation:
         model, s = self.model, self.s
         if self.last is None or self.phase == RAIL:
             return (0.0,) * self.n_fins
-        r = dcm(s[6], s[7], s[8], s[9])
+        r = dcm(s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
         wn, we, wd = self._wind
         if model.mean_wind is not None:
-            mn, me, md = model.mean_wind(-s[2])
+            mn, me, md = model.mean_wind(-s[sv.D])
             wn, we, wd = wn + mn, we + me, wd + md
-        ur = s[3] - (r[0] * wn + r[3] * we + r[6] * wd)
-        vr = s[4] - (r[1] * wn + r[4] * we + r[7] * wd)
-        wr = s[5] - (r[2] * wn + r[5] * we + r[8] * wd)
-        d = model.last_eval
+        ur = s[sv.U] - (r[0] * wn + r[3] * we + r[6] * wd)
+        vr = s[sv.V] - (r[1] * wn + r[4] * we + r[7] * wd)
+        wr = s[sv.W] - (r[2] * wn + r[5] * we + r[8] * wd)
+        _, _, rho, a_snd, _ = model.atmosphere.at_clamped(model.site.altitude - s[sv.D])
+        mach = math.sqrt(ur * ur + vr * vr + wr * wr) / a_snd
         return model.aero.hinge_moments(
-            ur, vr, wr, s[10], s[11], s[12], d.rho, d.mach, self.last.x_cg, self.deflections
+            ur, vr, wr, s[sv.P], s[sv.Q], s[sv.R], rho, mach, self.last.x_cg, self.deflections
         )
 
     def _airspeed(self) -> float:
@@ -254,15 +273,18 @@ class Simulation:
     def _advance(self, h: float, inp: Inputs) -> None:
         model = self.model
         t0, s0 = self.t, self.s
-        s1 = rk4_step(model.derivatives, t0, s0, h, inp, self._snapshot)
+        k1, loads = model.evaluate(t0, s0, inp)
+        self._record_sample(t0, s0, loads)
+        s1 = rk4_step(model.derivatives, t0, s0, h, inp, k1)
         if self.phase == RAIL:
-            s1[6:13] = s0[6:13]  # the rail holds the attitude exactly (no renormalising drift)
+            # the rail holds the attitude exactly (no renormalising drift)
+            s1[sv.Q0 : sv.R + 1] = s0[sv.Q0 : sv.R + 1]
         self.t = t0 + h
         self.s = s1
         self._events(t0, s0, h)
 
-    def _snapshot(self, t: float, s: list[float], inp: Inputs) -> None:
-        d = self.model.last_eval
+    def _record_sample(self, t: float, s: list[float], d: Evaluation) -> None:
+        """``last``: the state at the start of this step and the loads found there."""
         self.last = Sample(
             t,
             tuple(s),
@@ -286,7 +308,7 @@ class Simulation:
     def _events(self, t0: float, s0: list[float], h: float) -> None:
         s1, t1, rec = self.s, self.t, self.record
         if self.phase == RAIL:
-            if rec.t_liftoff is None and s1[3] > 0.0:
+            if rec.t_liftoff is None and s1[sv.U] > 0.0:
                 rec.t_liftoff = t0
                 self.events.append(Event(t0, "liftoff"))
             travel = self._travel(s1)
@@ -294,7 +316,7 @@ class Simulation:
                 travel0 = self._travel(s0)
                 f = (self.model.rail_travel - travel0) / max(travel - travel0, 1e-12)
                 rec.t_rail_exit = t0 + f * h
-                rec.rail_exit_speed = s0[3] + f * (s1[3] - s0[3])
+                rec.rail_exit_speed = s0[sv.U] + f * (s1[sv.U] - s0[sv.U])
                 self.phase = FREE
                 self.events.append(
                     Event(rec.t_rail_exit, "rail_exit", f"{rec.rail_exit_speed:.2f} m/s")
@@ -308,21 +330,24 @@ class Simulation:
             if vd1 < 0.0:
                 self._climbing = True
             if rec.t_apogee is None and self._climbing and vd0 < 0.0 <= vd1:
-                ta, alt = _hermite_extremum(t0, -s0[2], -vd0, t1, -s1[2], -vd1)
+                ta, alt = _hermite_extremum(t0, -s0[sv.D], -vd0, t1, -s1[sv.D], -vd1)
                 rec.t_apogee, rec.apogee_m = ta, alt
                 self.events.append(Event(ta, "apogee", f"{alt:.2f} m"))
             self._triggers()
-            if rec.t_apogee is not None and -s1[2] <= 0.0 < -s0[2]:
-                f = s0[2] / (s0[2] - s1[2])
+            if rec.t_apogee is not None and -s1[sv.D] <= 0.0 < -s0[sv.D]:
+                f = s0[sv.D] / (s0[sv.D] - s1[sv.D])
                 rec.t_landing = t0 + f * h
-                rec.landing_ne = (s0[0] + f * (s1[0] - s0[0]), s0[1] + f * (s1[1] - s0[1]))
+                rec.landing_ne = (
+                    s0[sv.N] + f * (s1[sv.N] - s0[sv.N]),
+                    s0[sv.E] + f * (s1[sv.E] - s0[sv.E]),
+                )
                 self.phase = LANDED
                 self.events.append(Event(rec.t_landing, "landing"))
 
     def _travel(self, s: list[float]) -> float:
         """Distance moved up the rail since the start."""
         (n0, e0, d0), (dn, de, dd) = self.start, self.model.rail_dir
-        return (s[0] - n0) * dn + (s[1] - e0) * de + (s[2] - d0) * dd
+        return (s[sv.N] - n0) * dn + (s[sv.E] - e0) * de + (s[sv.D] - d0) * dd
 
     def rail_remaining(self) -> float:
         """Distance still to travel before the rocket is free of the rail (m)."""
@@ -359,8 +384,8 @@ class Simulation:
         return out
 
     def _vdown(self, s: list[float]) -> float:
-        r = dcm(s[6], s[7], s[8], s[9])
-        return r[6] * s[3] + r[7] * s[4] + r[8] * s[5]
+        r = dcm(s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
+        return r[6] * s[sv.U] + r[7] * s[sv.V] + r[8] * s[sv.W]
 
     def _trigger_time(self, chute) -> float | None:
         """When a chute's own trigger is (or was) met, if known yet."""

@@ -13,6 +13,7 @@ import dataclasses
 import math
 
 from dynamics.sensors import pressure_altitude
+from dynamics.simulation import Observation
 from hil.sensor_suite import SensorFrame
 from links.mavlink.link import MavlinkLink
 
@@ -45,9 +46,9 @@ class FaultySensors:
     def __getattr__(self, name):
         return getattr(self.suite, name)
 
-    def poll(self, t: float) -> SensorFrame:
+    def poll(self, t: float, obs: Observation) -> SensorFrame:
         """The suite's samples with the injected dropouts, biases and saturation."""
-        f = self.suite.poll(t)
+        f = self.suite.poll(t, obs)
         for name, until in self.dropouts.items():
             attr = FRAME_FIELD[name]
             if t < until and getattr(f, attr) is not None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dynamics import state as sv
-from dynamics.flight import FREE, LANDED
+from dynamics.flight import FREE, LANDED, Evaluation
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
 from dynamics.wind_overlay import OverlaidWind, Overlay
@@ -232,6 +232,9 @@ def replay(
     return res
 
 
+AT_REST = Evaluation()  # what the trace shows before the first step: still air, no angles
+
+
 def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> None:
     last = sim.last
     if last is not None:
@@ -241,7 +244,7 @@ def _observe(res: ReplayResult, stats: FlightStats, sim: Simulation, k: int) -> 
     tr = res.trace
     tr.t.append(sim.t)
     tr.alt.append(-s[sv.D])
-    d = sim.model.last_eval if last is None else last
+    d = AT_REST if last is None else last
     tr.mach.append(d.mach)
     ca = math.cos(d.alpha) * math.cos(d.beta)
     tr.alpha_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, ca)))))

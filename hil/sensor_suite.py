@@ -9,7 +9,7 @@ from dynamics import state as sv
 from dynamics.quaternion import body_to_ned, dcm
 from dynamics.samples import BaroSample, DiffPressureSample, GpsSample, ImuSample, MagSample
 from dynamics.sensors import BaroModel, GpsModel, ImuModel, NoiseStreams, PitotModel
-from dynamics.simulation import Simulation
+from dynamics.simulation import Observation, Simulation
 from hil.config import RocketFile
 from hil.magnetic_field import mag_at_site
 from links.mavlink.encode import fields_updated
@@ -43,7 +43,6 @@ class SensorSuite:
         self.gps = GpsModel(spec.gps, streams, site.latitude, site.longitude, site.altitude)
         self.pitot = PitotModel(spec.pitot, streams) if spec.pitot is not None else None
         self.pad_alt = site.altitude
-        self.specific_force = (0.0, 0.0, 0.0)
 
     def bind(self, sim: Simulation) -> None:
         """Sample the state of ``sim`` from now on."""
@@ -57,13 +56,12 @@ class SensorSuite:
     def _temperature(self, h: float) -> float:
         return self._atm.at_clamped(h)[0]
 
-    def poll(self, t: float) -> SensorFrame:
-        """Sample every sensor that is due at loop time ``t`` from the simulation's state."""
+    def poll(self, t: float, obs: Observation) -> SensorFrame:
+        """Sample every sensor that is due at loop time ``t`` from the simulation's state
+        and ``obs``, the physics evaluated there (the tick's ``Simulation.observe``)."""
         sim = self.sim
         s = sim.s
-        f, wdot = sim.observe()
-        self.specific_force = f  # this tick's truth, for HIL_STATE_QUATERNION too
-        diag = sim.model.last_eval
+        f, wdot, diag = obs.specific_force, obs.angular_accel, obs.loads
         omega = (s[sv.P], s[sv.Q], s[sv.R])
         q = (s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])
         frac = diag.thrust / self.max_thrust

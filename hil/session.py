@@ -18,11 +18,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from dynamics import state as sv
-from dynamics.flight import DESCENT, FREE, LANDED, RAIL
+from dynamics.flight import DESCENT, FREE, LANDED, RAIL, Evaluation
 from dynamics.offline import FlightDiverged
 from dynamics.quaternion import to_euler
 from dynamics.samples import GroundTruth
-from dynamics.simulation import Simulation
+from dynamics.simulation import Observation, Simulation
 from dynamics.summary import FlightStats
 from hil.actuator_map import ActuatorMap, EventWatch
 from hil.clock_chores import (  # noqa: F401 (time_base and the floor names: re-exported)
@@ -192,6 +192,7 @@ class Session:
         self.sensors = SensorSuite(rocket, options.seed, options.sensor_rate_hz)
         self.sensors.bind(self.sim)
         self.stats = FlightStats(self.sim)
+        self.observation: Observation | None = None  # the last tick's (``Tick.observation``)
         self.controls: tuple[float, ...] = (0.0,) * 16
         self.fc_armed = False  # the armed bit of the last HIL_ACTUATOR_CONTROLS
         self.t_fc_armed: float | None = None  # first seen armed, by either source
@@ -435,8 +436,8 @@ class Session:
         sim = self.sim
         s = sim.s
         lat, lon, alt = self.sensors.gps.frame.to_geodetic(s[sv.N], s[sv.E], s[sv.D])
-        f = self.sensors.specific_force  # evaluated by this tick's sensor poll
-        air = sim.model.last_eval.airspeed
+        f = self.observation.specific_force
+        air = self.observation.loads.airspeed
         self.fc.send_state(
             self.time_usec(),
             GroundTruth(
@@ -457,7 +458,7 @@ class Session:
         sim = self.sim
         last = sim.last
         if last is None or not self.launched:
-            d = sim.model.last_eval
+            d = self.observation.loads
             extra = (0.0, 0.0, 0.0, 0.0, d.mass, d.x_cg, 0.0, 0.0, 0.0, 0.0)
         else:
             extra = (
@@ -498,7 +499,7 @@ class Session:
         n_in = self.messages["hil_actuator_controls"]
         t0, n0 = self._status_prev
         self._status_prev = (t, n_in)
-        d = sim.model.last_eval
+        d = self.observation.loads if self.observation is not None else Evaluation()
         fields = StatusFields(
             t=t,
             real_time_factor=t / wall if wall > 0 else None,

@@ -30,6 +30,7 @@ class Tick:
     commands: tuple[float, ...] = ()  # per-fin deflection commands, rad
     tvc: tuple[float, float] = (0.0, 0.0)  # thrust-vector angles, rad
     measured: Any = None  # servo-measured deflections (CAN), or None: the servo model
+    observation: Any = None  # the physics at the end of this tick (``Observation``)
     frame: Any = None  # this tick's sensor samples (``SensorFrame``)
     answers: list[list] = field(default_factory=list)  # batches of actuator controls taken
 
@@ -144,7 +145,9 @@ class Servos(SessionStage):
 
 
 class Physics(SessionStage):
-    """Advance the 6DOF one step once launched (on the pad: hold the commands only)."""
+    """Advance the 6DOF one step once launched (on the pad: hold the commands only), and
+    evaluate the physics at the new state: the tick's ``observation``, which the sensors,
+    the ground truth, the log and the status line read."""
 
     name = "physics"
 
@@ -164,6 +167,7 @@ class Physics(SessionStage):
             sim.commands = tick.commands
             if tick.measured is not None:
                 sim.deflections = tick.measured
+        tick.observation = s.observation = sim.observe()
 
 
 class SensorsOut(SessionStage):
@@ -181,7 +185,7 @@ class SensorsOut(SessionStage):
         s = self.session
         fc = s.fc
         hil_opt = s.rocket.hil.options
-        frame = tick.frame = s.sensors.poll(tick.t)
+        frame = tick.frame = s.sensors.poll(tick.t, tick.observation)
         if frame.imu is not None:
             self.imu = frame.imu
         if frame.baro is not None:

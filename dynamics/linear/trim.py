@@ -124,8 +124,7 @@ def flight_condition(model: FlightModel, ref: ReferenceCondition):
     """The ``FlightCondition`` scalars at ``ref`` (one evaluation of the flight model)."""
     from dynamics.linear.statespace import FlightCondition
 
-    model.derivatives(ref.t, list(ref.s), _inputs(ref))
-    d = model.last_eval
+    _, d = model.evaluate(ref.t, list(ref.s), _inputs(ref))
     m, x_cg, ixx, iyy, izz = model.mass.state(ref.t)[:5]
     q0, q1, q2, q3 = ref.s[6:10]
     # body x in NED is the first column of R; its elevation is asin(-x_d)
