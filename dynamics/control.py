@@ -5,6 +5,7 @@ from __future__ import annotations
 import bisect
 import math
 
+from dynamics import state as sv
 from dynamics.aero.controls import fin_deflections
 from dynamics.rocket import Airframe
 
@@ -42,7 +43,7 @@ class RollDamper:
         self.gain = gain
 
     def __call__(self, t: float, s: list[float]) -> tuple[float, ...]:
-        return self.mixer.mix(0.0, -self.gain * s[10], 0.0)
+        return self.mixer.mix(0.0, -self.gain * s[sv.P], 0.0)
 
 
 class Schedule:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+from dynamics import state as sv
 from dynamics.aero.validity import ValidityTracker
 from dynamics.atmosphere import H_MAX
 from dynamics.flight import FREE
@@ -38,7 +39,7 @@ class FlightStats:
     def update(self, row: Sample, margin: bool = True) -> None:
         """Take one flight sample into the maxima (and the margin, if ``margin``)."""
         s = row.s
-        speed = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
+        speed = math.sqrt(s[sv.U] * s[sv.U] + s[sv.V] * s[sv.V] + s[sv.W] * s[sv.W])
         if speed > self.max_speed:
             self.max_speed = speed
         if row.mach > self.max_mach:
@@ -47,7 +48,7 @@ class FlightStats:
             a = math.sqrt(row.fx * row.fx + row.fy * row.fy + row.fz * row.fz) / row.mass
             if a > self.max_accel:
                 self.max_accel = a
-        h_msl = self._h_site - s[2]
+        h_msl = self._h_site - s[sv.D]
         if h_msl > self.max_h_msl:
             self.max_h_msl = h_msl
         rec = self.sim.record

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dynamics import state as sv
 from dynamics.aero.controls import fin_set_control_derivatives, tvc_derivatives
 from dynamics.aero.derivatives import aero_derivatives
 from dynamics.flight import FlightModel
@@ -68,18 +69,18 @@ def analytic_model(
     d = airframe.diameter
     sref = airframe.reference_area
     s = ref.s
-    rm = np.array(dcm(*s[6:10])).reshape(3, 3)
-    vel = np.array(s[3:6])
-    omega = np.array(s[10:13])
+    rm = np.array(dcm(*s[sv.QUATERNION])).reshape(3, 3)
+    vel = np.array(s[sv.VELOCITY])
+    omega = np.array(s[sv.RATES])
     if model.mean_wind is not None:
-        vel_air = vel - rm.T @ np.array(model.mean_wind(-s[2]))
+        vel_air = vel - rm.T @ np.array(model.mean_wind(-s[sv.D]))
     else:
         vel_air = vel
     speed = float(np.linalg.norm(vel_air))
     rho, m = cond.rho, cond.mass
     k = 0.5 * rho * sref
     qs = cond.qbar * sref
-    h_msl = model.site.altitude - s[2]
+    h_msl = model.site.altitude - s[sv.D]
     powered = cond.thrust > 0.0
     drag = model.drag
 

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from dynamics import state as sv
 from dynamics.flight import FlightModel
 from dynamics.linear.inputs import ControlInputs
 from dynamics.linear.statespace import LinearModel
@@ -45,9 +46,9 @@ class PerturbedModel:
         self.ref = ref
         self.controls = controls
         s = ref.s
-        self.q_ref = tuple(s[6:10])
-        self.q_conj = (s[6], -s[7], -s[8], -s[9])
-        self.w0 = tuple(s[10:13])
+        self.q_ref = tuple(s[sv.QUATERNION])
+        self.q_conj = (s[sv.Q0], -s[sv.Q1], -s[sv.Q2], -s[sv.Q3])
+        self.w0 = tuple(s[sv.RATES])
 
     def state(self, x) -> list[float]:
         """The 13-float flight-model state of perturbation ``x``."""
@@ -56,24 +57,24 @@ class PerturbedModel:
         dq = (math.sqrt(max(0.0, 1.0 - hx * hx - hy * hy - hz * hz)), hx, hy, hz)
         q = _qmul(self.q_ref, dq)
         return [
-            s[0] + x[9],
-            s[1] + x[10],
-            s[2] + x[11],
-            s[3] + x[0],
-            s[4] + x[1],
-            s[5] + x[2],
+            s[sv.N] + x[9],
+            s[sv.E] + x[10],
+            s[sv.D] + x[11],
+            s[sv.U] + x[0],
+            s[sv.V] + x[1],
+            s[sv.W] + x[2],
             *q,
-            s[10] + x[3],
-            s[11] + x[4],
-            s[12] + x[5],
+            s[sv.P] + x[3],
+            s[sv.Q] + x[4],
+            s[sv.R] + x[5],
         ]
 
     def rates(self, x, u) -> np.ndarray:
         """The 12 perturbation rates at perturbation ``x`` and input ``u``."""
         s = self.state(x)
         ds = self.model.derivatives(self.ref.t, s, self.controls.flight_inputs(self.ref, u))
-        qd = _qmul(self.q_conj, tuple(ds[6:10]))
-        dq = _qmul(self.q_conj, tuple(s[6:10]))
+        qd = _qmul(self.q_conj, tuple(ds[sv.QUATERNION]))
+        dq = _qmul(self.q_conj, tuple(s[sv.QUATERNION]))
         w0x, w0y, w0z = self.w0
         # vec(w0 * dq) for the pure quaternion w0: dq_w w0 + w0 x dq_v
         c = (
@@ -83,18 +84,18 @@ class PerturbedModel:
         )
         return np.array(
             [
-                ds[3],
-                ds[4],
-                ds[5],
-                ds[10],
-                ds[11],
-                ds[12],
+                ds[sv.U],
+                ds[sv.V],
+                ds[sv.W],
+                ds[sv.P],
+                ds[sv.Q],
+                ds[sv.R],
                 2.0 * qd[1] - c[0],
                 2.0 * qd[2] - c[1],
                 2.0 * qd[3] - c[2],
-                ds[0],
-                ds[1],
-                ds[2],
+                ds[sv.N],
+                ds[sv.E],
+                ds[sv.D],
             ]
         )
 
@@ -102,7 +103,7 @@ class PerturbedModel:
 def state_steps(model: FlightModel, ref: ReferenceCondition) -> list[float]:
     """Difference steps for the 12 states (see the module docstring)."""
     s = ref.s
-    speed = max(math.sqrt(s[3] ** 2 + s[4] ** 2 + s[5] ** 2), 1.0)
+    speed = max(math.sqrt(s[sv.U] ** 2 + s[sv.V] ** 2 + s[sv.W] ** 2), 1.0)
     hv = 1e-4 * speed
     hw = 1e-4 * max(1.0, speed / model.airframe.length)
     return [hv] * 3 + [hw] * 3 + [1e-5] * 3 + [1.0] * 3

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from dynamics import state as sv
 from dynamics.flight import FREE, FlightModel
 from dynamics.quaternion import from_euler
 
@@ -62,8 +63,8 @@ def reference_at_time(rows, t: float) -> ReferenceCondition:
     a, b = free[lo], free[hi]
     f = 0.0 if b.t == a.t else (t - a.t) / (b.t - a.t)
     s = [x + f * (y - x) for x, y in zip(a.s, b.s, strict=True)]
-    qn = math.sqrt(s[6] ** 2 + s[7] ** 2 + s[8] ** 2 + s[9] ** 2)
-    s[6:10] = [c / qn for c in s[6:10]]
+    qn = math.sqrt(s[sv.Q0] ** 2 + s[sv.Q1] ** 2 + s[sv.Q2] ** 2 + s[sv.Q3] ** 2)
+    s[sv.QUATERNION] = [c / qn for c in s[sv.QUATERNION]]
     return ReferenceCondition(t, tuple(s), tuple(a.deflections))
 
 
@@ -75,7 +76,7 @@ def crossing_times(rows, key: str, value: float) -> list[float]:
     free = _free_rows(rows)
 
     def get(r) -> float:
-        return -r.s[2] if key == "altitude" else getattr(r, key)
+        return -r.s[sv.D] if key == "altitude" else getattr(r, key)
 
     out = []
     for a, b in zip(free, free[1:], strict=False):
@@ -126,12 +127,12 @@ def flight_condition(model: FlightModel, ref: ReferenceCondition):
 
     _, d = model.evaluate(ref.t, list(ref.s), _inputs(ref))
     m, x_cg, ixx, iyy, izz = model.mass.state(ref.t)[:5]
-    q0, q1, q2, q3 = ref.s[6:10]
+    q0, q1, q2, q3 = ref.s[sv.QUATERNION]
     # body x in NED is the first column of R; its elevation is asin(-x_d)
     x_down = 2.0 * (q1 * q3 - q0 * q2)
     return FlightCondition(
         t=ref.t,
-        altitude=-ref.s[2],
+        altitude=-ref.s[sv.D],
         airspeed=d.airspeed,
         mach=d.mach,
         qbar=d.qbar,
