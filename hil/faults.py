@@ -181,30 +181,38 @@ class FaultyLink(MavlinkLink):
             self._flush(now)
 
     def send_sensors(self, *args) -> None:
+        """HIL_SENSOR, through the fault's drop / delay."""
         self._out("send_sensors", *args)
 
     def send_gps(self, *args) -> None:
+        """HIL_GPS, through the fault's drop / delay."""
         self._out("send_gps", *args)
 
     def send_state(self, *args) -> None:
+        """HIL_STATE_QUATERNION, through the fault's drop / delay."""
         self._out("send_state", *args)
 
     def send_system_time(self, *args) -> None:
+        """SYSTEM_TIME, through the fault's drop / delay."""
         self._out("send_system_time", *args)
 
     def send_command_long(self, *args) -> None:
+        """COMMAND_LONG, through the fault's drop / delay."""
         self._out("send_command_long", *args)
 
     def heartbeat_tick(self, monotonic_now: float) -> None:
+        """The heartbeat, silent while the link is down."""
         if not self.down():
             super().heartbeat_tick(monotonic_now)
 
     def await_answer(self, policy, fast: bool = False):
+        """The lockstep wait; nothing to await when the sensors were withheld."""
         if self._sensor_withheld:
             return self.poll(0.0)  # nothing went out to answer (dropped, or held back)
         return super().await_answer(policy, fast)
 
     def poll(self, timeout_s: float = 0.0):
+        """What the flight computer sent: dropped while down, held ones released first."""
         if self.down():
             msgs = super().poll(0.0)
             self.dropped += len(msgs)
@@ -215,6 +223,7 @@ class FaultyLink(MavlinkLink):
         return super().poll(timeout_s)
 
     def stats(self) -> dict:
+        """The link's counters and the fault's (dropped, delayed, largest delay)."""
         out = super().stats()
         out["fault_dropped"] = self.dropped
         out["fault_delayed"] = self.delayed

@@ -200,6 +200,7 @@ class MissionEvents(SessionStage):
     name = "mission events"
 
     def run(self, tick: Tick) -> None:
+        """Fire the fault timers and mission events due at ``tick.t``."""
         self.session.run_mission_events(tick.t)
 
 
@@ -209,6 +210,7 @@ class AnswerLag(SessionStage):
     name = "answer lag"
 
     def run(self, tick: Tick) -> None:
+        """Note the lag of the answers this tick took."""
         self.session.note_answer_lag(tick)
 
 
@@ -218,6 +220,7 @@ class ContinuousExpectations(SessionStage):
     name = "continuous expectations"
 
     def run(self, tick: Tick) -> None:
+        """Check the continuous expectations at ``tick.t``."""
         self.session.watch(tick.t)
 
 

@@ -40,7 +40,9 @@ class Stage(Protocol):
 
     name: str
 
-    def run(self, tick: Tick) -> None: ...
+    def run(self, tick: Tick) -> None:
+        """Do this stage's part of ``tick``."""
+        ...
 
 
 class StageList(list):
@@ -94,6 +96,7 @@ class FlightComputerIn(SessionStage):
     name = "flight computer in"
 
     def run(self, tick: Tick) -> None:
+        """Take what the flight computer sent, without waiting."""
         s = self.session
         now = time.monotonic()
         # non-blocking; a lockstep run waits for its answer after sending sensors
@@ -109,6 +112,7 @@ class ActuatorMap(SessionStage):
     name = "actuator map"
 
     def run(self, tick: Tick) -> None:
+        """Map the flight computer's channels to this tick's fin and TVC commands."""
         s = self.session
         tick.commands = s.map.fins(s.controls)
         tick.tvc = s.map.tvc(s.controls)
@@ -122,6 +126,7 @@ class LaunchTrigger(SessionStage):
     name = "launch trigger"
 
     def run(self, tick: Tick) -> None:
+        """Note the first arming; launch when the trigger is met."""
         s = self.session
         t = tick.t
         if s.t_fc_armed is None and s.fc_is_armed():
@@ -139,6 +144,7 @@ class Servos(SessionStage):
     name = "servos"
 
     def run(self, tick: Tick) -> None:
+        """Exchange commands and measured positions with the CAN servos, if any."""
         servos = self.session.servos
         if servos is not None:
             tick.measured = servos.exchange(tick.t, tick.commands)
@@ -152,6 +158,7 @@ class Physics(SessionStage):
     name = "physics"
 
     def run(self, tick: Tick) -> None:
+        """Step the flight (or hold the pad), then evaluate the physics at the new state."""
         s = self.session
         sim = s.sim
         if s.launched:
@@ -182,6 +189,7 @@ class SensorsOut(SessionStage):
         self.fresh = 0  # fields_updated bits of samples that arrived since the last send
 
     def run(self, tick: Tick) -> None:
+        """Sample the sensors and send what is due to the flight computer."""
         s = self.session
         fc = s.fc
         hil_opt = s.rocket.hil.options
@@ -221,6 +229,7 @@ class Log(SessionStage):
     name = "log"
 
     def run(self, tick: Tick) -> None:
+        """Write the tick's state-log row and update the flight statistics."""
         s = self.session
         s.log_row(tick.commands, tick.measured is not None)
         last = s.sim.last
@@ -236,6 +245,7 @@ class Chores(SessionStage):
     name = "chores"
 
     def run(self, tick: Tick) -> None:
+        """Do the clock's chores that are due after this tick."""
         s = self.session
         if s.opt.clock == "realtime":
             if not s.chores.run_one_due(time.monotonic(), 0.5, tick.index, s.time_usec()):
