@@ -42,3 +42,34 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys, monkeypatch):
     rc = main(["campaign", str(f), "--scheduler", f"tcp://127.0.0.1:{free_port()}"])
     err = capsys.readouterr().err
     assert rc == 2 and "cannot reach the scheduler" in err and "Traceback" not in err
+
+
+def test_mission_campaign_on_a_cluster_is_identical_to_the_local_run(tmp_path, capsys):
+    # closed loop: every flight is the mission (loopback flight computer on its own port,
+    # servos, fast clock) in a worker process of the cluster; the lockstep fast clock is
+    # deterministic, so the cluster's outputs and pass rates are the local run's
+    from tests.test_campaign_mission import _campaign
+
+    f = _campaign(tmp_path, flights=4)
+    local = tmp_path / "local"
+    assert main(["campaign", str(f), "--workers", "1", "--json", "--out", str(local)]) == 0
+    want = json.loads(capsys.readouterr().out)
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        dask = tmp_path / "dask"
+        argv = ["campaign", str(f), "--scheduler", cluster.scheduler_address, "--json"]
+        assert main([*argv, "--out", str(dask)]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["ok"] == want["ok"] == 4, got["failed"]
+    assert got["expectations"] == want["expectations"]
+    assert (dask / "outputs.csv").read_bytes() == (local / "outputs.csv").read_bytes()
+    assert (dask / "inputs.csv").read_bytes() == (local / "inputs.csv").read_bytes()
+    # every flight's run folder is in the campaign folder, as locally
+    for i in range(4):
+        runs = [p for p in (dask / "flights" / f"flight-{i:05d}").iterdir() if p.is_dir()]
+        assert len(runs) == 1 and (runs[0] / "summary.json").is_file()
