@@ -40,13 +40,24 @@ from hil.flight_setup import build_simulation  # noqa: E402
 NOSE_KIND = {"ogive": "ogive", "cone": "conical", "conical": "conical", "vonkarman": "von karman"}
 
 
-def rocketpy_flight_factory(rocket):
-    """A function that runs RocketPy's Flight() to apogee on the file's rocket."""
+def profile_heights() -> list[float]:
+    """Heights above the pad (m) at which the atmosphere and the mean wind are handed to
+    RocketPy, which interpolates linearly between them: dense near the ground, where a log
+    or power profile bends most (every 250 m alone would give a log profile's 5.2 m/s at
+    5 m AGL as 0.2 m/s, the wind the rocket meets as it leaves the rail), then every 250 m."""
+    near = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 50.0]
+    return near + [75.0, 100.0, 150.0, 200.0] + [float(h) for h in range(250, 20001, 250)]
+
+
+def rocketpy_flight_factory(rocket, until: str = "apogee", same_rail_exit: bool = False):
+    """A function that runs RocketPy's Flight() on the file's rocket, to ``apogee`` or to
+    the ``ground`` (then with the file's chutes: see ``add_chutes``). ``same_rail_exit``:
+    RocketPy's rail lengthened so that its free flight starts where ours does."""
     from rocketpy import Environment, Flight, Rocket, SolidMotor
 
     af, ms, mo, site = rocket.airframe, rocket.structure, rocket.motor, rocket.launch
     atm = Atmosphere(rocket.environment.temperature_offset)
-    heights = [site.altitude + dz for dz in range(0, 20001, 250)]
+    heights = [site.altitude + dz for dz in profile_heights()]
     wind = WindField(replace(rocket.wind, turbulence_w20=0.0), 0)
     env = Environment(latitude=site.latitude, longitude=site.longitude, elevation=site.altitude)
     # (north, east) toward which the wind blows -> RocketPy's wind_u (east), wind_v (north)
@@ -124,21 +135,53 @@ def rocketpy_flight_factory(rocket):
             sweep_length=fs.sweep_length,
             cant_angle=fs.cant_deg,
         )
+    rail_length = site.rail_length
     if site.rail_buttons:
         upper, lower = sorted(site.rail_buttons)[:2]
         rp.set_rail_buttons(upper_button_position=upper, lower_button_position=lower)
+        if same_rail_exit:
+            # RocketPy frees the rocket when its upper button leaves the rail (a travel of
+            # rail_length - |nozzle - upper|), ours when the last (aft) one does; a longer
+            # RocketPy rail makes both start free flight after the same travel
+            rail_length = site.rail_travel(af.length) + abs(mo.nozzle_position - upper)
+
+    if until == "ground":
+        add_chutes(rp, rocket)
 
     def run():
         return Flight(
             rocket=rp,
             environment=env,
-            rail_length=site.rail_length,
+            rail_length=rail_length,
             inclination=site.elevation_deg,
             heading=site.azimuth_deg,
-            terminate_on_apogee=True,
+            terminate_on_apogee=until == "apogee",
+            max_time=1800,
         )
 
+    run.rocket = rp  # the RocketPy rocket, for scripts that look inside it
     return run
+
+
+def add_chutes(rp, rocket) -> None:
+    """The file's chutes on the RocketPy rocket. RocketPy opens a chute fully at once,
+    ``lag`` s after its trigger; ours inflates linearly over ``open_time`` after ``delay``:
+    the same drag impulse (to first order) is a lag of delay + open_time / 2."""
+    for chute in rocket.recovery.chutes():
+        if chute.trigger == "apogee":
+            trigger = "apogee"
+        elif chute.trigger == "altitude":
+            trigger = float(chute.altitude)  # RocketPy: height above ground level
+        else:
+            raise ValueError(f"chute {chute.name}: trigger {chute.trigger!r} not mapped")
+        delay = chute.delay if chute.trigger == "apogee" else 0.0
+        rp.add_parachute(
+            chute.name,
+            cd_s=chute.cd_area,
+            trigger=trigger,
+            sampling_rate=100,
+            lag=delay + 0.5 * chute.open_time,
+        )
 
 
 def median_time(f, runs: int):
