@@ -22,7 +22,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--wind",
         metavar="SPEED[@FROM_DEG]",
-        help="constant wind in m/s blowing from FROM_DEG (overrides [wind] speed)",
+        help="wind in m/s blowing from FROM_DEG (overrides [wind] speed, and direction_deg "
+        "when given; the file's profile stays: with log or power, the speed at ref_height)",
     )
     p.add_argument(
         "--turbulence",
