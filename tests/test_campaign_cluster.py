@@ -1,6 +1,7 @@
 """`campaign --scheduler`: the same campaign on a Dask cluster of worker processes on
 127.0.0.1 gives the local run's results, flight for flight."""
 
+import csv
 import json
 
 import pytest
@@ -48,6 +49,10 @@ def test_mission_campaign_on_a_cluster_is_identical_to_the_local_run(tmp_path, c
     # closed loop: every flight is the mission (loopback flight computer on its own port,
     # servos, fast clock) in a worker process of the cluster; the lockstep fast clock is
     # deterministic, so the cluster's outputs and pass rates are the local run's
+    from dataclasses import replace
+
+    from hil.campaign.cluster import run_on_cluster
+    from hil.campaign.spec import load_campaign
     from tests.test_campaign_mission import _campaign
 
     f = _campaign(tmp_path, flights=4)
@@ -64,7 +69,16 @@ def test_mission_campaign_on_a_cluster_is_identical_to_the_local_run(tmp_path, c
         dask = tmp_path / "dask"
         argv = ["campaign", str(f), "--scheduler", cluster.scheduler_address, "--json"]
         assert main([*argv, "--out", str(dask)]) == 0
+        # a worker on another machine has no copy of the mission file: the mission
+        # travels with the campaign, so the flights fly with the file gone from here too
+        campaign = replace(load_campaign(f), run_dir=str(tmp_path / "away"))
+        (tmp_path / "m.toml").rename(tmp_path / "elsewhere.toml")
+        away = list(run_on_cluster(campaign, [0, 1], cluster.scheduler_address))
     got = json.loads(capsys.readouterr().out)
+    assert [r["status"] for r in away] == ["ok", "ok"], [r["error"] for r in away]
+    with open(local / "outputs.csv", newline="") as fh:
+        speeds = {int(row["flight"]): float(row["max_speed_mps"]) for row in csv.DictReader(fh)}
+    assert {r["flight"]: r["max_speed_mps"] for r in away} == {i: speeds[i] for i in (0, 1)}
     assert got["ok"] == want["ok"] == 4, got["failed"]
     assert got["expectations"] == want["expectations"]
     assert (dask / "outputs.csv").read_bytes() == (local / "outputs.csv").read_bytes()

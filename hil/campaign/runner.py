@@ -74,8 +74,9 @@ def fly_flight(campaign: Campaign, i: int) -> Result:
 
 def _mission_flight(campaign: Campaign, i: int, inputs: dict, out: Result) -> Result:
     """Flight ``i`` as the campaign's mission (its loopback flight computer, servos and
-    faults, in its clock) with the flight's rocket, written as ``rocket.toml`` into its
-    own folder ``flight-NNNNN`` under the campaign's run folder. The mission's sensor
+    faults, in its clock) with the flight's rocket, written as ``rocket.toml`` (and the
+    mission as ``mission.toml``) into its own folder ``flight-NNNNN`` under the
+    campaign's run folder. The mission's sensor
     noise and turbulence take the flight's seed. Expectations that fail do not fail the
     flight: they are counted (``out["expectations"]``: name -> passed)."""
     import io
@@ -103,9 +104,17 @@ def _mission_flight(campaign: Campaign, i: int, inputs: dict, out: Result) -> Re
             + dumps(flight_data(campaign, inputs))
         )
         seed = int(inputs.get(SEED_KEY, 0)) % 2**31
-        mission = replace(
-            load_mission(campaign.mission_path), rocket=rocket_file, overrides={}, seed=seed
-        )
+        if campaign.mission_data is not None:
+            # the mission as it travelled with the campaign, beside the flight's rocket: a
+            # worker on another machine needs neither the mission file nor its rocket file
+            mission_file = folder / "mission.toml"
+            mission_file.write_text(
+                f"# flight {i} of campaign {Path(campaign.path).name}\n"
+                + dumps(campaign.mission_data)
+            )
+        else:
+            mission_file = Path(campaign.mission_path)
+        mission = replace(load_mission(mission_file), rocket=rocket_file, overrides={}, seed=seed)
         outcomes, summary = MissionRunner(mission, str(folder), out=io.StringIO()).run()
     except BaseException as exc:  # noqa: BLE001 (a flight that breaks must not end the campaign)
         if isinstance(exc, KeyboardInterrupt | SystemExit):

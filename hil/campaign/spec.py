@@ -56,6 +56,9 @@ class Campaign:
     until: str
     vary: tuple[Variation, ...] = field(default=())
     mission_path: str | None = None  # a closed-loop campaign: each flight is this mission
+    # the mission file's data as a flight flies it (its rocket "rocket.toml" beside it, its
+    # name kept): it travels with the campaign, so no worker reads the mission file
+    mission_data: dict | None = None
     run_dir: str | None = None  # where mission flights keep their run folders
 
     def with_overrides(self, flights: int | None = None, seed: int | None = None) -> Campaign:
@@ -85,7 +88,7 @@ def load_campaign(path: str | Path) -> Campaign:
             None,
             'rocket = "rocket.toml" (relative to the campaign file)',
         )
-    mission_path = None
+    mission_path = mission_data = None
     if has_mission:
         rel = c.get("mission", str)
         mission_file = (path.parent / rel).resolve()
@@ -102,6 +105,7 @@ def load_campaign(path: str | Path) -> Campaign:
             )
         mission_path = str(mission_file)
         rocket_path, data = _mission_rocket(mission_file)
+        mission_data = _mission_data(mission_file)
         until = "mission"
     else:
         rel = c.get("rocket", str)
@@ -138,7 +142,21 @@ def load_campaign(path: str | Path) -> Campaign:
         until=until,
         vary=tuple(variations),
         mission_path=mission_path,
+        mission_data=mission_data,
     )
+
+
+def _mission_data(mission_file: Path) -> dict:
+    """The mission file's data for a flight's own folder: ``rocket = "rocket.toml"`` (the
+    flight's rocket, written beside it) and the name it has here (a mission without a
+    name is named after its file)."""
+    import copy
+
+    data = copy.deepcopy(load_toml(mission_file))
+    mission = data["mission"]  # load_mission has checked it
+    mission["rocket"] = "rocket.toml"
+    mission.setdefault("name", mission_file.stem)
+    return data
 
 
 def _mission_rocket(mission_file: Path) -> tuple[Path, dict]:
