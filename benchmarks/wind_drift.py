@@ -41,13 +41,15 @@ from hil.flight_setup import build_simulation  # noqa: E402
 
 def fix_rocketpy_com(rp) -> None:
     """RocketPy 1.13's default equations of motion (``u_dot_generalized``) take moments
-    about the dry mass centre and move them to the centre of mass with ``F x r_CM``, which
-    needs r_CM = the centre of mass relative to the dry one. It is given
+    about the dry mass centre (CDM) and move them to the centre of mass with ``F x r_CM``,
+    which needs r_CM from the CDM to the centre of mass. They are handed
     ``com_to_cdm_function``, the opposite vector (-(x_prop - x_cdm) m_prop / m: positive,
     i.e. forward, when the propellant sits aft), so during the burn the aerodynamic pitch
     moment acts about a point 2 |r_CM| ahead of the centre of mass: a static margin too
-    large by 2 |r_CM| / d. Negating it puts the moment about the centre of mass."""
+    large by 2 |r_CM| / d. ``nozzle_to_cdm`` runs the other way too. Both negated, as
+    RocketPy's open issue #1186 and pull request #1196 propose."""
     rp.com_to_cdm_function = -1 * rp.com_to_cdm_function
+    rp.nozzle_to_cdm = -rp.nozzle_to_cdm
 
 
 def _downwind(speed: float, from_deg: float) -> tuple[float, float]:
