@@ -123,3 +123,42 @@ def test_pitch_moment_is_about_the_current_centre_of_mass(tmp_path):
     assert fz1 == pytest.approx(fz2, rel=1e-9) and fz1 < 0.0  # normal force toward -z
     assert m1 - m2 == pytest.approx(-(x1 - x2) * fz1, rel=1e-6)
     assert m1 < 0.0  # nose down: into the relative wind (alpha > 0)
+
+
+def test_weathercock_turn_at_rail_exit_from_the_static_derivative(tmp_path):
+    # Leaving a vertical rail in a crosswind W the rocket meets the air at
+    # alpha = atan(W / V) with no body rate yet, so the only moment is the static one:
+    # I_yy |dw/dt| = qbar S d |C_m_alpha(M, X_cg(t))| sin(alpha), with C_m_alpha the
+    # Barrowman sum of the derivative module about the CG of that instant of the burn
+    # (the damping term C_m_q q d / 2V is zero at zero rate). The rocket leaves the rail
+    # at 16.9 m/s: a 0.3 m/s wind gives alpha = 1.0 deg, where the fins' stall
+    # saturation (tanh(a / 20 deg)) takes about 0.1 % off the linear moment (1.5 % at
+    # 3.4 deg, 20 % at 13 deg): tolerance 0.5 %.
+    from dynamics.aero.derivatives import aero_derivatives
+    from dynamics.quaternion import body_to_ned, dcm
+
+    text = VALID + "\n[launch]\nelevation_deg = 90.0\nrail_length = 2.0\naltitude = 0.0\n"
+    rocket = rocket_from_text(tmp_path, text)
+    sim = simulation(rocket, wind=WindField(WindModel(speed=0.3, direction_deg=90.0), 1))
+    while sim.phase == "rail":
+        sim.step(0.0005)
+    m = sim.model
+    _, x_cg, _, iyy = m.mass.state(sim.t)[:4]
+    r = dcm(*sim.s[sv.QUATERNION])
+    u, v, w = sim.s[sv.VELOCITY]
+    vn, ve, vd = body_to_ned(r, u, v, w)
+    air = (vn, ve + 0.3, vd)  # the air moves west: the relative velocity points east
+    speed = math.sqrt(sum(c * c for c in air))
+    alpha = math.acos(-vd / speed)  # the body axis is straight up
+    _, _, rho, a_snd, _ = m.atmosphere.at(-sim.s[sv.D])
+    der = aero_derivatives(rocket.airframe, speed / a_snd, x_cg)
+    qbar = 0.5 * rho * speed * speed
+    want = qbar * m.sref * rocket.airframe.diameter * abs(der.Cm_alpha) * math.sin(alpha) / iyy
+    _, (p_dot, q_dot, r_dot) = sim.observe()
+    assert math.degrees(alpha) == pytest.approx(1.0, abs=0.1)
+    assert math.hypot(q_dot, r_dot) == pytest.approx(want, rel=5e-3)
+    assert abs(p_dot) < 1e-9
+    # into the wind, which comes from the east: the angular acceleration as a NED vector
+    # is about +north, and d(up)/dt = north x up = north x (-down) = +east: nose east
+    spin = body_to_ned(r, p_dot, q_dot, r_dot)
+    assert spin[0] > 0.0 and abs(spin[1]) < 1e-6 * spin[0]
