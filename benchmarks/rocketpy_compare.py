@@ -7,12 +7,13 @@ The RocketPy rocket is built from the same file: the nose, tube and boattail, th
 trapezoidal fins, the dry mass, CG and inertia, the motor's thrust curve, masses and
 grain envelope (one hollow grain burning from the inside out, as ours), the launch rail,
 elevation and heading, the site's altitude and our standard atmosphere with the file's
-temperature offset, the file's mean wind profile, and our zero-lift drag (power off and
-on, tabulated against Mach at the Reynolds number of each Mach at the pad). Turbulence is
-off in both. Timed: RocketPy's ``Flight()`` to apogee (its default tolerances), and
-ours, ``build_simulation`` plus ``fly`` to apogee (the figure of ``rocket-hil bench``);
-each the median of ``--runs`` runs. Printed: both apogees, their difference, both times
-and the ratio ours / RocketPy.
+temperature offset, the file's mean wind profile (sampled densely near the ground, where
+a log profile bends), and our zero-lift drag (power off and on, tabulated against Mach
+at the Reynolds number of each Mach at the pad). Turbulence is off in both. Timed:
+RocketPy's ``Flight()`` to apogee (its default tolerances), and ours,
+``build_simulation`` plus ``fly`` to apogee (the figure of ``rocket-hil bench``); each
+the median of ``--runs`` runs. Printed: both apogees, their difference, both times and
+the ratio ours / RocketPy. ``benchmarks/wind_drift.py`` flies both to the ground.
 """
 
 from __future__ import annotations
