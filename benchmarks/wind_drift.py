@@ -52,7 +52,7 @@ def fix_rocketpy_com(rp) -> None:
     rp.nozzle_to_cdm = -rp.nozzle_to_cdm
 
 
-def _downwind(speed: float, from_deg: float) -> tuple[float, float]:
+def _downwind(from_deg: float) -> tuple[float, float]:
     r = math.radians(from_deg)
     return -math.cos(r), -math.sin(r)  # (north, east) unit vector the wind blows toward
 
@@ -132,19 +132,15 @@ def phases(calm: dict, windy: dict, unit: tuple[float, float]) -> dict:
     """Each phase's duration in the wind and its downwind displacement less calm air's."""
 
     def along(d, a, b):
-        (n0, e0), (n1, e1) = d["ne"][a], d["ne"][b]
+        (n0, e0), (n1, e1) = d["ne"].get(a, (0.0, 0.0)), d["ne"][b]  # "pad": the origin
         return (n1 - n0) * unit[0] + (e1 - e0) * unit[1]
 
-    start = {"ne": {"pad": (0.0, 0.0)}}
     out = {}
     spans = (("ascent", "pad", "apogee"), ("drogue", "apogee", "main"), ("main", "main", "ground"))
     for name, a, b in spans:
-        cw = dict(windy, ne={**windy["ne"], **start["ne"]})
-        cc = dict(calm, ne={**calm["ne"], **start["ne"]})
-        t0 = windy["t"].get(a, 0.0)
         out[name] = {
-            "drift_m": along(cw, a, b) - along(cc, a, b),
-            "duration_s": windy["t"][b] - t0,
+            "drift_m": along(windy, a, b) - along(calm, a, b),
+            "duration_s": windy["t"][b] - windy["t"].get(a, 0.0),
         }
     (n, e), (nc, ec) = windy["ne"]["ground"], calm["ne"]["ground"]
     out["landing_shift_m"] = math.hypot(n - nc, e - ec)
@@ -179,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         return replace(base, wind=w)
 
     calm, windy = with_wind(0.0), with_wind(args.wind)
-    unit = _downwind(args.wind, args.from_deg)
+    unit = _downwind(args.from_deg)
     tools = {
         "rocket-hil": fly_ours,
         "rocketpy": lambda r: fly_rocketpy(r, False, False),
