@@ -115,7 +115,8 @@ def test_pitch_moment_is_about_the_current_centre_of_mass(tmp_path):
     got = {}
     for t in (0.3, 1.9):  # both within the burn (thrust on, 500 and 450 N)
         sim.t = t
-        (_, _, az), (_, qdot, _) = sim.observe()
+        obs = sim.observe()
+        az, qdot = obs.specific_force[2], obs.angular_accel[1]
         m, x_cg, _, iyy = sim.model.mass.state(t)[:4]
         got[t] = (x_cg, m * az, iyy * qdot)
     (x1, fz1, m1), (x2, fz2, m2) = got[0.3], got[1.9]
@@ -154,7 +155,7 @@ def test_weathercock_turn_at_rail_exit_from_the_static_derivative(tmp_path):
     der = aero_derivatives(rocket.airframe, speed / a_snd, x_cg)
     qbar = 0.5 * rho * speed * speed
     want = qbar * m.sref * rocket.airframe.diameter * abs(der.Cm_alpha) * math.sin(alpha) / iyy
-    _, (p_dot, q_dot, r_dot) = sim.observe()
+    p_dot, q_dot, r_dot = sim.observe().angular_accel
     assert math.degrees(alpha) == pytest.approx(1.0, abs=0.1)
     assert math.hypot(q_dot, r_dot) == pytest.approx(want, rel=5e-3)
     assert abs(p_dot) < 1e-9
