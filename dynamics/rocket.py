@@ -104,14 +104,60 @@ class AeroOptions:
 
 
 @dataclass(frozen=True)
+class LaunchLug:
+    """``count`` launch lugs side by side: short tubes on the body surface, fore end at
+    station ``position``. ``inner_diameter`` 0 is a solid rail guide. Drag only (no normal
+    force, as in OpenRocket); see ``dynamics.aero.drag``."""
+
+    name: str
+    length: float
+    outer_diameter: float
+    inner_diameter: float
+    position: float
+    count: int = 1
+
+    @property
+    def frontal_area(self) -> float:
+        """Annulus the lug's wall shows to the flow, one lug, m^2."""
+        import math
+
+        return math.pi / 4.0 * (self.outer_diameter**2 - self.inner_diameter**2)
+
+
+@dataclass(frozen=True)
+class RailButtons:
+    """Identical rail buttons at ``stations`` (m from the nose tip): a flange of
+    ``outer_diameter`` on a web of ``inner_diameter``, standing ``height`` off the body,
+    the web (the notch the rail runs in) ``inner_height`` of it. Drag only."""
+
+    stations: tuple[float, ...]
+    outer_diameter: float
+    inner_diameter: float
+    height: float
+    inner_height: float
+
+    @property
+    def frontal_area(self) -> float:
+        """Side profile of one button: its height times the flange diameter, less the
+        notch beside the web, m^2."""
+        return (
+            self.height * self.outer_diameter
+            - (self.outer_diameter - self.inner_diameter) * self.inner_height
+        )
+
+
+@dataclass(frozen=True)
 class Airframe:
-    """The outer shape: reference diameter, body sections (nose first) and fin sets."""
+    """The outer shape: reference diameter, body sections (nose first), fin sets, and the
+    protuberances that add drag only (launch lugs, rail buttons)."""
 
     name: str
     diameter: float
     body: tuple[BodySection, ...]
     fins: tuple[FinSet, ...]
     aero: AeroOptions = field(default_factory=AeroOptions)
+    lugs: tuple[LaunchLug, ...] = ()
+    rail_buttons: RailButtons | None = None
 
     @property
     def length(self) -> float:

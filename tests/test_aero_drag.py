@@ -2,6 +2,7 @@
 areas, continuity in Mach, table mode, and a plausibility band for a typical rocket."""
 
 import math
+from dataclasses import replace
 
 import pytest
 from scipy.integrate import quad
@@ -14,7 +15,7 @@ from dynamics.aero.drag import (
     stagnation_pressure_ratio,
     zero_lift_drag,
 )
-from dynamics.rocket import AeroOptions, Airframe, BodySection, FinSet
+from dynamics.rocket import AeroOptions, Airframe, BodySection, FinSet, LaunchLug, RailButtons
 
 D = 0.1
 S = math.pi * D * D / 4.0  # 7.853982e-3 m^2
@@ -181,6 +182,50 @@ def test_boattail_pressure_rule():
     # a long boattail (g > 3) has no pressure term
     long_bt = zero_lift_drag(cone_cylinder(aft=(0.08, 0.078)), 0.0, 1e6)
     assert long_bt.pressure == pytest.approx(plain.pressure, rel=1e-12)
+
+
+def test_launch_lug_parts_by_hand():
+    # a lug 50 mm long, 10 mm outside, 8 mm bore, on the smooth cone-cylinder at M 0 and
+    # 1e7 / 1.3 per metre (Re on the body 1e7, its Cf 2.8976e-3 as above)
+    plain = zero_lift_drag(cone_cylinder(), 0.0, 1e7 / 1.3)
+    lug = LaunchLug("lug", 0.05, 0.01, 0.008, 0.6)
+    br = zero_lift_drag(replace(cone_cylinder(), lugs=(lug,)), 0.0, 1e7 / 1.3)
+    # face: 0.7 (0.85 q0/q + 0.12) with q0/q = 1 at M 0 -> 0.679, on the annulus
+    #   (0.01^2 - 0.008^2) / 0.1^2 = 3.6e-3 of S -> 2.4444e-3
+    assert br.pressure - plain.pressure == pytest.approx(0.679 * 3.6e-3, rel=1e-9)
+    # outside: Cf 2.8976e-3 on pi 0.01 0.05 / S = 0.2 -> 5.7952e-4
+    # bore: Re_d = 1e7/1.3 * 0.008 = 61538.5, Re^0.9 = 20428.3, log10(5.74/20428.3) =
+    #   -3.55132, f = 0.25/3.55132^2 = 0.0198226; f L/d = 0.0198226 * 6.25 on the bore
+    #   0.008^2/0.1^2 = 6.4e-3 of S -> 7.92904e-4
+    assert br.friction - plain.friction == pytest.approx(5.7952e-4 + 7.92904e-4, rel=1e-4)
+    assert br.protuberance == pytest.approx(2.4444e-3 + 5.7952e-4 + 7.92904e-4, rel=1e-4)
+    assert br.cd0 == pytest.approx(br.friction + br.pressure + br.base + br.wave, rel=1e-12)
+    # two lugs side by side: twice the drag
+    two = zero_lift_drag(replace(cone_cylinder(), lugs=(replace(lug, count=2),)), 0.0, 1e7 / 1.3)
+    assert two.cd0 - plain.cd0 == pytest.approx(2 * (br.cd0 - plain.cd0), rel=1e-12)
+
+
+def test_rail_button_drag_by_hand():
+    # OpenRocket's default button (flange 9.7 mm, web 8 mm, 9.7 mm tall, web 5.7 mm) at
+    # stations 0.5 and 1.2 m; M 0.5, 1e7 per metre. Side profile 9.7^2 - 1.7 * 5.7 =
+    # 84.4 mm^2 = 0.0107461 S.
+    # x 0.5: Re_x 5e6, delta = 0.37 * 0.5 / 5e6^0.2 = 8.46014 mm < h: mean speed ratio
+    #   r = (9.7 - 4.23007) / 9.7 = 0.563910, M 0.281955, C_D,cyl = 1.22 + 0.3 * 0.81955
+    #   * 0.1 = 1.244587 (between M 0.2 and 0.3), times r^2 0.317995 -> 0.395772
+    # x 1.2: Re_x 1.2e7, delta = 17.0430 mm > h: r = 9.7 / (2 * 17.0430) = 0.284574,
+    #   M 0.142287, C_D,cyl = 1.2 + 0.02 * 0.711435 = 1.214229, times r^2 0.080982 ->
+    #   0.098331
+    plain = zero_lift_drag(cone_cylinder(), 0.5, 1e7)
+    af = replace(
+        cone_cylinder(), rail_buttons=RailButtons((0.5, 1.2), 0.0097, 0.008, 0.0097, 0.0057)
+    )
+    br = zero_lift_drag(af, 0.5, 1e7)
+    want = (0.395772 + 0.098331) * 0.0107461
+    assert br.pressure - plain.pressure == pytest.approx(want, rel=1e-5)
+    assert br.friction == plain.friction and br.protuberance == pytest.approx(want, rel=1e-5)
+    # the table mode used in flight holds the same figure at its grid node (M 0.5, Re 1e7)
+    table = DragTable(af).cd0(0.5, 1e7, False) - DragTable(cone_cylinder()).cd0(0.5, 1e7, False)
+    assert table == pytest.approx(want, rel=1e-5)
 
 
 def test_power_on_base_drag_is_lower_by_the_nozzle_area():

@@ -33,6 +33,21 @@ OpenRocket technical documentation (Niskanen, 2009):
   ``(16/3) (t/c)^2 / sqrt(M^2 - 1)`` (biconvex) from M 1.5, faded in from M 0.8.
   The wave part is the rise only, so ``pressure`` keeps the low-speed forebody value.
 
+* Protuberances (drag only, no normal force, as in OpenRocket). A launch lug is a short
+  tube: pressure drag ``0.7 (0.85 q0/q - Cpb)`` on the annulus its wall shows to the flow
+  (OpenRocket's ``TubeCalc``: 70 % of a flat face's stagnation plus base pressure), skin
+  friction on its outer surface (pi D_o L, with the body's Cf), and the pipe flow through
+  it: Darcy ``f L / d_i`` on the bore area, f by Swamee-Jain from the bore Reynolds number
+  (held at >= 5000, the fit's range) and the roughness. A rail button is a bluff body: a
+  circular cylinder in cross flow (C_D against Mach, Gowen and Perkins, NACA TN 2960,
+  fig 7) on its side profile, flown at the mean speed over its height in the body's
+  turbulent boundary layer (thickness ``0.37 x / Re_x^0.2`` at its station x, the profile
+  taken linear), so ``C_D = C_D,cyl(r M) r^2`` with r the mean-speed ratio. OpenRocket
+  multiplies that again by its stagnation factor (0.85 at low speed); we do not, the
+  cylinder's C_D being already referred to the free-stream dynamic pressure. The lug's
+  friction and bore flow are in ``friction``, its face and the buttons in ``pressure``;
+  ``protuberance`` is their sum (informational, like ``fin_thickness``).
+
 The parts add up exactly: ``cd0 = friction + pressure + base + wave``. ``fin_thickness``
 is the share of ``friction`` due to the fin thickness correction (already inside
 ``friction``; informational). In table mode (``AeroOptions.drag == "table"``) ``cd0`` is
@@ -91,6 +106,7 @@ class DragBreakdown:
     wave: float
     fin_thickness: float = 0.0
     source: str = "buildup"
+    protuberance: float = 0.0
 
 
 # --------------------------------------------------------------------- flow functions
@@ -131,6 +147,42 @@ def base_pressure_coefficient(mach: float) -> float:
     if mach < 1.0:
         return 0.12 + 0.13 * mach * mach
     return 0.25 / mach
+
+
+# A circular cylinder in cross flow, C_D on its frontal area against Mach: Gowen and
+# Perkins, NACA TN 2960 (1953), fig 7, as OpenRocket transcribes it (RailButtonCalc).
+_CYLINDER_MACH = (0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 1.0, 1.6, 2.0, 2.8, 100.0)
+_CYLINDER_CD = (1.2, 1.22, 1.25, 1.3, 1.4, 1.5, 1.6, 2.1, 1.5, 1.45, 1.33, 1.33)
+PIPE_RE_FLOOR = 5000.0  # Swamee-Jain's fit holds from here up; the bore Re is held above it
+_CYLINDER = tuple(zip(_CYLINDER_MACH, _CYLINDER_CD, strict=True))
+LUG_FACE_FACTOR = 0.7  # OpenRocket's share of a flat face's stagnation + base pressure
+
+
+def cylinder_cd(mach: float) -> float:
+    """C_D of a circular cylinder in cross flow on its frontal area (Gowen and Perkins)."""
+    return interpolate_cd_table(_CYLINDER, mach)
+
+
+def pipe_friction_factor(re_d: float, relative_roughness: float) -> float:
+    """Darcy friction factor of turbulent pipe flow, Swamee and Jain's explicit form of the
+    Colebrook equation: ``0.25 / log10(k/(3.7 d) + 5.74 / Re^0.9)^2``, Re held >= 5000."""
+    re = max(re_d, PIPE_RE_FLOOR)
+    return 0.25 / math.log10(relative_roughness / 3.7 + 5.74 / re**0.9) ** 2
+
+
+def boundary_layer_thickness(x: float, re_x: float) -> float:
+    """Turbulent flat-plate boundary layer thickness ``0.37 x / Re_x^0.2`` (m), Re_x held
+    at the laminar floor (1e4) below it."""
+    return 0.37 * x / max(re_x, RE_FLOOR) ** 0.2
+
+
+def button_speed_ratio(height: float, delta: float) -> float:
+    """Mean speed over a button of ``height`` in a boundary layer of thickness ``delta``,
+    over the free-stream speed, the layer's profile taken linear (OpenRocket's rule):
+    ``(h - delta/2) / h`` for a button through the layer, ``h / (2 delta)`` inside it."""
+    if height > delta:
+        return (height - 0.5 * delta) / height
+    return 0.5 * height / delta
 
 
 def _smoothstep(t: float) -> float:
@@ -222,6 +274,21 @@ class _FinGeom:
 
 
 @dataclass(frozen=True)
+class _LugGeom:
+    face_ratio: float  # count * wall annulus / S
+    bore_ratio: float  # count * bore area / S
+    bore: float  # inner diameter, m
+    length: float
+
+
+@dataclass(frozen=True)
+class _ButtonGeom:
+    station: float  # m from the nose tip
+    height: float
+    frontal_ratio: float  # side profile / S
+
+
+@dataclass(frozen=True)
 class _Geometry:
     length: float
     body_wet_ratio: float  # (1 + 1/(2 f_B)) A_wet / S
@@ -231,6 +298,9 @@ class _Geometry:
     boattail_ratio: float  # sum of factor * annulus / S (times -Cpb)
     fins: tuple[_FinGeom, ...]
     roughness: float
+    lug_wet_ratio: float = 0.0  # the lugs' outer surface / S
+    lugs: tuple[_LugGeom, ...] = ()
+    buttons: tuple[_ButtonGeom, ...] = ()
 
 
 def _joint_sine(sec: BodySection) -> float:
@@ -285,6 +355,23 @@ def _geometry(airframe: Airframe) -> _Geometry:
                 t_over_c=fs.thickness / mac,
             )
         )
+    lug_wet = 0.0
+    lugs = []
+    for lug in airframe.lugs:
+        lug_wet += lug.count * math.pi * lug.outer_diameter * lug.length / s_ref
+        bore = math.pi / 4.0 * lug.inner_diameter**2
+        lugs.append(
+            _LugGeom(
+                face_ratio=lug.count * lug.frontal_area / s_ref,
+                bore_ratio=lug.count * bore / s_ref,
+                bore=lug.inner_diameter,
+                length=lug.length,
+            )
+        )
+    buttons = []
+    rb = airframe.rail_buttons
+    if rb is not None:
+        buttons = [_ButtonGeom(x, rb.height, rb.frontal_area / s_ref) for x in rb.stations]
     return _Geometry(
         length=length,
         body_wet_ratio=body_wet_ratio,
@@ -294,6 +381,9 @@ def _geometry(airframe: Airframe) -> _Geometry:
         boattail_ratio=boattail,
         fins=tuple(fins),
         roughness=airframe.aero.roughness,
+        lug_wet_ratio=lug_wet,
+        lugs=tuple(lugs),
+        buttons=tuple(buttons),
     )
 
 
@@ -304,13 +394,43 @@ def _friction(geo: _Geometry, mach: float, re_per_m: float) -> tuple[float, floa
     """(friction C_D, of which fin-thickness share)."""
     k = geo.roughness
     cf_body = skin_friction_coefficient(re_per_m * geo.length, mach, k / geo.length)
-    total = cf_body * geo.body_wet_ratio
+    total = cf_body * (geo.body_wet_ratio + geo.lug_wet_ratio)
     thick = 0.0
     for f in geo.fins:
         cf = skin_friction_coefficient(re_per_m * f.mac, mach, k / f.mac)
         total += cf * (1.0 + f.thick_factor) * f.wet_ratio
         thick += cf * f.thick_factor * f.wet_ratio
     return total, thick
+
+
+def _lug_bores(geo: _Geometry, re_per_m: float) -> float:
+    """Pipe-flow drag of the lugs' bores: Darcy f L / d on the bore area (no Mach part)."""
+    total = 0.0
+    for lug in geo.lugs:
+        if lug.bore > 0.0:
+            f = pipe_friction_factor(re_per_m * lug.bore, geo.roughness / lug.bore)
+            total += f * lug.length / lug.bore * lug.bore_ratio
+    return total
+
+
+def _lug_faces(geo: _Geometry, mach: float) -> float:
+    """Pressure drag of the lugs' wall annuli (OpenRocket's 0.7 (stagnation + base))."""
+    if not geo.lugs:
+        return 0.0
+    face = LUG_FACE_FACTOR * (
+        0.85 * stagnation_pressure_ratio(mach) + base_pressure_coefficient(mach)
+    )
+    return face * sum(lug.face_ratio for lug in geo.lugs)
+
+
+def _buttons(geo: _Geometry, mach: float, re_per_m: float) -> float:
+    """Rail buttons as cylinders in cross flow at their mean speed in the boundary layer."""
+    total = 0.0
+    for b in geo.buttons:
+        delta = boundary_layer_thickness(b.station, re_per_m * b.station)
+        r = button_speed_ratio(b.height, delta)
+        total += cylinder_cd(r * mach) * r * r * b.frontal_ratio
+    return total
 
 
 def _pressure_wave(geo: _Geometry, mach: float) -> tuple[float, float]:
@@ -333,6 +453,7 @@ def _pressure_wave(geo: _Geometry, mach: float) -> tuple[float, float]:
             cw = 16.0 / 3.0 * f.t_over_c**2 / math.sqrt(mw * mw - 1.0)
             fade = _smoothstep((mach - _M_AIRFOIL_ONSET) / (_M_AIRFOIL_WAVE - _M_AIRFOIL_ONSET))
             wave += cw * fade * f.planform_ratio
+    pressure += _lug_faces(geo, mach)
     return pressure, wave
 
 
@@ -368,13 +489,30 @@ def zero_lift_drag(
         return DragBreakdown(cd, 0.0, 0.0, 0.0, 0.0, 0.0, "table")
     geo = _geometry(airframe)
     friction, thick = _friction(geo, mach, reynolds_per_m)
+    bores = _lug_bores(geo, reynolds_per_m)
+    buttons = _buttons(geo, mach, reynolds_per_m)
+    friction += bores
     pressure, wave = _pressure_wave(geo, mach)
+    pressure += buttons
+    cf_body = skin_friction_coefficient(
+        reynolds_per_m * geo.length, mach, geo.roughness / geo.length
+    )
+    protuberance = cf_body * geo.lug_wet_ratio + bores + _lug_faces(geo, mach) + buttons
     base = _base(geo, mach, nozzle_exit_area)
     if k != 1.0:
-        friction, thick, pressure, base, wave = (
-            k * x for x in (friction, thick, pressure, base, wave)
+        friction, thick, pressure, base, wave, protuberance = (
+            k * x for x in (friction, thick, pressure, base, wave, protuberance)
         )
-    return DragBreakdown(friction + pressure + base + wave, friction, pressure, base, wave, thick)
+    return DragBreakdown(
+        friction + pressure + base + wave,
+        friction,
+        pressure,
+        base,
+        wave,
+        thick,
+        "buildup",
+        protuberance,
+    )
 
 
 # --------------------------------------------------------------------- hot-path table
@@ -421,6 +559,8 @@ class DragTable:
             for length, _ in self._surfaces
         ]
         self._rough = [geo.roughness / length for length, _ in self._surfaces]
+        self._res = res
+        self._bores = [_lug_bores(geo, re) for re in res] if geo.lugs else None
         # rows of Mach are filled as a flight first reaches them (a flight to Mach 1.6
         # needs about half of the table)
         self._grid = [0.0] * (self._n_mach * self._n_re)
@@ -446,11 +586,15 @@ class DragTable:
             if limit > 0.0:
                 cfs = [limit if limit > cf else cf for cf in cfs]
             if f is None:
-                row = [cf * geo.body_wet_ratio for cf in cfs]
+                row = [cf * (geo.body_wet_ratio + geo.lug_wet_ratio) for cf in cfs]
             else:
                 w = f.wet_ratio
                 tf = 1.0 + f.thick_factor
                 row = [t + cf * tf * w for t, cf in zip(row, cfs, strict=True)]
+        if self._bores is not None:
+            row = [t + b for t, b in zip(row, self._bores, strict=True)]
+        if geo.buttons:
+            row = [t + _buttons(geo, m, re) for t, re in zip(row, self._res, strict=True)]
         n = self._n_re
         self._grid[i * n : (i + 1) * n] = [(t + pressure + wave) * k for t in row]
         self._filled[i] = 1

@@ -18,7 +18,9 @@ from dynamics.rocket import (
     Airframe,
     BodySection,
     FinSet,
+    LaunchLug,
     MotorSpec,
+    RailButtons,
     StructureMass,
 )
 from dynamics.wind import WindModel
@@ -86,10 +88,24 @@ def rocket_from_data(
     fins = tuple(_fins(t, body) for t in top.tables("fins"))
     _unique_names(fins, top)
     aero = _aero(top.table("aero"))
-    airframe = Airframe(name=name, diameter=diameter, body=body, fins=fins, aero=aero)
+    launch = fs.launch_site(top.table("launch"), length)
+    lugs = tuple(_lug(t, i, body, diameter) for i, t in enumerate(top.tables("launch_lug")))
+    buttons = (
+        _rail_buttons(top.table("rail_buttons"), length, launch)
+        if top.has("rail_buttons")
+        else None
+    )
+    airframe = Airframe(
+        name=name,
+        diameter=diameter,
+        body=body,
+        fins=fins,
+        aero=aero,
+        lugs=lugs,
+        rail_buttons=buttons,
+    )
     structure = _structure(top.table("mass", required=True), length, diameter)
     motor = _motor(top.table("motor", required=True), path, length)
-    launch = fs.launch_site(top.table("launch"), length)
     _check_lift_off(top, structure, motor, launch)
     recovery = fs.recovery(top.table("recovery"))
     _check_chutes(top, recovery, structure.mass + motor.dry_mass)
@@ -267,6 +283,71 @@ def _fins(t: Table, body: tuple[BodySection, ...]) -> FinSet:
     )
     t.finish()
     return fin
+
+
+def _lug(t: Table, i: int, body: tuple[BodySection, ...], diameter: float) -> LaunchLug:
+    """[[launch_lug]]: a tube on the body, its drag only."""
+    name = t.get("name", str, f"launch lug {i + 1}")
+    length = t.get("length", float, positive=True, lo=0.001, hi=5.0, unit="m")
+    outer = t.get("outer_diameter", float, positive=True, lo=0.0005, hi=diameter, unit="m")
+    inner = t.get("inner_diameter", float, nonneg=True, hi=diameter, unit="m (0: solid)")
+    if inner >= outer:
+        raise t.error(
+            "inner_diameter", "the bore is not inside the lug", inner, f"< outer_diameter {outer} m"
+        )
+    position = t.get("position", float, lo=-100.0, hi=100.0, unit="m (fore end station)")
+    end = body[-1].x_aft
+    if position < 0.0 or position + length > end + 1e-9:
+        raise t.error(
+            "position",
+            "the lug is off the body",
+            position,
+            f"a lug from {position:g} to {position + length:g} m within 0..{end:g} m",
+        )
+    if _radius_at(body, position) <= 0.0:
+        raise t.error("position", "the lug is on the nose tip (zero body radius)", position)
+    lug = LaunchLug(
+        name=name,
+        length=length,
+        outer_diameter=outer,
+        inner_diameter=inner,
+        position=position,
+        count=t.get("count", int, 1, lo=1, hi=12),
+    )
+    t.finish()
+    return lug
+
+
+# OpenRocket's default rail button (a 1010-size button): flange, web, height, web height
+RAIL_BUTTON_DEFAULT = (0.0097, 0.008, 0.0097, 0.0057)
+
+
+def _rail_buttons(t: Table, length: float, launch: LaunchSite) -> RailButtons:
+    """[rail_buttons]: the buttons' size and stations, for their drag."""
+    od, idia, h, ih = RAIL_BUTTON_DEFAULT
+    if t.has("stations") or launch.rail_buttons is None:
+        stations = t.numbers("stations", lo=-100.0, hi=100.0, unit="m (button stations)")
+        if not 1 <= len(stations) <= 16 or not all(0.0 < x <= length for x in stations):
+            raise t.error(
+                "stations",
+                "buttons must be 1 to 16 stations on the body",
+                list(stations),
+                f"stations in 0..{length:g} m (default: launch.rail_buttons)",
+            )
+    else:
+        stations = tuple(launch.rail_buttons)
+    outer = t.get("outer_diameter", float, od, positive=True, lo=0.001, hi=0.1, unit="m")
+    inner = t.get("inner_diameter", float, idia, positive=True, hi=0.1, unit="m (the web)")
+    if inner > outer:
+        raise t.error("inner_diameter", "the web is wider than the flange", inner, f"<= {outer} m")
+    height = t.get("height", float, h, positive=True, lo=0.001, hi=0.1, unit="m off the body")
+    inner_h = t.get("inner_height", float, min(ih, height), nonneg=True, hi=0.1, unit="m")
+    if inner_h > height:
+        raise t.error(
+            "inner_height", "the web is taller than the button", inner_h, f"<= height {height} m"
+        )
+    t.finish()
+    return RailButtons(tuple(stations), outer, inner, height, inner_h)
 
 
 def _unique_names(fins: tuple[FinSet, ...], top: Table) -> None:
