@@ -12,6 +12,16 @@ altitude and the density changes as 1 / T (rho = p / (R T)). This is the usual "
 convention of performance engineering; the hydrostatic consistency of the shifted
 profile is given up on purpose so that pressure altitude stays a fixed function of
 pressure.
+
+Site conditions: a measured ground temperature T_g and pressure p_g at the pad (altitude
+h_g) set ``dT = T_g - T_std(h_g)`` and ``pressure_scale = p_g / p_std(h_g)``: at every
+altitude T = T_std(h) + dT and p = pressure_scale p_std(h), so the pad has exactly the
+measured air and the profile above keeps the standard's shape. A constant factor on p
+keeps the hydrostatic balance dp/dh = -rho g of the standard temperature profile (the
+balance is linear in p); a barometer reads the scaled pressure, as on a low- or
+high-pressure day. (OpenRocket instead re-lapses the temperature linearly from T_g to
+216.65 K at 11 km and integrates the pressure up from p_g: the same air at the pad, a
+density about 1 % per km different aloft on a day 15 K off the standard.)
 """
 
 from __future__ import annotations
@@ -80,12 +90,14 @@ def geopotential_altitude(h: float) -> float:
 
 
 class Atmosphere:
-    """The 1976 standard atmosphere with an optional temperature offset ``dT`` (K)."""
+    """The 1976 standard atmosphere with an optional temperature offset ``dT`` (K) and a
+    factor ``pressure_scale`` on its pressure (site conditions, see the module text)."""
 
-    __slots__ = ("dT",)
+    __slots__ = ("dT", "pressure_scale")
 
-    def __init__(self, dT: float = 0.0) -> None:
+    def __init__(self, dT: float = 0.0, pressure_scale: float = 1.0) -> None:
         self.dT = float(dT)
+        self.pressure_scale = float(pressure_scale)
 
     def at(self, h_msl: float) -> tuple[float, float, float, float, float]:
         """(T K, p Pa, rho kg/m^3, a m/s, mu Pa s) at geometric altitude ``h_msl`` (m MSL).
@@ -116,6 +128,7 @@ class Atmosphere:
             f = _MW_RATIO[j] + (_MW_RATIO[j + 1] - _MW_RATIO[j]) * (h_msl - _MW_Z[j]) / 500.0
             t_kin = t_m * f
         dt = self.dT
+        p *= self.pressure_scale
         t_m += dt
         t_kin += dt
         rho = p / (R_AIR * t_m)
@@ -129,7 +142,7 @@ class Atmosphere:
         return self.at(min(max(h_msl, H_MIN), H_MAX))
 
     def pressure_altitude(self, p: float) -> float:
-        """Geometric altitude (m) at which the standard pressure equals ``p`` (Pa)."""
+        """Geometric altitude (m) at which the standard pressure (unscaled) equals ``p`` (Pa)."""
         if not _pressure(H_MAX) <= p <= _pressure(H_MIN):
             raise ValueError(f"pressure {p:g} Pa is outside the standard atmosphere")
         i = len(_P_BASE) - 1
@@ -143,6 +156,13 @@ class Atmosphere:
             t = t_base * (p / _P_BASE[i]) ** (-R_AIR * lapse / G0)
             hg = _H_BASE[i] + (t - t_base) / lapse
         return R0 * hg / (R0 - hg)
+
+
+def site_offsets(altitude: float, temperature: float, pressure: float) -> tuple[float, float]:
+    """``(dT, pressure_scale)`` that give air of ``temperature`` (K) and ``pressure`` (Pa)
+    at ``altitude`` (m MSL)."""
+    t_std, p_std = Atmosphere().at(altitude)[:2]
+    return temperature - t_std, pressure / p_std
 
 
 def _pressure(h: float) -> float:

@@ -94,6 +94,8 @@ class FlightModel:
         site: LaunchSite,
         temperature_offset: float = 0.0,
         options: PhysicsOptions = PhysicsOptions(),  # noqa: B008 (frozen)
+        *,
+        pressure_scale: float = 1.0,
     ) -> None:
         self.options = options
         self.airframe = airframe
@@ -101,7 +103,7 @@ class FlightModel:
         self.aero = AeroModel(airframe)
         self.mass = MassModel(structure, motor)
         self.motor = self.mass.motor
-        self.atmosphere = Atmosphere(temperature_offset)
+        self.atmosphere = Atmosphere(temperature_offset, pressure_scale)
         self.gravity = Gravity(site.latitude)
         nozzle_area = math.pi * (0.5 * motor.diameter * 0.8) ** 2  # exit ~ 80 % of the case
         self.drag = DragTable(airframe, nozzle_area)  # power on and off: one table

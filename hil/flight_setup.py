@@ -20,6 +20,7 @@ def build_model(rocket: RocketFile, options: PhysicsOptions = PhysicsOptions()) 
         rocket.launch,
         rocket.environment.temperature_offset,
         options,
+        pressure_scale=rocket.environment.pressure_scale,
     )
 
 

@@ -7,13 +7,17 @@ import math
 import re
 import shutil
 import tomllib
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
 
+from dynamics.atmosphere import Atmosphere
 from hil.analysis_report import analysis
 from hil.cli import main
 from hil.config import load_rocket
+from hil.flight_setup import build_model
+from hil.openrocket.archive import read_ork
 from hil.openrocket.motor import matches
 from tests.ork_writer import comp, document, motor_mount, simulation, write
 
@@ -328,9 +332,30 @@ def test_each_component_kind(tmp_path):
         "trigger": "altitude",
         "altitude": 150.0,
     }
+    # the lug: middle of the aft tube (0.4..0.6 m), 30 mm long: fore end 0.4 + 0.085;
+    # radius 3 mm, wall 0.5 mm -> 6 mm outside, 5 mm bore
+    assert d["launch_lug"] == [
+        {
+            "name": "launchlug",
+            "length": 0.03,
+            "outer_diameter": 0.006,
+            "inner_diameter": pytest.approx(0.005),
+            "position": pytest.approx(0.485),
+            "count": 1,
+        }
+    ]
+    # the buttons' drag: both stations, OpenRocket's defaults where the file has no value
+    # (web 8 mm, base and flange 2 mm each: a web 5 - 4 = 1 mm tall)
+    assert d["rail_buttons"] == {
+        "stations": pytest.approx([0.505, 0.545]),
+        "outer_diameter": 0.01,
+        "inner_diameter": 0.008,
+        "height": 0.005,
+        "inner_height": pytest.approx(0.001),
+    }
     text = out.read_text()
     assert "# Approximated or not carried over:" in text
-    assert "launch lug" in text and "free-form fin (4 points)" in text
+    assert "free-form fin (4 points)" in text and "drag is not modelled" not in text
     load_rocket(out)
 
 
@@ -724,3 +749,48 @@ def test_a_free_form_fin_keeps_area_span_root_and_centroid(tmp_path):
     assert fin["tip_chord"] == pytest.approx(0.03)
     assert fin["sweep_length"] == pytest.approx(0.00375)
     assert "area centroid" in out.read_text()
+
+
+def _atmosphere(model: str, **values) -> ET.Element:
+    el = ET.Element("atmosphere", model=model)
+    for k, x in values.items():
+        ET.SubElement(el, k).text = repr(x)
+    return el
+
+
+def test_site_temperature_and_pressure_come_in_and_go_out(tmp_path):
+    # OpenRocket's extended ISA: 300 K and 96,000 Pa at the 420 m launch altitude
+    xml = model_subsonic(
+        "1.10", atmosphere=_atmosphere("extendedisa", basetemperature=300.0, basepressure=96000.0)
+    )
+    rc, out = _import(tmp_path, xml)
+    assert rc == 0
+    assert _data(out)["environment"] == {"ground_temperature": 300.0, "ground_pressure": 96000.0}
+    rocket = load_rocket(out)
+    t, p, rho, _, _ = build_model(rocket).atmosphere.at(420.0)
+    assert (t, p) == (pytest.approx(300.0, abs=1e-9), pytest.approx(96000.0, rel=1e-9))
+    # and out again: the same air at the launch altitude
+    ork = tmp_path / "again.ork"
+    assert main(["export", str(out), "-o", str(ork)]) == 0
+    atm = read_ork(ork).root.find("simulations/simulation/conditions/atmosphere")
+    assert atm.get("model") == "extendedisa"
+    assert float(atm.findtext("basetemperature")) == 300.0
+    assert float(atm.findtext("basepressure")) == 96000.0
+
+
+def test_a_site_pressure_outside_our_range_is_held_with_a_warning(tmp_path, capsys):
+    # 101,325 Pa at a 420 m pad is 1.05 of the standard there: in range; 120,000 is not
+    xml = model_subsonic("1.10", atmosphere=_atmosphere("extendedisa", basepressure=120000.0))
+    rc, out = _import(tmp_path, xml)
+    assert rc == 0
+    env = _data(out)["environment"]
+    p_std = Atmosphere().at(420.0)[1]
+    assert env["ground_pressure"] == pytest.approx(1.10 * p_std, rel=1e-5)
+    assert "site pressure 120000 Pa held at" in capsys.readouterr().err
+    load_rocket(out)
+
+
+def test_the_standard_atmosphere_sets_no_site_air(tmp_path):
+    xml = model_subsonic("1.10", atmosphere=_atmosphere("isa", basetemperature=300.0))
+    rc, out = _import(tmp_path, xml)
+    assert rc == 0 and "environment" not in _data(out)

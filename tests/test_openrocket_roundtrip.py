@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
+from dynamics.aero.drag import zero_lift_drag
 from hil.analysis_report import analysis
 from hil.cli import main
 from hil.config import load_rocket
@@ -15,9 +17,52 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SHIPPED = sorted(p.name for p in CONFIGS.glob("*.toml"))
 
 
+def _same_drag(a, b) -> None:
+    # at the roughness written (the nearest OpenRocket finish, warned about on export)
+    af = replace(a.airframe, aero=replace(a.airframe.aero, roughness=b.airframe.aero.roughness))
+    for mach in (0.1, 0.9, 1.5):
+        re = 1e7 * max(mach, 0.1)
+        want = zero_lift_drag(af, mach, re)
+        got = zero_lift_drag(b.airframe, mach, re)
+        assert got.cd0 == pytest.approx(want.cd0, rel=1e-8), mach
+        assert got.protuberance == pytest.approx(want.protuberance, rel=1e-8, abs=1e-15)
+
+
 @pytest.mark.parametrize("name", SHIPPED)
 def test_import_of_export_keeps_the_aerodynamics(tmp_path, name):
-    src = CONFIGS / name
+    _round_trip(tmp_path, CONFIGS / name)
+
+
+def test_lugs_and_rail_buttons_round_trip(tmp_path):
+    """Lugs and buttons with their drag come back as written; the buttons a rocket file
+    gives only rail stations come back with no drag (written with a CD override of 0)."""
+    text = (CONFIGS / "highpower-transonic.toml").read_text()
+    text = text.replace('"motors/', f'"{CONFIGS}/motors/')
+    src = tmp_path / "lugged.toml"
+    src.write_text(
+        text
+        + """
+[[launch_lug]]
+name = "forward lug"
+length = 0.1
+outer_diameter = 0.0127
+inner_diameter = 0.0107
+position = 1.0
+count = 2
+
+[rail_buttons]
+stations = [0.95, 1.4, 1.80]
+outer_diameter = 0.0111
+inner_diameter = 0.0058
+height = 0.0076
+inner_height = 0.0038
+"""
+    )
+    hand = _round_trip(tmp_path, src)
+    assert hand.airframe.lugs and hand.airframe.rail_buttons is not None
+
+
+def _round_trip(tmp_path, src: Path):
     hand = load_rocket(src)
     ork = tmp_path / "design.ork"
     assert main(["export", str(src), "-o", str(ork)]) == 0
@@ -47,3 +92,7 @@ def test_import_of_export_keeps_the_aerodynamics(tmp_path, name):
         if mine is not None:
             assert mine.cd_area == pytest.approx(theirs.cd_area, rel=1e-8)
             assert (mine.trigger, mine.delay) == (theirs.trigger, pytest.approx(theirs.delay))
+    _same_drag(hand, back)
+    assert back.airframe.lugs == hand.airframe.lugs
+    assert back.airframe.rail_buttons == hand.airframe.rail_buttons
+    return hand

@@ -38,10 +38,16 @@ class ControlSpec:
 
 @dataclass(frozen=True)
 class Environment:
-    """[environment]: the temperature offset and the run seed."""
+    """[environment]: the air (a temperature offset from the standard atmosphere, a factor
+    on its pressure; see ``dynamics.atmosphere``) and the run seed. ``ground_temperature``
+    and ``ground_pressure`` are the site's measured air when the file gives them (the
+    offset and the factor then follow from them and the pad altitude)."""
 
     temperature_offset: float = 0.0
     seed: int = 1
+    pressure_scale: float = 1.0
+    ground_temperature: float | None = None
+    ground_pressure: float | None = None
 
 
 def launch_site(t: Table, body_length: float) -> LaunchSite:
@@ -190,11 +196,65 @@ def wind(t: Table) -> WindModel:
     return model
 
 
-def environment(t: Table) -> Environment:
-    """[environment]: the temperature offset and the run seed."""
+TEMPERATURE_OFFSET_MAX = 60.0  # K either way of the standard atmosphere
+# the site's pressure against the standard one at its altitude: the deepest cyclone (870
+# hPa at sea level) to the strongest anticyclone (1084 hPa)
+PRESSURE_RATIO_MIN = 0.85
+PRESSURE_RATIO_MAX = 1.10
+
+
+def environment(t: Table, site_altitude: float = 0.0) -> Environment:
+    """[environment]: the air at the pad (a temperature offset, or the measured ground
+    temperature and pressure at ``site_altitude`` m MSL) and the run seed."""
+    from dynamics.atmosphere import Atmosphere
+
+    t_std, p_std = Atmosphere().at(site_altitude)[:2]
+    if t.has("temperature_offset") and t.has("ground_temperature"):
+        raise t.error(
+            "ground_temperature", "give temperature_offset or ground_temperature, not both"
+        )
+    ground_t = None
+    if t.has("ground_temperature"):
+        ground_t = t.get("ground_temperature", float, lo=180.0, hi=340.0, unit="K (kelvin)")
+        offset = ground_t - t_std
+        if abs(offset) > TEMPERATURE_OFFSET_MAX:
+            raise t.error(
+                "ground_temperature",
+                f"{offset:+.1f} K from the standard {t_std:.2f} K at the pad ({site_altitude:g} m)",
+                ground_t,
+                f"within {t_std - 60:.2f}..{t_std + 60:.2f} K (the standard +-60 K)",
+            )
+    else:
+        offset = t.get(
+            "temperature_offset",
+            float,
+            0.0,
+            lo=-TEMPERATURE_OFFSET_MAX,
+            hi=TEMPERATURE_OFFSET_MAX,
+            unit="K",
+        )
+    ground_p = None
+    scale = 1.0
+    if t.has("ground_pressure"):
+        ground_p = t.get("ground_pressure", float, positive=True, hi=2e5, unit="Pa")
+        scale = ground_p / p_std
+        if not PRESSURE_RATIO_MIN <= scale <= PRESSURE_RATIO_MAX:
+            hint = " (a sea-level-reduced QNH? give the pressure at the pad)" if scale > 1 else ""
+            raise t.error(
+                "ground_pressure",
+                f"{scale:.3f} times the standard {p_std:.0f} Pa at the pad "
+                f"({site_altitude:g} m){hint}",
+                ground_p,
+                f"the station pressure in Pa, {PRESSURE_RATIO_MIN * p_std:.0f}.."
+                f"{PRESSURE_RATIO_MAX * p_std:.0f} ({PRESSURE_RATIO_MIN:g}..{PRESSURE_RATIO_MAX:g}"
+                " of the standard)",
+            )
     env = Environment(
-        temperature_offset=t.get("temperature_offset", float, 0.0, lo=-60.0, hi=60.0, unit="K"),
+        temperature_offset=offset,
         seed=t.get("seed", int, 1, lo=0, hi=2**63 - 1),
+        pressure_scale=scale,
+        ground_temperature=ground_t,
+        ground_pressure=ground_p,
     )
     t.finish()
     return env

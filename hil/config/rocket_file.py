@@ -112,7 +112,7 @@ def rocket_from_data(
     servo = fs.servo(top.table("servo"))
     control = fs.control(top.table("control"), airframe)
     wind = fs.wind(top.table("wind"))
-    env = fs.environment(top.table("environment"))
+    env = fs.environment(top.table("environment"), launch.altitude)
     hil = hs.hil_spec(top, airframe)
     can = can_config(top.table("can"), airframe)
     top.finish()

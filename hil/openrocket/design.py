@@ -97,13 +97,17 @@ def _import_design(
     else:
         w.append("the design has no simulation: launch and wind left at our defaults")
         data["launch"] = {}
-    buttons = _rail_buttons(tree, w)
+    buttons, button_drag = _rail_buttons(tree, w)
     if buttons:
         data["launch"]["rail_buttons"] = buttons
+    if button_drag:
+        data["rail_buttons"] = button_drag
+    lugs = _lugs(tree, d_max, w)
+    if lugs:
+        data["launch_lug"] = lugs
     recovery = _recovery(tree, choice, w)
     if recovery:
         data["recovery"] = recovery
-    _ignored(tree, w)
     fd = sim.find("flightdata") if sim is not None else None
     flight = {k: float(x) for k, x in (fd.attrib.items() if fd is not None else []) if _isnum(x)}
     return Imported(data, w, choice.designation, doc.version, doc.creator, flight)
@@ -282,9 +286,19 @@ def _aero(tree: Tree, w: list[str]) -> dict:
         w.append(f"the stage's CD override {cd:g} flown as a constant cd_table at every Mach")
         return {"drag": "table", "cd_table": [[0.0, cd], [10.0, cd]]}
     for c in tree.all:
-        if c.el.find("overridecd") is not None:
+        if c.el.find("overridecd") is not None and not _no_drag(c):
             w.append(f"{c.kind} {c.name!r}: OpenRocket's CD override is not carried over")
     return aero
+
+
+def _no_drag(c: Component) -> bool:
+    """A lug or button whose CD OpenRocket overrides to 0 (as our export writes the buttons
+    of a rocket file that gives their stations only): no drag, exactly."""
+    return (
+        c.kind in ("launchlug", "railbutton")
+        and c.el.find("overridecd") is not None
+        and v.number(c.el, "overridecd") == 0.0
+    )
 
 
 def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
@@ -354,13 +368,38 @@ def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
             w.append("'launch into the wind' with no mean wind: the stored rod direction is used")
     atm = cond.find("atmosphere")
     if atm is not None and atm.get("model", "isa") != "isa":
-        t = v.number(atm, "basetemperature", 288.15)
-        alt = launch["altitude"]
-        isa_t = 288.15 - 0.0065 * alt
-        env["temperature_offset"] = _r(min(max(t - isa_t, -60.0), 60.0))
-        if atm.find("basepressure") is not None:
-            w.append("the launch site pressure is not carried over (our atmosphere is standard)")
+        env.update(_site_air(atm, launch["altitude"], w))
     return launch, wind, env
+
+
+def _site_air(atm: ET.Element, altitude: float, w: list[str]) -> dict:
+    """OpenRocket's extended ISA (temperature and pressure at the launch altitude) as
+    ``[environment] ground_temperature`` and ``ground_pressure``, held inside our ranges."""
+    from dynamics.atmosphere import Atmosphere
+    from hil.config import flight_sections as fs
+
+    t_std, p_std = Atmosphere().at(min(max(altitude, -400.0), 8000.0))[:2]
+    margin = 1.0 - 1e-6  # the rounding of the written figures stays inside the ranges
+    d_max = fs.TEMPERATURE_OFFSET_MAX * margin
+    lo_t, hi_t = max(t_std - d_max, 180.0), min(t_std + d_max, 340.0)
+    lo_p = fs.PRESSURE_RATIO_MIN / margin * p_std
+    hi_p = fs.PRESSURE_RATIO_MAX * margin * p_std
+    t = v.number(atm, "basetemperature", t_std)
+    p = v.number(atm, "basepressure", p_std)
+    t_in, p_in = min(max(t, lo_t), hi_t), min(max(p, lo_p), hi_p)
+    if t_in != t:
+        w.append(f"site temperature {t:g} K held at {t_in:.6g} K (the standard +-60 K)")
+    if p_in != p:
+        w.append(
+            f"site pressure {p:g} Pa held at {p_in:.6g} Pa ({fs.PRESSURE_RATIO_MIN:g}.."
+            f"{fs.PRESSURE_RATIO_MAX:g} of the standard {p_std:.0f} Pa at the pad)"
+        )
+    out = {"ground_temperature": _r(t_in), "ground_pressure": _r(p_in)}
+    w.append(
+        "OpenRocket's site temperature and pressure flown as the standard profile shifted "
+        "by their difference (OpenRocket re-lapses to 216.65 K at 11 km)"
+    )
+    return out
 
 
 def _wind_element(cond: ET.Element) -> ET.Element | None:
@@ -374,28 +413,104 @@ def _wind_element(cond: ET.Element) -> ET.Element | None:
     return winds[0] if winds else None
 
 
-def _rail_buttons(tree: Tree, w: list[str]) -> list[float] | None:
+def _instances(c: Component) -> list[float]:
+    """Fore-end stations of a component's instances (OpenRocket's instance count and
+    separation, along the axis; one instance before format 1.8)."""
+    n = min(max(int(v.number(c.el, "instancecount", 1)), 1), 64)
+    sep = v.number(c.el, "instanceseparation", 0.0)
+    return [c.x + i * sep for i in range(n)]
+
+
+def _rail_buttons(tree: Tree, w: list[str]) -> tuple[list[float] | None, dict]:
+    """The fore and aft button stations for the rail exit, and the ``[rail_buttons]``
+    table (size and every station) for their drag."""
     stations: list[float] = []
+    drag_stations: list[float] = []
+    sizes = []
     for c in tree.all:
         if c.kind != "railbutton":
             continue
-        n = max(int(v.number(c.el, "instancecount", 1)), 1)
-        sep = v.number(c.el, "instanceseparation", 0.0)
-        stations += [c.x + c.length / 2.0 + i * sep for i in range(n)]
+        centres = [x + c.length / 2.0 for x in _instances(c)]
+        stations += centres
+        if _no_drag(c):
+            continue
+        el = c.el
+        od = v.number(el, "outerdiameter", 0.0097)
+        height = v.number(el, "height", 0.0097)
+        base = max(v.number(el, "baseheight", v.number(el, "standoff", 0.002)), 0.0)
+        flange = max(v.number(el, "flangeheight", 0.002), 0.0)
+        sizes.append(
+            (od, v.number(el, "innerdiameter", 0.008), height, max(height - base - flange, 0.0))
+        )
+        drag_stations += centres
     if not stations:
-        return None
-    w.append("rail buttons: their drag is not modelled (their stations set the rail exit)")
+        return None, {}
+    drag: dict = {}
+    on_body = [x for x in drag_stations if 0.0 < x <= tree.length]
+    if len(on_body) < len(drag_stations):
+        w.append("rail buttons off the body: their drag is not carried over")
+    if sizes and on_body:
+        od, idia, h, ih = sizes[0]
+        if any(s != sizes[0] for s in sizes[1:]):
+            w.append("rail buttons of different sizes: the first one's size is used for all")
+        if not (0.001 <= od <= 0.1 and 0.0 < idia <= od and 0.001 <= h <= 0.1):
+            w.append(
+                f"rail button size (flange {od:g} m, web {idia:g} m, height {h:g} m) outside "
+                "0.001..0.1 m: their drag is not carried over"
+            )
+        else:
+            drag = {
+                "stations": [_r(x) for x in sorted(on_body)],
+                "outer_diameter": _r(od),
+                "inner_diameter": _r(idia),
+                "height": _r(h),
+                "inner_height": _r(min(ih, h)),
+            }
     if len(stations) < 2:
         w.append("a single rail button: not carried over (our rail takes a fore and an aft one)")
-        return None
+        return None, drag
     stations.sort()
     if len(stations) > 2:
-        w.append(f"{len(stations)} rail buttons: the foremost and aftmost are used")
+        w.append(f"{len(stations)} rail buttons: the foremost and aftmost set the rail exit")
     fore, aft = stations[0], stations[-1]
     if not 0.0 <= fore < aft <= tree.length:
         w.append("rail buttons off the body: not carried over")
-        return None
-    return [_r(fore), _r(aft)]
+        return None, drag
+    return [_r(fore), _r(aft)], drag
+
+
+def _lugs(tree: Tree, d_max: float, w: list[str]) -> list[dict]:
+    """Launch lugs to ``[[launch_lug]]`` (their drag; their mass is in [mass])."""
+    out = []
+    for c in tree.all:
+        if c.kind != "launchlug" or _no_drag(c):
+            continue
+        el = c.el
+        r = v.number(el, "radius", 0.005)
+        t = v.thickness(el, 0.001)
+        inner = 0.0 if t == v.FILLED else max(2.0 * (r - float(t)), 0.0)
+        xs = _instances(c)
+        fore, aft = xs[0], xs[-1] + c.length
+        if not (0.0 <= fore and aft <= tree.length + 1e-9 and c.length > 0.0):
+            w.append(f"launch lug {c.name!r}: off the body, its drag is not carried over")
+            continue
+        if not 0.0005 <= 2.0 * r <= d_max:
+            w.append(
+                f"launch lug {c.name!r}: outer diameter {2 * r:g} m outside 0.0005 m..the "
+                "body diameter, its drag is not carried over"
+            )
+            continue
+        out.append(
+            {
+                "name": c.name,
+                "length": _r(c.length),
+                "outer_diameter": _r(2.0 * r),
+                "inner_diameter": _r(min(inner, 2.0 * r * (1 - 1e-9))),
+                "position": _r(fore),
+                "count": len(xs),
+            }
+        )
+    return out
 
 
 def _recovery(tree: Tree, choice, w: list[str]) -> dict:
@@ -448,9 +563,3 @@ def _recovery(tree: Tree, choice, w: list[str]) -> dict:
         if id(chute) not in kept:
             w.append(f"recovery device {name!r} not carried over (we fly a drogue and a main)")
     return out
-
-
-def _ignored(tree: Tree, w: list[str]) -> None:
-    for c in tree.all:
-        if c.kind == "launchlug":
-            w.append(f"launch lug {c.name!r}: its drag is not modelled (its mass is counted)")

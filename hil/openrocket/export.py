@@ -1,6 +1,7 @@
 """Our rocket file as an OpenRocket design (format 1.8, a ZIP holding ``rocket.ork``).
 
-Geometry, fins, the motor mount (an inner tube where our motor sits), rail buttons,
+Geometry, fins, the motor mount (an inner tube where our motor sits), launch lugs and
+rail buttons,
 parachutes and one simulation (rail, site, wind) are written; the dry mass and CG go in
 as the stage's mass and CG overrides over components of one nominal material, so
 OpenRocket flies our mass (its inertia is its own estimate). The motor is named by its
@@ -143,7 +144,8 @@ def export_design(rocket, warnings: list[str]) -> bytes:
         if fins.dihedral_deg:
             warnings.append(f"fin set {fins.name!r}: dihedral has no OpenRocket equivalent")
     _motor(rocket, holder, warnings)
-    _rail_buttons(rocket, holder)
+    _rail_buttons(rocket, holder, warnings)
+    _lugs(rocket, holder)
     _recovery(rocket, holder, warnings)
     _simulations(root, rocket, warnings)
     if af.aero.drag == "table":
@@ -187,15 +189,51 @@ def _motor(rocket, holder, warnings: list[str]) -> None:
         )
 
 
-def _rail_buttons(rocket, holder) -> None:
-    buttons = rocket.launch.rail_buttons
-    for i, x in enumerate(buttons or ()):
+def _rail_buttons(rocket, holder, warnings: list[str]) -> None:
+    """The buttons of ``[rail_buttons]`` at their size; else those of ``launch.rail_buttons``
+    at a nominal size with a CD override of 0 (the rocket file gives them no drag)."""
+    rb = rocket.airframe.rail_buttons
+    if rb is not None:
+        stations, size, drag = rb.stations, rb, True
+    else:
+        stations, size, drag = rocket.launch.rail_buttons or (), None, False
+    for i, x in enumerate(stations):
         el = _component(holder(x, tubes_only=True), "railbutton", f"Rail button {i + 1}")
-        _absolute(el, x - 0.005)
+        od = size.outer_diameter if size else 0.01
+        _absolute(el, x - od / 2.0)
+        if not drag:
+            _sub(el, "overridecd", 0.0)
+            _sub(el, "overridesubcomponentscd", "false")
         _material(el)
-        _sub(el, "outerdiameter", 0.01)
-        _sub(el, "innerdiameter", 0.006)
-        _sub(el, "height", 0.005)
+        if size:
+            base = (size.height - size.inner_height) / 2.0
+            _sub(el, "outerdiameter", od)
+            _sub(el, "innerdiameter", size.inner_diameter)
+            _sub(el, "height", size.height)
+            _sub(el, "baseheight", base)
+            _sub(el, "flangeheight", size.height - size.inner_height - base)
+        else:
+            _sub(el, "outerdiameter", od)
+            _sub(el, "innerdiameter", 0.006)
+            _sub(el, "height", 0.005)
+    rail = rocket.launch.rail_buttons
+    if rb is not None and rail is not None and tuple(rail) != (min(stations), max(stations)):
+        warnings.append(
+            "launch.rail_buttons differ from the foremost and aftmost [rail_buttons] "
+            "stations: the buttons are written at the [rail_buttons] stations"
+        )
+
+
+def _lugs(rocket, holder) -> None:
+    for lug in rocket.airframe.lugs:
+        el = _component(holder(lug.position, tubes_only=True), "launchlug", lug.name)
+        _sub(el, "instancecount", str(lug.count))
+        _sub(el, "instanceseparation", 0.0)
+        _absolute(el, lug.position)
+        _material(el)
+        _sub(el, "radius", lug.outer_diameter / 2.0)
+        _sub(el, "length", lug.length)
+        _sub(el, "thickness", (lug.outer_diameter - lug.inner_diameter) / 2.0)
 
 
 def _recovery(rocket, holder, warnings: list[str]) -> None:
@@ -250,11 +288,17 @@ def _simulations(root: ET.Element, rocket, warnings: list[str]) -> None:
     _sub(c, "launchlatitude", site.latitude)
     _sub(c, "launchlongitude", site.longitude)
     _sub(c, "geodeticmethod", "spherical")
-    t_off = rocket.environment.temperature_offset
-    if t_off:
+    env = rocket.environment
+    if env.temperature_offset or env.pressure_scale != 1.0:
+        # OpenRocket's extended ISA: the air at the launch altitude
+        from dynamics.atmosphere import Atmosphere
+
+        t_std, p_std = Atmosphere().at(site.altitude)[:2]
         atm = _sub(c, "atmosphere", model="extendedisa")
-        _sub(atm, "basetemperature", 288.15 - 0.0065 * site.altitude + t_off)
-        _sub(atm, "basepressure", 101325.0)
+        t = env.ground_temperature
+        _sub(atm, "basetemperature", t if t is not None else t_std + env.temperature_offset)
+        p = env.ground_pressure
+        _sub(atm, "basepressure", p if p is not None else p_std * env.pressure_scale)
     else:
         _sub(c, "atmosphere", model="isa")
     _sub(c, "timestep", 0.05)
