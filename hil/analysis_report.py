@@ -55,6 +55,8 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
             "base": drag.base,
             "wave": drag.wave,
         },
+        # of friction and pressure above: the launch lugs' and rail buttons' share
+        "cd0_protuberance": drag.protuberance,
     }
     result.update(out)
     result["x_cg_m"] = x_cg
@@ -83,8 +85,13 @@ def format_report(r: dict) -> str:
         f"static margin {r['static_margin_cal']:.3f} cal",
         f"CD0 {r['cd0']:.4f} (friction {r['cd0_parts']['friction']:.4f}, "
         f"pressure {r['cd0_parts']['pressure']:.4f}, base {r['cd0_parts']['base']:.4f}, "
-        f"wave {r['cd0_parts']['wave']:.4f}), "
-        f"Re {r['reynolds_per_m']:.3g} /m",
+        f"wave {r['cd0_parts']['wave']:.4f}"
+        + (
+            f"; of these, lugs and buttons {r['cd0_protuberance']:.4f}"
+            if r.get("cd0_protuberance")
+            else ""
+        )
+        + f"), Re {r['reynolds_per_m']:.3g} /m",
         "",
         "derivatives (body FRD, moments about the CG, reference S and d):",
     ]
