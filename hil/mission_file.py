@@ -516,9 +516,19 @@ def load_mission(path: str | Path) -> Mission:
         "turbulence": ("wind", "turbulence"),
         "wind_profile": ("wind", "profile"),
         "temperature_offset": ("environment", "temperature_offset"),
+        "ground_temperature": ("environment", "ground_temperature"),
+        "ground_pressure": ("environment", "ground_pressure"),
     }.items():
         if env.has(key):
             overrides.setdefault(table, {})[field_name] = env.raw(key)
+    # the mission's air replaces the rocket's: its temperature one way or the other
+    # (None: the merge drops the rocket's key)
+    for key, other in (
+        ("temperature_offset", "ground_temperature"),
+        ("ground_temperature", "temperature_offset"),
+    ):
+        if env.has(key) and not env.has(other):
+            overrides["environment"][other] = None
     env.finish()
     if top.has("launch"):
         overrides.setdefault("launch", {}).update(top.raw("launch"))

@@ -62,8 +62,11 @@ def effective_rocket(mission: Mission, folder: Path) -> Path:
 
 
 def _merge(base: dict, over: dict) -> dict:
+    """``over`` merged into ``base`` table by table; a None in ``over`` drops the key."""
     for k, v in over.items():
-        if isinstance(v, dict) and isinstance(base.get(k), dict):
+        if v is None:
+            base.pop(k, None)
+        elif isinstance(v, dict) and isinstance(base.get(k), dict):
             _merge(base[k], v)
         else:
             base[k] = v

@@ -97,3 +97,22 @@ def test_impossible_site_air_is_refused(tmp_path, env, altitude, key, fragment):
         load_rocket(_rocket(tmp_path, env, altitude))
     assert info.value.key == f"environment.{key}", str(info.value)
     assert fragment in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_missions_air_replaces_the_rockets(tmp_path):
+    # the high-power rocket sets temperature_offset = 5; a mission's measured ground
+    # temperature and pressure replace it (and a mission's offset would replace those)
+    from hil.configs_path import configs_dir
+    from hil.mission_file import load_mission
+    from hil.mission_run import effective_rocket
+
+    path = tmp_path / "m.toml"
+    path.write_text(
+        f'[mission]\nrocket = "{configs_dir() / "highpower-transonic.toml"}"\nclock = "fast"\n'
+        '[fc]\nurl = "mock"\n'
+        "[environment]\nground_temperature = 300.0\nground_pressure = 86000.0\n"
+    )
+    rocket = load_rocket(effective_rocket(load_mission(path), tmp_path / "staging"))
+    altitude = rocket.launch.altitude
+    t, p, _, _, _ = build_model(rocket).atmosphere.at(altitude)
+    assert (t, p) == (pytest.approx(300.0, abs=1e-9), pytest.approx(86000.0, rel=1e-9))
