@@ -34,10 +34,14 @@ def test_import_of_export_keeps_the_aerodynamics(tmp_path, name):
 
 
 def test_lugs_and_rail_buttons_round_trip(tmp_path):
-    """Lugs and buttons with their drag come back as written; the buttons a rocket file
-    gives only rail stations come back with no drag (written with a CD override of 0)."""
+    """Lugs and buttons with their drag come back as written, and the site's measured air;
+    the buttons a rocket file gives only rail stations come back with no drag (written
+    with a CD override of 0; the shipped rockets)."""
     text = (CONFIGS / "highpower-transonic.toml").read_text()
     text = text.replace('"motors/', f'"{CONFIGS}/motors/')
+    text = text.replace(
+        "temperature_offset = 5.0", "ground_temperature = 290.0\nground_pressure = 84000.0"
+    )
     src = tmp_path / "lugged.toml"
     src.write_text(
         text
@@ -60,6 +64,7 @@ inner_height = 0.0038
     )
     hand = _round_trip(tmp_path, src)
     assert hand.airframe.lugs and hand.airframe.rail_buttons is not None
+    assert hand.environment.pressure_scale != 1.0
 
 
 def _round_trip(tmp_path, src: Path):
@@ -93,6 +98,11 @@ def _round_trip(tmp_path, src: Path):
             assert mine.cd_area == pytest.approx(theirs.cd_area, rel=1e-8)
             assert (mine.trigger, mine.delay) == (theirs.trigger, pytest.approx(theirs.delay))
     _same_drag(hand, back)
+    # the air: a temperature offset goes out as OpenRocket's site temperature and comes
+    # back as the same air at the pad
+    env, env_back = hand.environment, back.environment
+    assert env_back.temperature_offset == pytest.approx(env.temperature_offset, abs=1e-6)
+    assert env_back.pressure_scale == pytest.approx(env.pressure_scale, rel=1e-8)
     assert back.airframe.lugs == hand.airframe.lugs
     assert back.airframe.rail_buttons == hand.airframe.rail_buttons
     return hand

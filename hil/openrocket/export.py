@@ -217,6 +217,12 @@ def _rail_buttons(rocket, holder, warnings: list[str]) -> None:
             _sub(el, "innerdiameter", 0.006)
             _sub(el, "height", 0.005)
     rail = rocket.launch.rail_buttons
+    if rb is not None and rail is None and len(stations) > 1:
+        warnings.append(
+            "the rail buttons are written at their [rail_buttons] stations, which an import "
+            "takes as launch.rail_buttons (the rail exit when the aft one clears the rail; "
+            "this rocket file frees the rocket after rail_length)"
+        )
     if rb is not None and rail is not None and tuple(rail) != (min(stations), max(stations)):
         warnings.append(
             "launch.rail_buttons differ from the foremost and aftmost [rail_buttons] "
