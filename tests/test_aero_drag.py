@@ -249,6 +249,14 @@ AIRFRAMES = [
     ("cone-square", hpr("cone", "square")),
     ("elliptical-rounded", hpr("elliptical", "rounded")),
     ("shoulder-boattail", cone_cylinder(fins=(square_fins("airfoil"),), aft=(0.05, 0.07))),
+    (
+        "lug-and-buttons",
+        replace(
+            hpr(),
+            lugs=(LaunchLug("lug", 0.1, 0.0127, 0.0107, 1.0),),
+            rail_buttons=RailButtons((0.9, 1.8), 0.0097, 0.008, 0.0097, 0.0057),
+        ),
+    ),
 ]
 
 

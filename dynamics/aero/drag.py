@@ -154,13 +154,17 @@ def base_pressure_coefficient(mach: float) -> float:
 _CYLINDER_MACH = (0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 1.0, 1.6, 2.0, 2.8, 100.0)
 _CYLINDER_CD = (1.2, 1.22, 1.25, 1.3, 1.4, 1.5, 1.6, 2.1, 1.5, 1.45, 1.33, 1.33)
 PIPE_RE_FLOOR = 5000.0  # Swamee-Jain's fit holds from here up; the bore Re is held above it
-_CYLINDER = tuple(zip(_CYLINDER_MACH, _CYLINDER_CD, strict=True))
 LUG_FACE_FACTOR = 0.7  # OpenRocket's share of a flat face's stagnation + base pressure
 
 
 def cylinder_cd(mach: float) -> float:
     """C_D of a circular cylinder in cross flow on its frontal area (Gowen and Perkins)."""
-    return interpolate_cd_table(_CYLINDER, mach)
+    if mach >= _CYLINDER_MACH[-1]:
+        return _CYLINDER_CD[-1]
+    i = bisect_right(_CYLINDER_MACH, max(mach, 0.0))
+    m0, m1 = _CYLINDER_MACH[i - 1], _CYLINDER_MACH[i]
+    c0, c1 = _CYLINDER_CD[i - 1], _CYLINDER_CD[i]
+    return c0 + (c1 - c0) * (mach - m0) / (m1 - m0)
 
 
 def pipe_friction_factor(re_d: float, relative_roughness: float) -> float:
