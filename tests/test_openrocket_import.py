@@ -794,3 +794,41 @@ def test_the_standard_atmosphere_sets_no_site_air(tmp_path):
     xml = model_subsonic("1.10", atmosphere=_atmosphere("isa", basetemperature=300.0))
     rc, out = _import(tmp_path, xml)
     assert rc == 0 and "environment" not in _data(out)
+
+
+def test_lug_instances_and_cd_overrides_on_lugs_and_buttons(tmp_path, capsys):
+    # two instances of a lug, 40 mm apart; a lug whose CD OpenRocket overrides to 0 and
+    # buttons likewise (no drag, as our export writes stations-only buttons); a lug with a
+    # non-zero override is flown with its own drag, with a warning
+    lug = dict(material=("bulk", 1200.0), radius=0.004, thickness=0.0005, length=0.03)
+    subs = (
+        comp("launchlug", pos=("top", 0.1), instancecount=2, instanceseparation=0.04, **lug),
+        comp("launchlug", pos=("top", 0.2), overridecd=0.0, name="quiet", **lug),
+        comp("launchlug", pos=("top", 0.3), overridecd=0.5, name="loud", **lug),
+        comp(
+            "railbutton",
+            pos=("top", 0.15),
+            material=("bulk", 1200.0),
+            instancecount=2,
+            instanceseparation=0.2,
+            outerdiameter=0.01,
+            height=0.008,
+            overridecd=0.0,
+        ),
+    )
+    rc, out = _import(tmp_path, model_subsonic("1.8", tube_subs=subs))
+    assert rc == 0
+    d = _data(out)
+    # the tube starts at 0.09 m: lugs at 0.19 (x2) and 0.39 (the loud one)
+    assert [(lg["name"], lg["position"], lg["count"]) for lg in d["launch_lug"]] == [
+        ("launchlug", pytest.approx(0.19), 2),
+        ("loud", pytest.approx(0.39), 1),
+    ]
+    assert d["launch_lug"][0]["inner_diameter"] == pytest.approx(0.007)
+    # the buttons set the rail exit (centres 0.245 and 0.445) but have no drag table
+    assert d["launch"]["rail_buttons"] == pytest.approx([0.245, 0.445])
+    assert "rail_buttons" not in d
+    err = capsys.readouterr().err
+    assert "launchlug 'loud': OpenRocket's CD override is not carried over" in err
+    assert "'quiet'" not in err
+    load_rocket(out)

@@ -449,6 +449,9 @@ def _rail_buttons(tree: Tree, w: list[str]) -> tuple[list[float] | None, dict]:
     on_body = [x for x in drag_stations if 0.0 < x <= tree.length]
     if len(on_body) < len(drag_stations):
         w.append("rail buttons off the body: their drag is not carried over")
+    if len(on_body) > 16:
+        w.append(f"{len(on_body)} rail buttons: the drag of the first 16 is carried over")
+        on_body = sorted(on_body)[:16]
     if sizes and on_body:
         od, idia, h, ih = sizes[0]
         if any(s != sizes[0] for s in sizes[1:]):
@@ -490,8 +493,14 @@ def _lugs(tree: Tree, d_max: float, w: list[str]) -> list[dict]:
         t = v.thickness(el, 0.001)
         inner = 0.0 if t == v.FILLED else max(2.0 * (r - float(t)), 0.0)
         xs = _instances(c)
+        if len(xs) > 12:
+            w.append(f"launch lug {c.name!r}: {len(xs)} instances, the first 12 carried over")
+            xs = xs[:12]
         fore, aft = xs[0], xs[-1] + c.length
-        if not (0.0 <= fore and aft <= tree.length + 1e-9 and c.length > 0.0):
+        if c.length <= 0.0:
+            w.append(f"launch lug {c.name!r}: no length, its drag is not carried over")
+            continue
+        if not (0.0 <= fore and aft <= tree.length + 1e-9):
             w.append(f"launch lug {c.name!r}: off the body, its drag is not carried over")
             continue
         if not 0.0005 <= 2.0 * r <= d_max:
