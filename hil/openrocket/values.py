@@ -35,6 +35,11 @@ def _parse(text: str, where: str) -> float:
     return value
 
 
+def sig(x: float, digits: int = 9) -> float:
+    """``x`` to ``digits`` significant figures: the figures the import writes."""
+    return float(f"{x:.{digits}g}")
+
+
 def text(el: ET.Element, tag: str, default: str | None = None) -> str | None:
     child = el.find(tag)
     if child is None or child.text is None:
