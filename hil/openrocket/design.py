@@ -13,6 +13,7 @@ from hil.openrocket import values as v
 from hil.openrocket.archive import read_ork
 from hil.openrocket.mass import body_shape, dry_mass, fin_count, polygon
 from hil.openrocket.motor import find_motor, motor_choice
+from hil.openrocket.protuberances import launch_lugs, no_drag, rail_buttons
 from hil.openrocket.tree import Component, Tree, fin_points, read_tree
 
 # OpenRocket's surface finishes -> roughness in m
@@ -39,8 +40,7 @@ class Imported:
     flightdata: dict = field(default_factory=dict)
 
 
-def _r(x: float, digits: int = 9) -> float:
-    return float(f"{x:.{digits}g}")
+_r = v.sig
 
 
 def import_design(
@@ -97,13 +97,17 @@ def _import_design(
     else:
         w.append("the design has no simulation: launch and wind left at our defaults")
         data["launch"] = {}
-    buttons = _rail_buttons(tree, w)
+    buttons, button_drag = rail_buttons(tree, w)
     if buttons:
         data["launch"]["rail_buttons"] = buttons
+    if button_drag:
+        data["rail_buttons"] = button_drag
+    lugs = launch_lugs(tree, d_max, w)
+    if lugs:
+        data["launch_lug"] = lugs
     recovery = _recovery(tree, choice, w)
     if recovery:
         data["recovery"] = recovery
-    _ignored(tree, w)
     fd = sim.find("flightdata") if sim is not None else None
     flight = {k: float(x) for k, x in (fd.attrib.items() if fd is not None else []) if _isnum(x)}
     return Imported(data, w, choice.designation, doc.version, doc.creator, flight)
@@ -282,7 +286,7 @@ def _aero(tree: Tree, w: list[str]) -> dict:
         w.append(f"the stage's CD override {cd:g} flown as a constant cd_table at every Mach")
         return {"drag": "table", "cd_table": [[0.0, cd], [10.0, cd]]}
     for c in tree.all:
-        if c.el.find("overridecd") is not None:
+        if c.el.find("overridecd") is not None and not no_drag(c):
             w.append(f"{c.kind} {c.name!r}: OpenRocket's CD override is not carried over")
     return aero
 
@@ -354,13 +358,38 @@ def _launch(cond: ET.Element | None, tree: Tree, w: list[str]):
             w.append("'launch into the wind' with no mean wind: the stored rod direction is used")
     atm = cond.find("atmosphere")
     if atm is not None and atm.get("model", "isa") != "isa":
-        t = v.number(atm, "basetemperature", 288.15)
-        alt = launch["altitude"]
-        isa_t = 288.15 - 0.0065 * alt
-        env["temperature_offset"] = _r(min(max(t - isa_t, -60.0), 60.0))
-        if atm.find("basepressure") is not None:
-            w.append("the launch site pressure is not carried over (our atmosphere is standard)")
+        env.update(_site_air(atm, launch["altitude"], w))
     return launch, wind, env
+
+
+def _site_air(atm: ET.Element, altitude: float, w: list[str]) -> dict:
+    """OpenRocket's extended ISA (temperature and pressure at the launch altitude) as
+    ``[environment] ground_temperature`` and ``ground_pressure``, held inside our ranges."""
+    from dynamics.atmosphere import Atmosphere
+    from hil.config import flight_sections as fs
+
+    t_std, p_std = Atmosphere().at(min(max(altitude, -400.0), 8000.0))[:2]
+    margin = 1.0 - 1e-6  # the rounding of the written figures stays inside the ranges
+    d_max = fs.TEMPERATURE_OFFSET_MAX * margin
+    lo_t, hi_t = max(t_std - d_max, 180.0), min(t_std + d_max, 340.0)
+    lo_p = fs.PRESSURE_RATIO_MIN / margin * p_std
+    hi_p = fs.PRESSURE_RATIO_MAX * margin * p_std
+    t = v.number(atm, "basetemperature", t_std)
+    p = v.number(atm, "basepressure", p_std)
+    t_in, p_in = min(max(t, lo_t), hi_t), min(max(p, lo_p), hi_p)
+    if t_in != t:
+        w.append(f"site temperature {t:g} K held at {t_in:.6g} K (the standard +-60 K)")
+    if p_in != p:
+        w.append(
+            f"site pressure {p:g} Pa held at {p_in:.6g} Pa ({fs.PRESSURE_RATIO_MIN:g}.."
+            f"{fs.PRESSURE_RATIO_MAX:g} of the standard {p_std:.0f} Pa at the pad)"
+        )
+    out = {"ground_temperature": _r(t_in), "ground_pressure": _r(p_in)}
+    w.append(
+        "OpenRocket's site temperature and pressure flown as the standard profile shifted "
+        "by their difference (OpenRocket re-lapses to 216.65 K at 11 km)"
+    )
+    return out
 
 
 def _wind_element(cond: ET.Element) -> ET.Element | None:
@@ -372,30 +401,6 @@ def _wind_element(cond: ET.Element) -> ET.Element | None:
         if kind and (el.get("model") or "").lower() == kind:
             return el
     return winds[0] if winds else None
-
-
-def _rail_buttons(tree: Tree, w: list[str]) -> list[float] | None:
-    stations: list[float] = []
-    for c in tree.all:
-        if c.kind != "railbutton":
-            continue
-        n = max(int(v.number(c.el, "instancecount", 1)), 1)
-        sep = v.number(c.el, "instanceseparation", 0.0)
-        stations += [c.x + c.length / 2.0 + i * sep for i in range(n)]
-    if not stations:
-        return None
-    w.append("rail buttons: their drag is not modelled (their stations set the rail exit)")
-    if len(stations) < 2:
-        w.append("a single rail button: not carried over (our rail takes a fore and an aft one)")
-        return None
-    stations.sort()
-    if len(stations) > 2:
-        w.append(f"{len(stations)} rail buttons: the foremost and aftmost are used")
-    fore, aft = stations[0], stations[-1]
-    if not 0.0 <= fore < aft <= tree.length:
-        w.append("rail buttons off the body: not carried over")
-        return None
-    return [_r(fore), _r(aft)]
 
 
 def _recovery(tree: Tree, choice, w: list[str]) -> dict:
@@ -448,9 +453,3 @@ def _recovery(tree: Tree, choice, w: list[str]) -> dict:
         if id(chute) not in kept:
             w.append(f"recovery device {name!r} not carried over (we fly a drogue and a main)")
     return out
-
-
-def _ignored(tree: Tree, w: list[str]) -> None:
-    for c in tree.all:
-        if c.kind == "launchlug":
-            w.append(f"launch lug {c.name!r}: its drag is not modelled (its mass is counted)")
