@@ -146,6 +146,17 @@ def test_one_key_small_sigma_spread_is_slope_times_sigma(tmp_path, capsys):
     assert s["sensitivity"]["motor.thrust_scale"]["variance_share_apogee"] == 1.0
 
 
+def test_an_optional_key_the_file_leaves_out_can_be_varied(tmp_path, capsys):
+    # model-subsonic.toml gives no ground temperature (the standard day). At the pad's
+    # standard pressure rho = p / (R T): a warmer day is thinner air, less drag, a higher
+    # apogee, and nothing else changes, so the apogee ranks exactly as the temperature
+    body = '[vary."environment.ground_temperature"]\nuniform = [265.0, 305.0]\n'
+    s = run_json(capsys, campaign_file(tmp_path, body, flights=6))
+    assert s["ok"] == 6 and s["vary"]["environment.ground_temperature"]["base"] is None
+    key = s["sensitivity"]["environment.ground_temperature"]
+    assert key["rank_correlation_apogee"] == 1.0
+
+
 # ---------------------------------------------------------- determinism and resume
 
 
@@ -233,6 +244,8 @@ BAD = [
     # 1.5 kg: C6 peak thrust (14.2 N) below the weight; heavier fails the inertia check first
     ('[vary."mass.dry_mass"]\nchoice = [0.055, 1.5]\n', "cannot leave the rail"),
     ("[campaign2]\n", "unknown key"),
+    # an optional key the file leaves out has no value of its own to spread about
+    ('[vary."environment.ground_temperature"]\nsigma = 3.0\n', "nothing to vary about"),
 ]
 
 

@@ -5,7 +5,8 @@ Every ``vary`` key is a dotted path into the rocket file (``mass.dry_mass``,
 ``fins.tail.cant_deg``, ``body.1.length``, ``recovery.drogue.cd_area``...): an array of
 tables is indexed by position or by a table's ``name``. A key may be one the rocket file
 leaves out (``motor.thrust_scale``, ``launch.azimuth_deg``...): its base value is then the
-loader's default. Every problem is a one-line ``ConfigError`` naming the campaign file.
+loader's default; an optional key with no default (``environment.ground_temperature``)
+takes ``normal``, ``uniform`` or ``choice``, not ``sigma``. Every problem is a one-line ``ConfigError`` naming the campaign file.
 """
 
 from __future__ import annotations
@@ -187,7 +188,15 @@ def _variation(t: Table, key: str, data: dict, defaults: dict, rocket: Path) -> 
             "sigma = S, normal = [mean, sigma], uniform = [lo, hi] or choice = [v, ...]",
         )
     kind = given[0]
-    if kind != "choice" and not _is_number(base):
+    if base is None and kind == "sigma":
+        raise t.error(
+            kind,
+            f"the rocket file leaves {loader_key} out (it has no value of its own): sigma has "
+            "nothing to vary about",
+            None,
+            "normal = [mean, sigma], uniform = [lo, hi] or choice = [v, ...]",
+        )
+    if base is not None and kind != "choice" and not _is_number(base):
         raise t.error(
             kind,
             f"{loader_key} is not a number in the rocket file ({base!r}): only choice applies",

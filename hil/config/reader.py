@@ -135,7 +135,12 @@ class Table:
 
     def has(self, name: str) -> bool:
         """Whether the table sets ``name``."""
-        return name in self.data
+        if name in self.data:
+            return True
+        if self.defaults is not None:
+            # an optional key with no default value (what a campaign may still set)
+            self.defaults.setdefault(self.key(name), None)
+        return False
 
     def raw(self, name: str, default: Any = _MISSING) -> Any:
         """The value as written, or ``default``."""
