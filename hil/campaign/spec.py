@@ -6,7 +6,8 @@ Every ``vary`` key is a dotted path into the rocket file (``mass.dry_mass``,
 tables is indexed by position or by a table's ``name``. A key may be one the rocket file
 leaves out (``motor.thrust_scale``, ``launch.azimuth_deg``...): its base value is then the
 loader's default; an optional key with no default (``environment.ground_temperature``)
-takes ``normal``, ``uniform`` or ``choice``, not ``sigma``. Every problem is a one-line ``ConfigError`` naming the campaign file.
+takes ``normal``, ``uniform`` or ``choice``, not ``sigma``. Every problem is a one-line
+``ConfigError`` naming the campaign file.
 """
 
 from __future__ import annotations
