@@ -35,7 +35,9 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
 
     mass, x_cg, inertia = MassModel(rocket.structure, rocket.motor).at(t)
     out = analyze_airframe(rocket.airframe, mach, x_cg, alpha)
-    temp, _p, rho, a, mu = Atmosphere().at(altitude)
+    env = rocket.environment  # the site's air: the run's atmosphere, not the standard day
+    h_msl = rocket.launch.altitude + altitude
+    temp, _p, rho, a, mu = Atmosphere(env.temperature_offset, env.pressure_scale).at(h_msl)
     speed = mach * a
     re_per_m = rho * speed / mu
     drag = zero_lift_drag(rocket.airframe, mach, re_per_m)
@@ -43,6 +45,7 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
         "rocket": rocket.airframe.name,
         "mach": mach,
         "altitude_m": altitude,
+        "altitude_msl_m": h_msl,
         "time_s": t,
         "alpha_deg": math.degrees(alpha),
         "mass_kg": mass,
@@ -71,7 +74,8 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
 def format_report(r: dict) -> str:
     """A readable multi-section report of one analysis result."""
     lines = [
-        f"{r['rocket']}: Mach {r['mach']:.3f}, altitude {r['altitude_m']:.0f} m, "
+        f"{r['rocket']}: Mach {r['mach']:.3f}, {r['altitude_m']:.0f} m above the pad "
+        f"({r['altitude_msl_m']:.0f} m MSL), "
         f"t = {r['time_s']:.2f} s, alpha {r['alpha_deg']:.1f} deg",
         "",
         f"{'component':<22} {'kind':<11} {'CN_alpha /rad':>13} {'X_cp m':>9}",

@@ -176,3 +176,37 @@ def test_fly_until_apogee_and_wind_override(capsys):
 def test_fly_control_refused_without_movable_fins(capsys):
     code = main(["fly", str(configs_dir() / "model-subsonic.toml"), "--control", "roll-damping"])
     assert code == 2 and "no movable fins" in capsys.readouterr().err
+
+
+def test_analyze_air_is_the_site_air_above_the_pad(capsys):
+    # highpower-transonic.toml: pad at 1400 m MSL, temperature_offset = 5 K. --altitude is
+    # above the pad, so at --altitude 600 the air is that of 2000 m MSL on a day 5 K warm.
+    # By hand (troposphere, lapse 6.5 K/km; the 2000 m geometric / geopotential difference
+    # is 0.6 m, 4 mK): T_std = 288.15 - 6.5e-3 * 2000 = 275.15 K, T = 280.15 K;
+    # p = 101325 (275.15 / 288.15)^5.25588 (the offset keeps the standard pressure);
+    # rho = p / (287.053 T); a = sqrt(1.4 * 287.053 T); Sutherland's
+    # mu = 1.458e-6 T^1.5 / (T + 110.4); Re per metre = rho M a / mu at M = 0.5.
+    import math
+
+    t_std = 288.15 - 6.5e-3 * 2000.0
+    t = t_std + 5.0
+    p = 101325.0 * (t_std / 288.15) ** 5.25588
+    rho = p / (287.053 * t)
+    a = math.sqrt(1.4 * 287.053 * t)
+    mu = 1.458e-6 * t**1.5 / (t + 110.4)
+    rc = main(
+        [
+            "analyze",
+            str(configs_dir() / "highpower-transonic.toml"),
+            "--mach",
+            "0.5",
+            "--altitude",
+            "600",
+            "--json",
+        ]
+    )
+    out = json.loads(capsys.readouterr().out)
+    row = out[0] if isinstance(out, list) else out
+    assert rc == 0
+    assert row["altitude_msl_m"] == 2000.0
+    assert row["reynolds_per_m"] == pytest.approx(rho * 0.5 * a / mu, rel=2e-4)

@@ -69,11 +69,13 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--alpha {args.alpha}: expected degrees in -90..90")
     if args.time < 0:
         raise UserError(f"--time {args.time}: expected a time >= 0 s")
-    if not -5000.0 <= args.altitude <= 86000.0:
-        raise UserError(
-            f"--altitude {args.altitude}: expected m in -5000..86000 (the standard atmosphere)"
-        )
     rocket = load_rocket(args.config)
+    pad = rocket.launch.altitude
+    if not -5000.0 <= pad + args.altitude <= 86000.0:
+        raise UserError(
+            f"--altitude {args.altitude}: {pad + args.altitude:g} m above sea level with the pad "
+            f"at {pad:g} m; expected -5000..86000 m above sea level (the standard atmosphere)"
+        )
     results = [
         analysis(rocket, m, args.altitude, args.time, math.radians(args.alpha)) for m in machs
     ]
