@@ -13,11 +13,13 @@ from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("config", help="rocket file (TOML)")
     p.add_argument("-o", "--output", required=True, metavar="DESIGN.ork", help="file to write")
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from hil.commands.fly import warn
     from hil.config import load_rocket
     from hil.openrocket.export import export_design

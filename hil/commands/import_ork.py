@@ -14,6 +14,7 @@ from hil.errors import ConfigError, UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("design", help="OpenRocket design file (.ork: ZIP, gzip or plain XML)")
     p.add_argument("-o", "--output", required=True, metavar="ROCKET.toml", help="file to write")
     p.add_argument(
@@ -61,6 +62,7 @@ def compare_table(flightdata: dict, summary: dict) -> str:
 
 
 def fly_to_apogee(path: Path) -> dict:
+    """Fly the imported rocket file to apogee: the figures --compare sets beside OpenRocket's."""
     from dynamics.offline import fly
     from dynamics.summary import FlightStats
     from hil.config import load_rocket
@@ -87,6 +89,7 @@ def render(imported, source: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from hil.commands.fly import warn
     from hil.config import load_rocket
     from hil.openrocket.design import import_design

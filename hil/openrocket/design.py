@@ -32,6 +32,9 @@ STREAMER_CD = 0.6  # OpenRocket estimates a streamer's CD from its aspect ratio;
 
 @dataclass
 class Imported:
+    """An imported design: the rocket-file data, what could not be carried over, and
+    OpenRocket's stored results."""
+
     data: dict
     warnings: list[str] = field(default_factory=list)
     designation: str = ""

@@ -31,6 +31,8 @@ class Piece:
 
 @dataclass(frozen=True)
 class MassResult:
+    """Dry mass (kg), CG (m from the nose tip) and the principal inertias (kg m^2)."""
+
     mass: float
     cg: float
     inertia: tuple[float, float, float]
@@ -71,6 +73,7 @@ def _shoulder(c: Component, end: str, rho: float) -> list[Piece]:
 
 
 def body_shape(c: Component) -> tuple[str, float]:
+    """A nose cone's or transition's shape name and parameter, in our terms."""
     shape = SHAPES.get((v.text(c.el, "shape", "conical") or "").lower(), "cone")
     param = v.number(c.el, "shapeparameter", 0.0)
     if shape == "ogive" and param <= 0.0:
@@ -79,6 +82,7 @@ def body_shape(c: Component) -> tuple[str, float]:
 
 
 def own_pieces(c: Component, tree: Tree) -> list[Piece]:
+    """The mass pieces of a component itself (its subcomponents not included)."""
     el, kind = c.el, c.kind
     rho, _ = v.density(el)
     if kind == "nosecone":
@@ -156,6 +160,7 @@ FIN_COUNT_MAX = 64
 
 
 def fin_count(el) -> int:
+    """A fin set's fin count, checked."""
     raw = v.text(el, "fincount") or v.text(el, "instancecount") or "1"
     try:
         count = float(raw)
@@ -231,6 +236,8 @@ def pieces(c: Component, tree: Tree) -> list[Piece]:
 
 
 def apply_overrides(el, x_fore: float, own: list[Piece], subs: list[Piece], minor: int):
+    """OpenRocket's mass and CG overrides of one component, on its own pieces and (as flagged)
+    its subcomponents'."""
     mass_all = _override_subs(el, "mass", minor)
     cg_all = _override_subs(el, "cg", minor)
     if el.find("overridemass") is not None:

@@ -20,6 +20,8 @@ from hil.openrocket.tree import Component, Tree
 
 @dataclass(frozen=True)
 class MotorChoice:
+    """The motor the chosen flight configuration names, its mount, overhang and delays."""
+
     designation: str
     manufacturer: str
     delay: float | None  # ejection delay after burnout, s; None = plugged
@@ -39,6 +41,7 @@ def _mounts(tree: Tree) -> list[tuple[Component, ET.Element]]:
 
 
 def motor_choice(tree: Tree, sim: ET.Element | None) -> MotorChoice:
+    """The motor of the simulation's flight configuration (else the default one)."""
     config = (v.text(sim.find("conditions"), "configid", "") or "") if sim is not None else ""
     if not config:
         rocket = tree.doc.root.find("rocket")

@@ -68,6 +68,8 @@ class Component:
 
 @dataclass
 class Tree:
+    """The design's one stage: its body sections in order and every component, placed."""
+
     doc: OrkDocument
     stage: ET.Element
     bodies: list[Component]
@@ -76,6 +78,7 @@ class Tree:
 
     @property
     def length(self) -> float:
+        """Length of the body from the nose tip to the aft end (m)."""
         return self.bodies[-1].x + self.bodies[-1].length
 
 
@@ -84,6 +87,7 @@ def _name(el: ET.Element) -> str:
 
 
 def refuse(el: ET.Element, what: str) -> UserError:
+    """The one-line error for a component kind the import does not support."""
     return UserError(f"<{el.tag}> {_name(el)!r}: {what} are not supported")
 
 
@@ -93,6 +97,8 @@ def _subs(el: ET.Element) -> list[ET.Element]:
 
 
 def read_tree(doc: OrkDocument) -> Tree:
+    """The design's components with their stations (m from the nose tip); refuses what is not
+    supported."""
     rocket = doc.root.find("rocket")
     if rocket is None:
         raise UserError(f"{doc.path}: no <rocket> in the design")
@@ -196,6 +202,7 @@ def _axial(el: ET.Element) -> tuple[str, float]:
 
 
 def component_length(el: ET.Element) -> float:
+    """Axial length of a component (m), by its kind."""
     tag = el.tag
     if tag in ("trapezoidfinset", "ellipticalfinset"):
         return v.number(el, "rootchord")
@@ -210,6 +217,7 @@ def component_length(el: ET.Element) -> float:
 
 
 def fin_points(el: ET.Element) -> list[tuple[float, float]]:
+    """A free-form fin's planform points (x, y in m), checked."""
     box = el.find("finpoints")
     pts = []
     for p in box if box is not None else []:

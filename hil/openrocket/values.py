@@ -41,6 +41,7 @@ def sig(x: float, digits: int = 9) -> float:
 
 
 def text(el: ET.Element, tag: str, default: str | None = None) -> str | None:
+    """The stripped text of child ``tag``, or ``default`` when it is absent or empty."""
     child = el.find(tag)
     if child is None or child.text is None:
         return default
@@ -48,6 +49,7 @@ def text(el: ET.Element, tag: str, default: str | None = None) -> str | None:
 
 
 def where(el: ET.Element, tag: str) -> str:
+    """Where child ``tag`` of a component is, for error messages."""
     name = text(el, "name") or el.tag
     return f"<{el.tag}> {name!r} <{tag}>"
 
@@ -73,6 +75,7 @@ def maybe_auto(el: ET.Element, tag: str, default: float | None = None) -> float 
 
 
 def thickness(el: ET.Element, default: float = 0.0) -> float | str:
+    """A wall thickness in m, or ``FILLED`` for a solid part."""
     raw = text(el, "thickness")
     if raw is not None and raw.lower() == FILLED:
         return FILLED
@@ -80,6 +83,7 @@ def thickness(el: ET.Element, default: float = 0.0) -> float | str:
 
 
 def flag(el: ET.Element, tag: str) -> bool:
+    """Whether child ``tag`` says true (absent is false)."""
     return (text(el, tag, "false") or "false").lower() == "true"
 
 
