@@ -67,16 +67,20 @@ def fly_session(
     log_dir: Path,
     cfg: MockFcConfig | None = None,
     peer_hook=None,
+    link_kw: dict | None = None,
     **options,
 ) -> tuple[dict, Path]:
     """Run a Session against a mock FC thread over TCP; (summary, run folder).
 
-    ``peer_hook(peer, session)``, if given, runs in its own thread during the flight.
+    ``peer_hook(peer, session)``, if given, runs in its own thread during the flight;
+    ``link_kw`` goes to the MavlinkLink (``telemetry_url``, ``gcs_url``).
     """
     rocket = load_rocket(rocket_path)
     opts = SessionOptions(log_dir=str(log_dir), status=False, **options)
     log = open_run_log(rocket, opts)
-    link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
+    link = MavlinkLink(
+        "tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")), **(link_kw or {})
+    )
     peer = MockPeer(link.conn.local_port, cfg or MockFcConfig(arm_after_s=0.0))
     try:
         assert link.wait_for_peer(5.0)

@@ -31,6 +31,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "HIL_ACTUATOR_CONTROLS goes out byte-exact, every ground-station frame goes to the "
         "FC (a listener beyond loopback lets anyone on the network command the FC)",
     )
+    p.add_argument(
+        "--fc-telemetry",
+        metavar="URL",
+        help="also connect to the flight computer's ground-station port and record its "
+        "telemetry in the run's tlog, for `scorecard`: udpout:127.0.0.1:18570 for PX4 SITL "
+        "(it streams to whoever sends it a HEARTBEAT there), udpin:, tcp: or a serial "
+        "device; works next to --gcs",
+    )
     p.add_argument("--clock", choices=("realtime", "lockstep", "fast"), default="realtime")
     p.add_argument("--rate", type=float, help="physics rate in Hz (default [hil] rate_hz, 1000)")
     p.add_argument(
@@ -84,6 +92,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 GCS_EXPOSES = "connect as a ground station and command the flight computer (arm, modes, parameters)"
+TELEMETRY_EXPOSES = "send frames that are recorded as the flight computer's telemetry"
 EXIT_CODES = {"completed": 0, "interrupted": 130, "terminated": 143}
 
 
@@ -95,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.config import load_rocket
     from hil.session import Session, SessionOptions, check_options, open_run_log
     from links.mavlink.link import MavlinkLink
+    from links.mavlink.telemetry_tap import ROLE as TELEMETRY_ROLE
     from links.mavlink.urls import parse_url
 
     # everything that can be checked is checked here, before a folder or a wait
@@ -102,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
     preflight_warnings(rocket)
     url = parse_url(args.fc)
     gcs = parse_url(args.gcs, "ground-station link (--gcs)") if args.gcs else None
+    fc_telemetry = getattr(args, "fc_telemetry", None)
+    tel = parse_url(fc_telemetry, TELEMETRY_ROLE) if fc_telemetry else None
     hw = url.kind == "serial"
     opts = rocket.hil.options
     if args.ground_truth:
@@ -122,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--duration {args.duration}: expected a time > 0 s")
     can_cfg = can_config(rocket, args)
     check_options(options, real_time_servos=can_cfg is not None and can_cfg.interface != "virtual")
-    warnings = exposure_warnings(url, gcs)
+    warnings = exposure_warnings(url, gcs, tel)
     for w in warnings:
         print(f"rocket-hil run: {w['text']}", file=sys.stderr)
 
@@ -135,12 +147,21 @@ def run(args: argparse.Namespace) -> int:
         with sigterm_as_stop():
             servos = open_can_servos(rocket, args, log, options.seed, can_cfg)
             fc = MavlinkLink(
-                args.fc, tlog_path=str(log.path("telemetry.tlog")), gcs_url=args.gcs or None
+                args.fc,
+                tlog_path=str(log.path("telemetry.tlog")),
+                gcs_url=args.gcs or None,
+                telemetry_url=fc_telemetry or None,
             )
             # built before the wait: whatever the session refuses is refused now
             session = Session(rocket, fc, options, servos=servos, log=log)
             if fc.gcs is not None:
                 print(f"rocket-hil run: ground station forwarded on {args.gcs}", file=sys.stderr)
+            if fc.telemetry is not None:
+                print(
+                    f"rocket-hil run: recording the flight computer's telemetry from "
+                    f"{fc_telemetry}",
+                    file=sys.stderr,
+                )
             print(f"rocket-hil run: logging to {log.dir}", file=sys.stderr)
             print(f"rocket-hil run: {waiting}", file=sys.stderr)
             if not fc.wait_for_peer(args.wait_peer):
@@ -211,13 +232,17 @@ def realtime_line(rt: dict) -> str:
     )
 
 
-def exposure_warnings(url, gcs=None) -> list[dict]:
-    """The --fc and --gcs links that listen on an address other hosts can reach:
-    ``{"option", "url", "text"}`` each, for stderr and the run's events."""
+def exposure_warnings(url, gcs=None, telemetry=None) -> list[dict]:
+    """The --fc, --gcs and --fc-telemetry links that listen on an address other hosts can
+    reach: ``{"option", "url", "text"}`` each, for stderr and the run's events."""
     from links.mavlink.urls import exposure_warning
 
     out = []
-    for option, u, what in (("--fc", url, FC_EXPOSES), ("--gcs", gcs, GCS_EXPOSES)):
+    for option, u, what in (
+        ("--fc", url, FC_EXPOSES),
+        ("--gcs", gcs, GCS_EXPOSES),
+        ("--fc-telemetry", telemetry, TELEMETRY_EXPOSES),
+    ):
         text = exposure_warning(u, option, what) if u is not None else None
         if text:
             out.append({"option": option, "url": u.text, "text": text})

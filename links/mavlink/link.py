@@ -25,8 +25,10 @@ from dynamics.samples import (
 from links.mavlink import encode
 from links.mavlink.connection import Connection
 from links.mavlink.counters import LinkCounters
+from links.mavlink.fc_estimate import WATCHED, EstimateWatch
 from links.mavlink.framer import Framer
 from links.mavlink.gcs_forward import NOT_FORWARDED_FROM_FC, GcsForwarder
+from links.mavlink.telemetry_tap import TelemetryTap
 from links.mavlink.tlog import TlogWriter
 from links.mavlink.wire import (
     HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
@@ -216,6 +218,10 @@ class MavlinkLink(FlightControllerLink):
 
     ``gcs_url`` bridges a ground station to the FC through this link (see
     ``links.mavlink.gcs_forward``); ``poll`` services it, so it works with any clock.
+    ``telemetry_url`` connects to the FC's ground-station port (PX4 SITL's UDP 18570)
+    and records its telemetry in the same tlog (see ``links.mavlink.telemetry_tap``);
+    its STATUSTEXTs join this link's. ``estimate`` holds the FC's newest altitude
+    estimate from either.
 
     Inbound bytes go through a resynchronising framer (``links.mavlink.framer``); one
     ``poll`` decodes at most ``frames_per_poll`` frames and ``frames_per_s`` on average,
@@ -240,6 +246,7 @@ class MavlinkLink(FlightControllerLink):
         on_statustext: Callable[[StatusText], None] | None = None,
         on_event: Callable[[str], None] | None = None,
         gcs_url: str | None = None,
+        telemetry_url: str | None = None,
         frames_per_poll: int = FRAMES_PER_POLL,
         frames_per_s: float = FRAMES_PER_S,
     ) -> None:
@@ -257,13 +264,20 @@ class MavlinkLink(FlightControllerLink):
             url, retry_interval_s=retry_interval_s, clock=clock, on_event=self._link_text
         )
         self.tlog = TlogWriter(tlog_path, clock) if tlog_path else None
+        self.gcs: GcsForwarder | None = None
+        self.telemetry: TelemetryTap | None = None
         try:
             self.gcs = GcsForwarder(gcs_url, clock=clock) if gcs_url else None
+            if telemetry_url:
+                self.telemetry = TelemetryTap(telemetry_url, clock=clock, tlog=self.tlog)
         except BaseException:
             self.conn.close()
+            if self.gcs is not None:
+                self.gcs.close()
             if self.tlog is not None:
                 self.tlog.close()
             raise
+        self.estimate = EstimateWatch()
         self._fast_period = 1.0 / heartbeat_fast_hz
         self._slow_period = 1.0 / heartbeat_hz
         self.peer_timeout_s = peer_timeout_s
@@ -341,6 +355,8 @@ class MavlinkLink(FlightControllerLink):
             self._stream_epoch = epoch
             self.peer_seen = False
             self._next_heartbeat = -1e300
+        if self.telemetry is not None:
+            self.telemetry.heartbeat_tick(monotonic_now)
         if self.peer_seen and not self.peer_alive(monotonic_now):
             self.peer_seen = False
         if monotonic_now < self._next_heartbeat:
@@ -514,13 +530,15 @@ class MavlinkLink(FlightControllerLink):
         while True:
             if gcs is not None:
                 self._from_gcs(gcs)
+            if self.telemetry is not None:
+                self._from_telemetry(self.telemetry)
             budget = self._drain(out, budget)
             if out:
                 break
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
-            if gcs is not None and remaining > GCS_POLL_S:
+            if (gcs is not None or self.telemetry is not None) and remaining > GCS_POLL_S:
                 remaining = GCS_POLL_S  # a blocking wait still lets the GCS through
             if self.conn.wait(remaining):
                 continue
@@ -545,6 +563,23 @@ class MavlinkLink(FlightControllerLink):
         for buf in gcs.take():
             if self.conn.write(buf) and self.tlog is not None:
                 self.tlog.write(buf)
+
+    def _from_telemetry(self, tap: TelemetryTap) -> None:
+        for m in tap.take():
+            mid = m.get_msgId()
+            if mid in WATCHED:
+                self.estimate.feed(m, self._clock())
+            elif mid == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
+                self._statustext(m)
+
+    def _statustext(self, m: mavlink.MAVLink_message) -> None:
+        text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
+        st = StatusText(self._clock(), m.severity, text)
+        self.statustexts.append(st)
+        self.statustexts_received += 1
+        self._pending(self._texts_pending, st)
+        if self.on_statustext is not None:
+            self.on_statustext(st)
 
     def _drain(self, out: list[ActuatorControls], budget: int) -> int:
         """Read what is waiting (up to BYTES_PER_POLL), decode up to ``budget`` frames;
@@ -647,13 +682,7 @@ class MavlinkLink(FlightControllerLink):
             self.peer_system = m.get_srcSystem()
             self.peer_component = m.get_srcComponent()
         elif mid == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
-            text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
-            st = StatusText(self._clock(), m.severity, text)
-            self.statustexts.append(st)
-            self.statustexts_received += 1
-            self._pending(self._texts_pending, st)
-            if self.on_statustext is not None:
-                self.on_statustext(st)
+            self._statustext(m)
         elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
             self._pending(
                 self.commands,
@@ -666,6 +695,8 @@ class MavlinkLink(FlightControllerLink):
                 ),
             )
         else:
+            if mid in WATCHED:
+                self.estimate.feed(m, self._clock())
             self.counters.count_ignored(mtype)
 
     # -- summary -------------------------------------------------------------------------
@@ -692,6 +723,9 @@ class MavlinkLink(FlightControllerLink):
         )
         if self.gcs is not None:
             d["gcs"] = self.gcs.stats()
+        if self.telemetry is not None:
+            d["fc_telemetry"] = self.telemetry.stats()
+        d["fc_estimate"] = {"taken": self.estimate.taken, "refused": self.estimate.refused}
         return d
 
     def flush(self) -> None:
@@ -703,5 +737,7 @@ class MavlinkLink(FlightControllerLink):
         self.conn.close()
         if self.gcs is not None:
             self.gcs.close()
+        if self.telemetry is not None:
+            self.telemetry.close()
         if self.tlog is not None:
             self.tlog.close()
