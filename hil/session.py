@@ -48,7 +48,7 @@ from hil.pacing import (
 )
 from hil.run_folder import STATE_NAMES, RunLog, state_columns  # noqa: F401 (re-exported)
 from hil.sensor_suite import SensorSuite
-from hil.status_line import StatusFields, format_status
+from hil.status_line import StatusFields, fc_altitude_error, format_status
 from hil.tick import Tick, session_stages
 from links.mavlink.inbound import InboundCheck
 
@@ -192,6 +192,7 @@ class Session:
         self.sensors = SensorSuite(rocket, options.seed, options.sensor_rate_hz)
         self.sensors.bind(self.sim)
         self.stats = FlightStats(self.sim)
+        self._alt0 = self.sim.altitude()  # the pad: the FC's origin, the scorecard's
         self.controls: tuple[float, ...] = (0.0,) * 16
         self.fc_armed = False  # the armed bit of the last HIL_ACTUATOR_CONTROLS
         self.t_fc_armed: float | None = None  # first seen armed, by either source
@@ -510,6 +511,7 @@ class Session:
             fc_rate=(n_in - n0) / (t - t0) if t > t0 else 0.0,
             overruns=self.pacer.overruns if self.opt.clock == "realtime" else 0,
         )
+        fields.fc_alt_error_m = self._fc_alt_error()
         fields.fc_refused = (
             self.map.stats.nan + self.map.stats.inf + sum(self.inbound.rejected.values())
         )
@@ -532,6 +534,24 @@ class Session:
                     )
                 )
         print(format_status(fields), file=self.out, flush=True)
+
+    def _fc_alt_error(self) -> float | None:
+        """The FC's newest altitude estimate (its telemetry) minus the truth then."""
+        watch = getattr(self.fc, "estimate", None)
+        est = None if watch is None else watch.latest
+        if est is None:
+            return None
+        sim = self.sim
+        age = self.fc.clock_now() - est.received_at if hasattr(self.fc, "clock_now") else 0.0
+        return fc_altitude_error(
+            est,
+            lockstep=self.opt.clock in ("lockstep", "fast"),
+            time_base_us=self.time_base_us,
+            t_now=self.session_time(),
+            age_s=age,
+            alt_now=sim.altitude() - self._alt0,
+            vz_up_now=-sim.velocity_ned()[2],
+        )
 
     def _status_sets(self) -> set[str]:
         """The fin sets the status line shows: those the flight computer or CAN servos

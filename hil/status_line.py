@@ -3,9 +3,10 @@
 Fields, in order: flight time, real-time factor, phase, altitude, airspeed, Mach; in
 degrees the angle of attack (free flight only) and the fins of each driven set (named,
 as the physics flies them; a faulted servo's fin marked "!"); the rate of the flight
-computer's HIL_ACTUATOR_CONTROLS per second of sim time; real-time overruns (only when
-there are some); the CAN servos' health. When it does not all fit, the line sheds width
-(see ``format_status``) rather than wrap.
+computer's HIL_ACTUATOR_CONTROLS per second of sim time; the flight computer's altitude
+error (its telemetry's estimate minus the truth, when its telemetry comes in); real-time
+overruns (only when there are some); the CAN servos' health. When it does not all fit,
+the line sheds width (see ``format_status``) rather than wrap.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ class StatusFields:
     # (set name, deflection of each fin, each fin's servo in fault)
     fins: list[tuple[str, tuple[float, ...], tuple[bool, ...]]] = field(default_factory=list)
     fc_rate: float = 0.0  # HIL_ACTUATOR_CONTROLS per second of sim time, lately
+    fc_alt_error_m: float | None = None  # the FC's altitude estimate minus the truth
     overruns: int = 0
     fc_refused: int = 0  # values from the flight computer refused so far
     can: bool = False
@@ -41,10 +43,11 @@ def format_status(f: StatusFields, width: int = WIDTH) -> str:
     """The status line, at most ``width`` characters.
 
     Shed in this order until it fits: fin deflections in whole degrees, "real time"
-    shortened to "rt", the kinds of CAN fault (their count stays), then the fin field cut.
+    shortened to "rt" (and the FC's altitude error in whole metres), the kinds of CAN
+    fault (their count stays), the FC's altitude error, then the fin field cut.
     """
     line = ""
-    for level in range(4):
+    for level in range(5):
         rtf = "x-.--" if f.real_time_factor is None else f"x{f.real_time_factor:.2f}"
         parts = [
             f"t {f.t:.2f}s {rtf} {'real time' if level < 2 else 'rt'} {f.phase} "
@@ -52,6 +55,10 @@ def format_status(f: StatusFields, width: int = WIDTH) -> str:
             _angles(f, whole=level >= 1),
             f"FC {f.fc_rate:.0f}/s",
         ]
+        if f.fc_alt_error_m is not None and level < 4:
+            e = f.fc_alt_error_m
+            parts[-1] += f" alt err {e:+.1f}m" if level < 2 else f" alt err {e:+.0f}m"
+
         if f.overruns:
             parts.append(f"overruns {f.overruns}")
         if f.fc_refused:
@@ -66,6 +73,42 @@ def format_status(f: StatusFields, width: int = WIDTH) -> str:
     parts[1] = parts[1][: max(0, cut)] + "..."
     line = "  ".join(parts)
     return line if len(line) <= width else line[: width - 3] + "..."
+
+
+STALE_S = 1.0  # an estimate older than this is not compared with the truth now
+MS_WRAP = 2**32  # time_boot_ms is a uint32
+
+
+def fc_altitude_error(
+    est,
+    *,
+    lockstep: bool,
+    time_base_us: int,
+    t_now: float,
+    age_s: float,
+    alt_now: float,
+    vz_up_now: float,
+) -> float | None:
+    """The FC's altitude estimate ``est`` (``links.mavlink.fc_estimate.AltitudeEstimate``)
+    minus the truth at the estimate's time, or None when it is stale.
+
+    The estimate's time: in lockstep its own stamp on the run's clock (time_usec less
+    ``time_base_us``); in real time ``age_s`` before now (its arrival). The truth then is
+    the truth now less the vertical speed times that lag (first order: the lag is at most
+    ``STALE_S``, a few ms in practice).
+    """
+    if est is None:
+        return None
+    if lockstep:
+        if est.ms_clock:
+            lag = t_now - ((est.fc_time_us // 1000 - time_base_us / 1000.0) % MS_WRAP) / 1000.0
+        else:
+            lag = t_now - (est.fc_time_us - time_base_us) * 1e-6
+    else:
+        lag = age_s
+    if not -0.01 <= lag <= STALE_S:
+        return None
+    return est.altitude_m - (alt_now - vz_up_now * lag)
 
 
 def _angles(f: StatusFields, whole: bool) -> str:

@@ -26,12 +26,14 @@ WATCHED = frozenset(_SOURCES)
 @dataclass(frozen=True, slots=True)
 class AltitudeEstimate:
     """One altitude estimate: metres above the FC's origin (up), the FC's own time
-    stamp in µs (time_boot_ms x 1000, or time_usec), and our clock when it arrived."""
+    stamp in µs (time_boot_ms x 1000 when ``ms_clock``, else time_usec), and our clock
+    when it arrived."""
 
     altitude_m: float
     fc_time_us: int
     received_at: float
     source: str
+    ms_clock: bool
 
 
 class EstimateWatch:
@@ -63,4 +65,4 @@ class EstimateWatch:
             return
         self._rank = rank
         self.taken += 1
-        self.latest = AltitudeEstimate(alt, t_us, received_at, m.get_type())
+        self.latest = AltitudeEstimate(alt, t_us, received_at, m.get_type(), rank != 1)

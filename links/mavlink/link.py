@@ -369,6 +369,10 @@ class MavlinkLink(FlightControllerLink):
         if self.tlog is not None:
             self.tlog.tick()
 
+    def clock_now(self) -> float:
+        """The link's clock (what its receive times are on)."""
+        return self._clock()
+
     def peer_alive(self, monotonic_now: float) -> bool:
         """The peer's HEARTBEAT was seen within ``peer_timeout_s``."""
         t = self.last_peer_heartbeat
