@@ -593,7 +593,7 @@ class Session:
             "realtime_held": None if rt is None else rt["held"],
             "messages": dict(self.messages),
             "rates_hz": {k: v / t_end for k, v in self.messages.items()} if t_end else {},
-            "round_trip_ms": {"p50": pct(50), "p99": pct(99), "n": len(rtt)},
+            "round_trip_ms": {"min": pct(0), "p50": pct(50), "p99": pct(99), "n": len(rtt)},
             "link": link,
             "actuator_map": self.map.stats.as_dict(),
             "fc_rejected": self._fc_rejected(),

@@ -178,15 +178,20 @@ def test_quaternion_angle_and_stats_by_hand():
     assert s["by_phase"]["pad"]["rms"] == 3.0 and s["by_phase"]["coast"]["n"] == 0
 
 
-def _ulog_from_truth(run, path, alt_offset_m, roll_err_deg, invalid, dropout):
+def _ulog_from_truth(
+    run, path, alt_offset_m, roll_err_deg, invalid, dropout, extra=None, fc_us=None
+):
     """A ULog of the run's truth with known errors: altitude + ``alt_offset_m``, attitude
     turned ``roll_err_deg`` about the body x axis, xy_valid false in ``invalid`` (s), no
-    sample at all in ``dropout`` (s); 50 Hz on the physics ticks, PX4's clock = time_usec."""
+    sample at all in ``dropout`` (s); 50 Hz on the physics ticks, PX4's clock = time_usec
+    (or ``fc_us(row)`` of the state log's row). ``extra(writer, fc_us_of_t)`` adds topics."""
     from tests.ulog_writer import UlogWriter
 
     s = state(run)
     tb = next(e for e in events(run) if e["event"] == "time_base")["time_base_us"]
     w = UlogWriter()
+    if extra is not None:
+        extra(w, lambda t: tb + int(round(t * 1e6)))
     lpos = w.topic(
         "vehicle_local_position",
         [("float", n) for n in ("x", "y", "z", "vz")] + [("bool", "xy_valid"), ("bool", "z_valid")],
@@ -209,7 +214,7 @@ def _ulog_from_truth(run, path, alt_offset_m, roll_err_deg, invalid, dropout):
             + 2 * (y0 * z0 + w0 * x0) * s["v"][i]
             + (1 - 2 * (x0 * x0 + y0 * y0)) * s["w"][i]
         )
-        us = tb + int(round(t * 1e6))
+        us = tb + int(round(t * 1e6)) if fc_us is None else fc_us(i)
         alt = -(s["d"][i] - s["d"][0])
         valid = not (invalid[0] <= t < invalid[1])
         w.add(
@@ -246,6 +251,92 @@ def test_ulog_with_known_offset_roll_error_invalid_window_and_dropout(biased_run
     assert r["fc_estimator_invalid_s"] == pytest.approx(1.5, abs=1e-6)
     # 1 s of dropout at 50 Hz: 50 samples fewer than the 50 Hz grid
     assert kept == len(range(0, len(state(biased_run)["t_s"]), 20)) - 50
+
+
+CLIP = (4.0, 4.5)  # s of session time the IMU clips
+T_PARACHUTE = 9.5  # the DO_PARACHUTE release in vehicle_command
+T_OUT = 9.75  # actuator_outputs[8] (the drogue channel, threshold 0.5) to 2000 us
+T_FAILSAFE = 11.0
+T_ARMED = 3.0
+WARN = "Baro sensor timeout"
+
+
+def _events_and_sensors(w, us_of):
+    """sensor_combined at 100 Hz clipping in CLIP; vehicle_status arming at T_ARMED, into
+    AUTO_LOITER at T_FAILSAFE with failsafe set; a parachute command; a PWM output step;
+    a logged warning and a logged info line (not a warning)."""
+    sc = w.topic(
+        "sensor_combined", [("uint8_t", "accelerometer_clipping"), ("uint8_t", "gyro_clipping")]
+    )
+    for k in range(0, 1600):
+        t = k * 0.01
+        w.add(sc, us_of(t), 1 if CLIP[0] - 1e-9 <= t < CLIP[1] - 1e-9 else 0, 0)
+    vs = w.topic(
+        "vehicle_status",
+        [("uint8_t", "arming_state"), ("uint8_t", "nav_state"), ("bool", "failsafe")],
+    )
+    for t, arming, nav, fs in (
+        (0.5, 1, 4, False),
+        (T_ARMED, 2, 3, False),
+        (T_FAILSAFE, 2, 4, True),
+    ):
+        w.add(vs, us_of(t), arming, nav, fs)
+    vc = w.topic(
+        "vehicle_command", [("float", "param1"), ("float", "param2"), ("uint32_t", "command")]
+    )
+    w.add(vc, us_of(T_PARACHUTE), 2.0, 0.0, 208)
+    w.add(vc, us_of(T_PARACHUTE + 0.1), 1.0, 0.0, 400)  # arm/disarm: not a deployment
+    ao = w.topic("actuator_outputs", [("uint32_t", "noutputs"), ("float[16]", "output")])
+    for t in (1.0, 5.0, T_OUT, 12.0):
+        out = [1500.0] * 16
+        out[8] = 2000.0 if t >= T_OUT else 1000.0
+        w.add(ao, us_of(t), 16, out)
+    w.log(4, us_of(8.0), WARN)
+    w.log(6, us_of(8.5), "Takeoff detected")
+
+
+def test_ulog_events_clipping_and_warnings_come_back_exactly(biased_run, tmp_path):
+    ulg = tmp_path / "events.ulg"
+    _ulog_from_truth(biased_run, ulg, 0.0, 0.0, (0, 0), (0, 0), extra=_events_and_sensors)
+    r = score_run(biased_run, ulg).report
+    # clipping: 50 samples of 10 ms, each counted until the next
+    assert r["fc_clipping_s"] == pytest.approx(CLIP[1] - CLIP[0], abs=1e-6)
+    assert sum(r["fc_clipping_by_phase_s"].values()) == pytest.approx(0.5, abs=1e-6)
+    ev = {(e["what"], e["source"]): e for e in r["fc_events"]}
+    s = state(biased_run)
+    alt = -(s["d"] - s["d"][0])
+
+    def true_alt(t):  # the state log's altitude, interpolated between its 1 kHz rows
+        return float(np.interp(t, s["t_s"], alt))
+
+    para = ev[("MAV_CMD_DO_PARACHUTE (2, 0)", "ulog vehicle_command")]
+    assert para["t_s"] == pytest.approx(T_PARACHUTE, abs=1e-6)
+    assert para["true_altitude_m"] == pytest.approx(true_alt(T_PARACHUTE), abs=1e-6)
+    drogue = ev[("drogue", "ulog actuator_outputs output[8]")]
+    assert drogue["t_s"] == pytest.approx(T_OUT, abs=1e-6)
+    assert drogue["true_altitude_m"] == pytest.approx(true_alt(T_OUT), abs=1e-6)
+    assert ev[("armed", "ulog vehicle_status.arming_state")]["t_s"] == pytest.approx(T_ARMED)
+    assert ev[("nav_state AUTO_MISSION", "ulog vehicle_status.nav_state")]["true_phase"] == "pad"
+    fs = ev[("failsafe on", "ulog vehicle_status.failsafe")]
+    assert fs["t_s"] == pytest.approx(T_FAILSAFE, abs=1e-6)
+    # the command 400 is not a deployment; the run's own drogue (seen on its link) is there too
+    assert not any("400" in e["what"] for e in r["fc_events"])
+    assert any(e["what"] == "drogue" and e["source"] == "run" for e in r["fc_events"])
+    ulog_warn = [w for w in r["fc_warnings"] if w["source"] != "STATUSTEXT"]
+    assert [(w["text"], w["severity"]) for w in ulog_warn] == [
+        (WARN, 4),
+        ("failsafe (vehicle_status; nav_state AUTO_LOITER)", 4),
+    ]
+    assert ulog_warn[0]["t_s"] == pytest.approx(8.0, abs=1e-6)
+
+
+def test_ulog_without_sensor_combined_has_no_clipping_figure(biased_run, tmp_path):
+    ulg = tmp_path / "plain.ulg"
+    _ulog_from_truth(biased_run, ulg, 0.0, 0.0, (0, 0), (0, 0))
+    r = score_run(biased_run, ulg).report
+    assert r["fc_clipping_s"] is None
+    # the telemetry has no clipping either
+    assert score_run(biased_run).report["fc_clipping_s"] is None
 
 
 def test_ulog_errors_are_clear(biased_run, tmp_path, capsys):

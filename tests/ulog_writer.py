@@ -1,5 +1,6 @@
 """A minimal ULog writer for tests (the format is PX4's published spec): the 16-byte
-header, a flag-bits message, format ('F'), subscription ('A') and data ('D') messages.
+header, a flag-bits message, format ('F'), subscription ('A'), data ('D') and logged
+string ('L', PX4's console warnings) messages.
 Every topic's first field is ``uint64_t timestamp`` (µs of the flight computer's clock).
 """
 
@@ -9,7 +10,18 @@ import struct
 from pathlib import Path
 
 MAGIC = b"ULog\x01\x12\x35"
-_TYPES = {"uint64_t": "Q", "float": "f", "double": "d", "bool": "?", "uint8_t": "B", "int32_t": "i"}
+_TYPES = {
+    "uint64_t": "Q",
+    "float": "f",
+    "double": "d",
+    "bool": "?",
+    "uint8_t": "B",
+    "int8_t": "b",
+    "uint16_t": "H",
+    "int16_t": "h",
+    "uint32_t": "I",
+    "int32_t": "i",
+}
 
 
 def _msg(kind: bytes, payload: bytes) -> bytes:
@@ -22,6 +34,7 @@ class UlogWriter:
     def __init__(self) -> None:
         self.topics: list[tuple[str, list[tuple[str, str]]]] = []
         self.samples: list[tuple[int, int, bytes]] = []  # (timestamp, msg_id, payload)
+        self.logged: list[tuple[int, bytes]] = []  # (timestamp, 'L' payload)
 
     def topic(self, name: str, fields: list[tuple[str, str]]) -> int:
         """Declare a topic (after the timestamp): [(C type, field name)]; its id."""
@@ -36,6 +49,12 @@ class UlogWriter:
             flat.extend(v if isinstance(v, (list, tuple)) else [v])
         self.samples.append((timestamp_us, msg_id, struct.pack(fmt, timestamp_us, *flat)))
 
+    def log(self, level: int, timestamp_us: int, text: str) -> None:
+        """A logged string: ``level`` 0 (emergency) .. 7 (debug), stored as PX4 does, the
+        ASCII digit."""
+        payload = struct.pack("<BQ", ord("0") + level, timestamp_us) + text.encode()
+        self.logged.append((timestamp_us, payload))
+
     def write(self, path: Path, start_us: int = 0) -> None:
         out = bytearray(MAGIC + b"\x01" + struct.pack("<Q", start_us))
         out += _msg(b"B", bytes(8) + bytes(8) + bytes(24))  # no flags, nothing appended
@@ -44,8 +63,10 @@ class UlogWriter:
             out += _msg(b"F", f"{name}:{spec}".encode())
         for i, (name, _) in enumerate(self.topics):
             out += _msg(b"A", struct.pack("<BH", 0, i) + name.encode())
-        for _t, i, payload in sorted(self.samples, key=lambda s: s[0]):
-            out += _msg(b"D", struct.pack("<H", i) + payload)
+        body = [(t, b"D", struct.pack("<H", i) + p) for t, i, p in self.samples]
+        body += [(t, b"L", p) for t, p in self.logged]
+        for _t, kind, payload in sorted(body, key=lambda s: s[0]):
+            out += _msg(kind, payload)
         Path(path).write_bytes(bytes(out))
 
 

@@ -60,12 +60,18 @@ def _series(rows: list[tuple[float, ...]], width: int) -> Series:
 class Alignment:
     """How FC time was put on the session clock, and how well."""
 
-    method: str  # "lockstep_time_usec" or "tlog_receive_time"
+    method: str  # "lockstep_time_usec" or "tlog_receive_time" (see the README for all)
     uncertainty_s: float
     detail: str
+    extra: dict = field(default_factory=dict)  # the method's own figures
 
     def as_dict(self) -> dict:
-        return {"method": self.method, "uncertainty_s": self.uncertainty_s, "detail": self.detail}
+        return {
+            "method": self.method,
+            "uncertainty_s": self.uncertainty_s,
+            "detail": self.detail,
+            **self.extra,
+        }
 
 
 @dataclass
@@ -81,6 +87,10 @@ class FcTrack:
     attitude: Series  # quaternion w, x, y, z (body FRD to NED)
     status: Series  # ESTIMATOR_STATUS flags
     counts: dict = field(default_factory=dict)
+    clipping: Series | None = None  # 1 while the IMU clipped (None: the source cannot say)
+    # what the FC's own log says it did and warned of, each {"t_s", ...} on the session clock
+    log_events: list[dict] = field(default_factory=list)
+    log_warnings: list[dict] = field(default_factory=list)
 
     def empty(self) -> bool:
         return not (len(self.altitude) or len(self.attitude) or len(self.position_ne))

@@ -17,6 +17,7 @@ import numpy as np
 from hil.errors import UserError
 from hil.scorecard.fc_track import EST_POS_HORIZ_ABS, EST_POS_VERT_ABS, FcTrack, read_tlog_track
 from hil.scorecard.truth import LANDED, PHASES, Truth, truth_from_state
+from hil.scorecard.ulog_track import clipping_time
 
 WARNING_SEVERITY = 4  # MAV_SEVERITY_WARNING and worse
 NO_TELEMETRY = (
@@ -108,9 +109,19 @@ def score_run(run_dir: str | Path, ulog: str | Path | None = None) -> Scorecard:
     )
     lockstep = clock in ("lockstep", "fast")
     if ulog is not None:
+        from hil.scorecard.clock_pairing import pair_from_tlog
         from hil.scorecard.ulog_track import read_ulog_track
 
-        track = read_ulog_track(Path(ulog), base, lockstep)
+        rt = (rec.summary or {}).get("round_trip_ms")
+        track = read_ulog_track(
+            Path(ulog),
+            base,
+            lockstep,
+            pairing=lambda: pair_from_tlog(d / "telemetry.tlog", rt),
+            mono_s=data[:, columns.index("mono_s")],
+            t_s=truth.t,
+            deploy=_deployment_events(rec),
+        )
         where = str(ulog)
     else:
         tlog = d / "telemetry.tlog"
@@ -124,6 +135,17 @@ def score_run(run_dir: str | Path, ulog: str | Path | None = None) -> Scorecard:
         raise UserError(NO_TELEMETRY.format(where=where))
     report = _report(d, truth, track, rec.events)
     return Scorecard(report, truth, track)
+
+
+def _deployment_events(rec) -> tuple:
+    """The rocket file's flight-computer events (channels, commands), from the run's
+    snapshot; none if it cannot be read (the ULog's commands are then named by MAV_CMD)."""
+    from hil.replay import recorded_rocket
+
+    try:
+        return tuple(recorded_rocket(rec).hil.events)
+    except UserError:
+        return ()
 
 
 def _report(d: Path, truth: Truth, track: FcTrack, events: list[dict]) -> dict:
@@ -179,15 +201,34 @@ def _report(d: Path, truth: Truth, track: FcTrack, events: list[dict]) -> dict:
     else:
         out["fc_estimator_invalid_s"], spans = invalid_time(track, t0, t1)
     out["fc_estimator_invalid_intervals_s"] = spans
+    if track.clipping is None:
+        out["fc_clipping_s"], out["fc_clipping_by_phase_s"] = None, None
+    else:
+        out["fc_clipping_s"], out["fc_clipping_by_phase_s"] = clipping_time(
+            track.clipping,
+            float(truth.t[0]),
+            t_end,
+            lambda t: [PHASES[int(i)] for i in truth.at(t)["phase"]],
+        )
     out.update(_apogee(truth, events))
-    out["fc_events"] = _fc_events(truth, events)
-    out["fc_warnings"] = [
-        {"t_s": e.get("t_s"), "severity": e.get("severity"), "text": e.get("text")}
+    in_run = [e for e in track.log_events if truth.t[0] <= e["t_s"] <= t_end]
+    out["fc_events"] = sorted(
+        _fc_events(truth, events) + _with_truth(truth, in_run), key=lambda e: e["t_s"]
+    )
+    warnings = [
+        {
+            "t_s": e.get("t_s"),
+            "severity": e.get("severity"),
+            "text": e.get("text"),
+            "source": "STATUSTEXT",
+        }
         for e in events
         if e.get("event") == "statustext"
         and isinstance(e.get("severity"), int)
         and e["severity"] <= WARNING_SEVERITY
     ]
+    warnings += [w for w in track.log_warnings if truth.t[0] <= w["t_s"] <= t_end]
+    out["fc_warnings"] = sorted(warnings, key=lambda w: w["t_s"])
     return out
 
 
@@ -224,11 +265,24 @@ def _phase_times(truth: Truth) -> dict:
 
 
 def _fc_events(truth: Truth, events: list[dict]) -> list[dict]:
-    """Each decision of the flight computer (fc_event records) with the truth then."""
+    """Each decision of the flight computer the run saw on its link (fc_event records)."""
+    seen = [
+        {
+            "what": e.get("what"),
+            "t_s": float(e["t_s"]),
+            "source": "run",
+            "detail": e.get("how", ""),
+        }
+        for e in events
+        if e.get("event") == "fc_event" and isinstance(e.get("t_s"), (int, float))
+    ]
+    return _with_truth(truth, seen)
+
+
+def _with_truth(truth: Truth, found: list[dict]) -> list[dict]:
+    """Each event ({what, t_s, source, detail}) with the truth at that moment."""
     out = []
-    for e in events:
-        if e.get("event") != "fc_event" or not isinstance(e.get("t_s"), (int, float)):
-            continue
+    for e in found:
         t = np.array([float(e["t_s"])])
         tr = truth.at(t)
         out.append(
@@ -239,6 +293,8 @@ def _fc_events(truth: Truth, events: list[dict]) -> list[dict]:
                 "true_altitude_m": float(tr["alt"][0]),
                 "true_vertical_speed_mps": float(tr["vz_up"][0]),
                 "true_phase": PHASES[int(tr["phase"][0])],
+                "source": e.get("source"),
+                "detail": e.get("detail", ""),
             }
         )
     return out
@@ -284,6 +340,11 @@ def text_report(r: dict) -> str:
         "  position declared invalid in flight: "
         + ("no ESTIMATOR_STATUS" if inv is None else f"{inv:.3g} s")
     )
+    if r.get("fc_clipping_s") is not None:
+        by = r.get("fc_clipping_by_phase_s") or {}
+        split = ", ".join(f"{p} {by[p]:.3g} s" for p in PHASES if p in by)
+        split = f" ({split})" if split else ""
+        lines.append(f"  IMU clipping: {r['fc_clipping_s']:.3g} s{split}")
     if r["fc_apogee_detected_s"] is not None:
         d = r["fc_apogee_detect_delay_s"]
         lines.append(
@@ -291,9 +352,10 @@ def text_report(r: dict) -> str:
             + ("" if d is None else f", {d:+.3f} s from the true apogee")
         )
     for e in r["fc_events"]:
+        src = "" if e.get("source") in (None, "run") else f" [{e['source']}]"
         lines.append(
             f"  FC {e['what']} at t={e['t_s']:.3f} s: true altitude {e['true_altitude_m']:.1f} m, "
-            f"vertical speed {e['true_vertical_speed_mps']:.1f} m/s ({e['true_phase']})"
+            f"vertical speed {e['true_vertical_speed_mps']:.1f} m/s ({e['true_phase']}){src}"
         )
     for w in r["fc_warnings"]:
         lines.append(f"  FC warning at t={w['t_s']:.3f} s: {w['text']}")
