@@ -407,3 +407,61 @@ def test_mission_expects_on_scorecard_keys(tmp_path, capsys, hz):
         # no telemetry: the expectations fail (a CI run catches a lost estimate), and why
         assert rc == 1 and [e["passed"] for e in out["expectations"]] == [False, False]
         assert "no flight-computer telemetry" in summary["scorecard_error"]
+
+
+def test_realtime_ulog_paired_through_the_fc_clock_in_the_tlog(tmp_path):
+    # no lockstep: the loopback FC streams HIL_ACTUATOR_CONTROLS stamped with its own
+    # clock, µs since it booted, as a board's hrt_absolute_time. The ULog below is stamped
+    # on that clock: the known offset between its clock and ours is its boot time
+    path = rocket_copy(tmp_path, "model-subsonic.toml")
+    peers = []
+    _s, run = fly_session(
+        path,
+        tmp_path / "runs",
+        MockFcConfig(lockstep=False, rate_hz=200.0, arm_after_s=1.0),
+        peer_hook=lambda peer, _session: peers.append(peer),
+        clock="realtime",
+        launch_on="arm",
+        duration_s=4.0,
+        rt_priority=False,
+    )
+    boot = peers[0].fc.boot_s
+    mono = state(run)["mono_s"]
+    ulg = tmp_path / "board.ulg"
+    _ulog_from_truth(
+        run,
+        ulg,
+        3.0,
+        0.0,
+        (0, 0),
+        (0, 0),
+        fc_us=lambda i: int(round((mono[i] - boot) * 1e6)),
+    )
+    r = score_run(run, ulg).report
+    a = r["time_alignment"]
+    assert a["method"] == "ulog_paired_by_hil_actuator_controls"
+    # the offset found is the boot time, late by the link's smallest one-way latency
+    # (loopback: well under a millisecond at the least-delayed of hundreds of answers)
+    assert abs(a["fc_clock_offset_s"] - boot) < 5e-3, a
+    assert abs(a["fc_clock_drift_ppm"]) < 1000.0
+    assert a["pairing_answers"] > 100 and math.isfinite(a["uncertainty_s"])
+    alt = r["fc_altitude_error_m"]
+    # on the pad the truth stands still: the 3 m offset exactly (float32)
+    assert abs(alt["by_phase"]["pad"]["mean"] - 3.0) < 1e-3
+    # in flight a pairing late by delta costs delta x the climb rate (< 5 ms x 100 m/s)
+    assert abs(alt["mean"] - 3.0) < 0.5 and alt["by_phase"]["boost"]["n"] > 10
+
+
+def test_realtime_ulog_without_fc_answers_is_a_clear_error(biased_run, tmp_path, capsys):
+    # a ULog of a real-time run whose tlog has no FC clock to pair it with
+    copy = tmp_path / "run"
+    shutil.copytree(biased_run, copy)
+    (copy / "telemetry.tlog").write_bytes(b"")
+    summary = json.loads((copy / "summary.json").read_text())
+    summary["clock"] = "realtime"
+    (copy / "summary.json").write_text(json.dumps(summary))
+    ulg = tmp_path / "f.ulg"
+    _ulog_from_truth(biased_run, ulg, 0.0, 0.0, (0, 0), (0, 0))
+    assert main(["scorecard", str(copy), "--ulog", str(ulg)]) == 2
+    err = capsys.readouterr().err
+    assert "too few to pair" in err and "Traceback" not in err

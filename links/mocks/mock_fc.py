@@ -153,6 +153,12 @@ class MockFlightController:
                 time.sleep(0.05)
 
     @property
+    def boot_s(self) -> float:
+        """Its clock's reading at boot: without lockstep its time_usec (as a board's
+        hrt_absolute_time) is the µs since then."""
+        return self._boot
+
+    @property
     def sim_time_s(self) -> float:
         """Seconds of HIL_SENSOR time since the first sample received."""
         if self.first_time_usec is None or self.last_time_usec is None:
