@@ -222,7 +222,8 @@ class ContinuousExpectations(SessionStage):
 
 
 class MissionRunner:
-    """Builds and runs one mission; ``run()`` returns (outcomes, summary)."""
+    """Builds and runs one mission; ``run()`` returns (outcomes, summary). ``scorecard``
+    then holds the flight computer's scorecard when an expectation named one of its keys."""
 
     def __init__(self, mission: Mission, log_dir: str, out=sys.stderr, status: bool = False):
         self.mission = mission
@@ -230,6 +231,7 @@ class MissionRunner:
         self.out = out
         self.status = status
         self.fired: list[dict] = []
+        self.scorecard = None
 
     def run(self) -> tuple[list[Outcome], dict]:
         """Fly the mission; (outcomes, summary), the summary also in the run folder."""
@@ -312,7 +314,8 @@ class MissionRunner:
         rt = summary.get("realtime") or {}
         summary["overruns"] = rt.get("overruns", 0)
         summary.update(_fault_effects(session, summary))
-        summary.update(_scorecard(m, log.dir))
+        figures, self.scorecard = _scorecard(m, log.dir)
+        summary.update(figures)
         outcomes = [self._check(e, summary, session) for e in m.expectations]
         summary["passed"] = all(o.passed for o in outcomes)
         summary["expectations"] = [o.__dict__ for o in outcomes]
@@ -543,20 +546,21 @@ class MissionRunner:
         return Outcome(e.name, bool(ok), value, " and ".join(detail))
 
 
-def _scorecard(mission: Mission, run_dir: Path) -> dict:
+def _scorecard(mission: Mission, run_dir: Path):
     """The scorecard's figures when an expectation names one (none without the flight
-    computer's telemetry: those expectations then fail, the reason in ``scorecard_error``)."""
+    computer's telemetry: those expectations then fail, the reason in ``scorecard_error``),
+    and the whole scorecard (``hil.scorecard.score.Scorecard``, or None)."""
     from hil.mission_file import SCORECARD_KEYS
 
     if not any(e.key.split(".")[0] in SCORECARD_KEYS for e in mission.expectations):
-        return {}
+        return {}, None
     from hil.scorecard.score import score_run
 
     try:
-        report = score_run(run_dir).report
+        sc = score_run(run_dir)
     except UserError as exc:
-        return {"scorecard_error": str(exc)}
-    return {k: report[k] for k in SCORECARD_KEYS}
+        return {"scorecard_error": str(exc)}, None
+    return {k: sc.report[k] for k in SCORECARD_KEYS}, sc
 
 
 def _move_effective(path: Path, log) -> None:

@@ -65,3 +65,6 @@ def test_demo_command_writes_every_log_and_the_plot(tmp_path):
     kinds = {e["kind"] for e in summary["can"]["health_events"]}
     assert "tracking" in kinds and "policy" in kinds  # the stuck canard, detected and handled
     assert summary["fc_events"]["drogue"] > 0  # fired by the flight computer
+    # the loopback FC's telemetry, scored against the truth: its estimate all through
+    alt = summary["fc_altitude_error_m"]
+    assert alt["n"] > 100 and alt["by_phase"]["boost"]["n"] > 0 and alt["max"] < 25.0

@@ -34,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
         "after burnout",
         file=sys.stderr,
     )
-    outcomes, summary = MissionRunner(mission, args.out).run()
+    runner = MissionRunner(mission, args.out)
+    outcomes, summary = runner.run()
     try:
         from hil.run_plots import plot_run
 
@@ -48,10 +49,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"rocket-hil demo: no plot ({exc})", file=sys.stderr)
     code = report(mission, outcomes, summary, args.json, args.junit)
     if not args.json:
+        if runner.scorecard is not None:
+            from hil.scorecard.score import text_report
+
+            print(text_report(runner.scorecard.report))
+            print(f"(in full: rocket-hil scorecard {summary['run_dir']} [--json] [--plot DIR])")
         if summary.get("plot"):
             print(f"plot: {summary['plot']}")
         print(
-            "the run folder holds: telemetry.tlog (MAVLink), can.log (CAN capture), "
-            "state.f64 (true state), events.jsonl, summary.json"
+            "the run folder holds: telemetry.tlog (MAVLink, with the FC's estimate), can.log "
+            "(CAN capture), state.f64 (true state), events.jsonl, summary.json"
         )
     return code

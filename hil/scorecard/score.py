@@ -25,8 +25,8 @@ NO_TELEMETRY = (
     "ALTITUDE, GLOBAL_POSITION_INT): the run's telemetry.tlog records what the flight "
     "computer sends on the simulator link. A HITL board over USB sends it by itself; the "
     "loopback FC sends it with `rocket-hil mock-fc --telemetry-hz 20`; PX4 SITL sends it on "
-    "its ground-station port, which `run --fc-telemetry URL` is to record (not yet "
-    "available); or score the flight computer's own log with --ulog FILE.ulg"
+    "its ground-station port: record it with `run --fc-telemetry udpout:127.0.0.1:18570`; "
+    "or score the flight computer's own log with --ulog FILE.ulg"
 )
 
 
