@@ -275,6 +275,7 @@ class FcSpec:
     arm_after: float | None = 1.0
     lockstep: bool = True
     telemetry_hz: float = 0.0  # the mock's estimate sent as telemetry (for the scorecard)
+    telemetry_url: str = ""  # the FC's ground-station port, recorded (run --fc-telemetry)
 
 
 @dataclass(frozen=True)
@@ -493,6 +494,7 @@ def load_mission(path: str | Path) -> Mission:
         arm_after=_arm_after(ft, d.arm_after),
         lockstep=ft.get("lockstep", bool, True),
         telemetry_hz=ft.get("telemetry_hz", float, 0.0, nonneg=True),
+        telemetry_url=ft.get("telemetry_url", str, ""),
     )
     ft.finish()
     can = None

@@ -275,6 +275,7 @@ class MissionRunner:
                         url,
                         lockstep=m.clock != "realtime",
                         tlog_path=str(log.path("telemetry.tlog")),
+                        telemetry_url=m.fc.telemetry_url or None,
                     )
                     # built before the wait: whatever the session refuses is refused now
                     session = MissionSession(
@@ -339,6 +340,8 @@ class MissionRunner:
             url = m.fc.listen if m.fc.url == "mock" else m.fc.url
             key = "[fc] listen" if m.fc.url == "mock" else "[fc] url"
             u = parse_url(url, f"mission {m.path}: {key}")
+            if m.fc.telemetry_url:
+                parse_url(m.fc.telemetry_url, f"mission {m.path}: [fc] telemetry_url")
         except BaseException:
             shutil.rmtree(rocket_path.parent, ignore_errors=True)
             raise

@@ -2,6 +2,7 @@
 recorded into the run's tlog, over real 127.0.0.1 UDP with pymavlink on both ends, and
 scored from there; hostile bytes on that port are counted and never stop the run."""
 
+import json
 import math
 import os
 import threading
@@ -160,3 +161,75 @@ def test_bad_fc_telemetry_url_is_a_clear_error(tmp_path, capsys, url, said):
     assert rc == 2
     assert "--fc-telemetry" in err and said in err and "Traceback" not in err
     assert not (tmp_path / "runs").exists()  # refused before any folder or wait
+
+
+MISSION = """
+[mission]
+rocket = "{rocket}"
+launch_on = "arm"
+clock = "realtime"
+duration = 2.5
+
+[fc]
+arm_after = 1.5
+telemetry_url = "{url}"
+
+[[expect]]
+name = "the FC's pad altitude, from its ground-station port"
+key = "fc_altitude_error_m.by_phase.pad.mean"
+min = 12.4
+max = 12.6
+"""
+
+
+def test_mission_records_the_fc_telemetry_port(tmp_path, capsys):
+    port = free_port()
+    gs = GroundStationPort(port)
+    path = tmp_path / "m.toml"
+    path.write_text(
+        MISSION.format(rocket=CONFIGS / "model-subsonic.toml", url=f"udpout:127.0.0.1:{port}")
+    )
+    try:
+        rc = main(["mission", str(path), "--out", str(tmp_path / "runs"), "--json"])
+    finally:
+        gs.close()
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["passed"], out["expectations"]
+    assert out["summary"]["link"]["fc_telemetry"]["frames_recorded"] > 20
+
+
+def test_mission_with_a_bad_telemetry_url_is_a_clear_error(tmp_path, capsys):
+    path = tmp_path / "m.toml"
+    path.write_text(MISSION.format(rocket=CONFIGS / "model-subsonic.toml", url="udp:x:1"))
+    assert main(["mission", str(path), "--out", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert "[fc] telemetry_url" in err and "is not supported" in err and "Traceback" not in err
+
+
+def test_a_flood_on_the_port_is_bounded_counted_and_survived(tmp_path):
+    from links.mavlink.telemetry_tap import TelemetryTap
+    from links.mavlink.tlog import TlogWriter
+
+    tlog = TlogWriter(str(tmp_path / "t.tlog"), time.monotonic)
+    tap = TelemetryTap("udpin:127.0.0.1:0", tlog=tlog, frames_per_poll=50, frames_per_s=1.0)
+    sender = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{tap.conn.local_port}", source_system=1, source_component=1
+    )
+    try:
+        for i in range(120):
+            sender.mav.local_position_ned_send(i, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0)
+            if i % 20 == 0:
+                sender.write(os.urandom(40))  # junk datagrams between the frames
+        time.sleep(0.2)  # let the datagrams land
+        got = tap.take()
+        st = tap.stats()
+        # one poll decodes at most its budget; the rest it read is counted, not decoded
+        assert 0 < len(got) <= 50
+        assert st["frames_recorded"] == len(got) == tlog.frames
+        assert st["flood_dropped_bytes"] > 0
+        # the bucket refills at 1 frame/s: the next poll at once decodes (almost) nothing
+        assert len(tap.take()) <= 1
+    finally:
+        sender.close()
+        tap.close()
+        tlog.close()
