@@ -233,3 +233,43 @@ def test_a_flood_on_the_port_is_bounded_counted_and_survived(tmp_path):
         sender.close()
         tap.close()
         tlog.close()
+
+
+def test_cli_run_records_the_loopback_fc_ground_station_port_as_px4_sitl(tmp_path):
+    # the PX4 SITL layout with the loopback FC in its own process: the simulator link on
+    # TCP (lockstep), the estimate on a ground-station port of its own (UDP), which
+    # `run --fc-telemetry` records; then `scorecard` scores it with the bias it injected
+    from tests.hil_helpers import cli
+
+    port, gcs_port = free_port(), free_port()
+    run = cli(
+        "run", "configs/model-subsonic.toml", "--fc", f"tcpin:127.0.0.1:{port}",
+        "--fc-telemetry", f"udpout:127.0.0.1:{gcs_port}", "--clock", "lockstep",
+        "--duration", "5", "--log", str(tmp_path), "--launch-on", "arm", "--json", "--quiet",
+        "--wait-peer", "20",
+    )  # fmt: skip
+    fc = cli(
+        "mock-fc", f"tcp:127.0.0.1:{port}", "--telemetry-hz", "20", "--telemetry-alt-bias",
+        "7", "--telemetry-port", f"udpin:127.0.0.1:{gcs_port}", "--arm-after", "3",
+        "--duration", "40",
+    )  # fmt: skip
+    try:
+        out, err = run.communicate(timeout=90)
+    finally:
+        fc.kill()
+        fc.communicate(timeout=10)
+    assert run.returncode == 0, err
+    s = json.loads(out)
+    assert "recording the flight computer's telemetry" in err
+    tap = s["link"]["fc_telemetry"]
+    assert tap["frames_recorded"] > 50 and tap["received"].get("LOCAL_POSITION_NED", 0) > 20
+    # nothing of the estimate came on the simulator link: it all came through the port
+    assert "LOCAL_POSITION_NED" not in s["link"]["received"]
+    sc = cli("scorecard", s["run_dir"], "--json")
+    out, err = sc.communicate(timeout=60)
+    assert sc.returncode == 0, err
+    r = json.loads(out)
+    assert r["time_alignment"]["method"] == "lockstep_time_usec"
+    pad = r["fc_altitude_error_m"]["by_phase"]["pad"]
+    # the bias on the pad, to within the baro noise averaged (see test_scorecard)
+    assert pad["n"] > 20 and abs(pad["mean"] - 7.0) < 0.25, pad

@@ -179,6 +179,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "ESTIMATOR_STATUS at 1 Hz, for `rocket-hil scorecard` (default 0: none)",
     )
     parser.add_argument(
+        "--telemetry-port",
+        metavar="URL",
+        help="send the telemetry and STATUSTEXTs on a ground-station port of their own, as "
+        "PX4 SITL does on UDP 18570: udpin:127.0.0.1:18570 (record it with `run "
+        "--fc-telemetry udpout:127.0.0.1:18570`); default: on the simulator link",
+    )
+    parser.add_argument(
         "--telemetry-alt-bias",
         type=float,
         default=0.0,
@@ -217,6 +224,8 @@ def run(args: argparse.Namespace) -> int:
     from links.mocks.mock_fc import MockFlightController
 
     url = parse_url(args.url)
+    gcs_url = getattr(args, "telemetry_port", None)
+    gcs = parse_url(gcs_url, "--telemetry-port") if gcs_url else None
     for name in ("drogue_channel", "main_channel"):
         ch = getattr(args, name)
         if ch is not None and not 0 <= ch < 16:
@@ -233,6 +242,7 @@ def run(args: argparse.Namespace) -> int:
         **mapped,
         rate_hz=args.rate,
         telemetry=TelemetryConfig(rate_hz=args.telemetry_hz, alt_bias_m=args.telemetry_alt_bias),
+        gcs_url=gcs_url or None,
     )
     if args.quiet_end < 0:
         raise UserError(f"--quiet-end: {args.quiet_end}; expected seconds >= 0")
@@ -241,6 +251,10 @@ def run(args: argparse.Namespace) -> int:
     )
     if warning:
         print(f"mock-fc: {warning}", file=sys.stderr, flush=True)
+    if gcs is not None:
+        warning = exposure_warning(gcs, "--telemetry-port", "read this flight computer's telemetry")
+        if warning:
+            print(f"mock-fc: {warning}", file=sys.stderr, flush=True)
     print(f"mock-fc: {describe(cfg)}", flush=True)
     t_end = None if args.duration is None else time.monotonic() + args.duration
     session = 0

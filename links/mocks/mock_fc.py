@@ -83,6 +83,10 @@ class MockFcConfig:
     # its navigation estimate sent as telemetry (ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
     # ALTITUDE, GLOBAL_POSITION_INT, ESTIMATOR_STATUS); rate_hz 0: none (see fc_telemetry)
     telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
+    # its ground-station port, as PX4 SITL's UDP 18570 (udpin:127.0.0.1:18570): the
+    # telemetry and STATUSTEXTs go there (and a HEARTBEAT), to whoever sent to it,
+    # instead of the simulator link; None: everything on the simulator link
+    gcs_url: str | None = None
 
 
 @dataclass(frozen=True)
@@ -140,6 +144,16 @@ class MockFlightController:
         self.corrupted = 0  # frames sent with a flipped bit (``corrupt_every``)
         self._last_rx: float | None = None  # when the last bytes arrived
         self._epoch = (self.conn.reconnects, self.conn.disconnects)
+        self.gcs: Connection | None = None
+        self.gcs_datagrams_in = 0
+        if self.cfg.gcs_url:
+            try:
+                self.gcs = Connection(
+                    self.cfg.gcs_url, clock=clock, role="mock FC ground-station port"
+                )
+            except BaseException:
+                self.conn.close()
+                raise
 
     def _open(self, url: str, timeout_s: float) -> Connection:
         deadline = self._clock() + timeout_s
@@ -173,6 +187,20 @@ class MockFlightController:
         if self.conn.write(buf):
             self.counters.count_sent(msg.get_type(), len(buf))
 
+    def _send_gcs(self, msg: mavlink.MAVLink_message) -> bool:
+        """Send on the ground-station port (False without one, or nobody there yet)."""
+        if self.gcs is None:
+            return False
+        buf = msg.pack(self._mav)
+        self._mav.seq = (self._mav.seq + 1) & 0xFF
+        return self.gcs.write(buf)
+
+    def _send_telemetry(self, msg: mavlink.MAVLink_message) -> None:
+        if self.gcs is not None:
+            self._send_gcs(msg)
+        else:
+            self._send(msg)
+
     def _wire(self, buf: bytes) -> bytes:
         """The wire faults of ``corrupt_every`` / ``stray_every`` applied to one frame."""
         self._frames_out += 1
@@ -189,14 +217,16 @@ class MockFlightController:
 
     def _event(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         self.events.append(FcEvent(self.sim_time_s, text))
-        self._send(encode.statustext(text, severity))
+        self._send_telemetry(encode.statustext(text, severity))
 
     def _heartbeat(self) -> None:
         base = mavlink.MAV_MODE_FLAG_HIL_ENABLED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.armed:
             base |= MAV_MODE_FLAG_SAFETY_ARMED
         status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
-        self._send(encode.heartbeat(MAV_TYPE_ROCKET, mavlink.MAV_AUTOPILOT_PX4, base, 0, status))
+        hb = encode.heartbeat(MAV_TYPE_ROCKET, mavlink.MAV_AUTOPILOT_PX4, base, 0, status)
+        self._send(hb)
+        self._send_gcs(hb)
 
     def _send_controls(self, time_usec: int, flags: int) -> None:
         mode = MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
@@ -273,7 +303,7 @@ class MockFlightController:
             self._send_controls(t_us, 1)
         # after the answer: telemetry never delays the lockstep step
         for tm in self.telemetry.due(t_us, self.estimator, self.nav):
-            self._send(tm)
+            self._send_telemetry(tm)
 
     def _control(self, p: float, q: float, r: float) -> None:
         cfg = self.cfg
@@ -326,6 +356,12 @@ class MockFlightController:
         """One pass: heartbeat when due, read and answer, stream outputs if not lockstep."""
         while self._inject:
             self.conn.write(self._inject.popleft())
+        if self.gcs is not None:
+            for _ in range(64):  # a ground station's frames: read (its address), not obeyed
+                data = self.gcs.read()
+                if not data:
+                    break
+                self.gcs_datagrams_in += 1
         now = self._clock()
         if now >= self._next_heartbeat:
             self._next_heartbeat = now + 1.0 / self.cfg.heartbeat_hz
@@ -406,5 +442,7 @@ class MockFlightController:
         )
 
     def close(self) -> None:
-        """Close the link."""
+        """Close the link (and the ground-station port)."""
         self.conn.close()
+        if self.gcs is not None:
+            self.gcs.close()
