@@ -13,8 +13,9 @@ from hil.scorecard.truth import PHASES
 PHASE_COLOURS = ("0.85", "#fde0c5", "#d5e8f7", "#dcefd8", "0.92")
 
 
-def _shade(ax, truth) -> None:
-    """Phases as background bands, events as vertical lines."""
+def _shade(ax, truth, fc_events=(), names: bool = True) -> None:
+    """Phases as background bands, the flight's events as dotted lines, the flight
+    computer's decisions (``fc_events``) as dashed ones, named on the top panel."""
     for i, _name in enumerate(PHASES):
         t = truth.t[truth.phase == i]
         if len(t):
@@ -27,6 +28,19 @@ def _shade(ax, truth) -> None:
         if t is not None:
             ax.axvline(t, color="0.3", lw=0.8, ls=":")
             ax.text(t, 1.0, f" {label}", transform=ax.get_xaxis_transform(), fontsize=7, va="top")
+    for e in fc_events:
+        ax.axvline(e["t_s"], color="C4", lw=0.8, ls="--")
+        if names:
+            ax.text(
+                e["t_s"],
+                0.02,
+                f" FC {e['what']}",
+                transform=ax.get_xaxis_transform(),
+                fontsize=6,
+                color="C4",
+                rotation=90,
+                va="bottom",
+            )
 
 
 def write_plots(sc, out_dir: Path) -> list[str]:
@@ -39,19 +53,20 @@ def write_plots(sc, out_dir: Path) -> list[str]:
         raise UserError(f"--plot {out_dir}: cannot create the folder: {exc.strerror}") from None
     truth, track, r = sc.truth, sc.track, sc.report
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    fc_events = r.get("fc_events") or []
     ax = axes[0]
-    _shade(ax, truth)
+    _shade(ax, truth, fc_events)
     ax.plot(truth.t, truth.alt, "k", lw=1.2, label="truth")
     ax.plot(track.altitude.t, track.altitude.v, "C1", lw=1.0, label="flight computer")
     ax.set_ylabel("altitude (m)")
     ax.legend(loc="upper right", fontsize=8)
     ax = axes[1]
-    _shade(ax, truth)
+    _shade(ax, truth, fc_events, names=False)
     ax.plot(truth.t, truth.vz_up, "k", lw=1.2, label="truth")
     ax.plot(track.vertical_speed.t, track.vertical_speed.v, "C1", lw=1.0, label="flight computer")
     ax.set_ylabel("vertical speed (m/s)")
     ax = axes[2]
-    _shade(ax, truth)
+    _shade(ax, truth, fc_events, names=False)
     if len(track.altitude):
         tr = truth.at(track.altitude.t)
         ax.plot(track.altitude.t, track.altitude.v - tr["alt"], "C3", lw=1.0, label="altitude")
@@ -68,7 +83,7 @@ def write_plots(sc, out_dir: Path) -> list[str]:
     ax.set_ylabel("error, estimate - truth\n(m, m/s)")
     ax.legend(loc="upper right", fontsize=8)
     ax = axes[3]
-    _shade(ax, truth)
+    _shade(ax, truth, fc_events, names=False)
     if len(track.attitude):
         from hil.scorecard.score import quat_angle_deg
 
