@@ -349,24 +349,62 @@ def test_ulog_errors_are_clear(biased_run, tmp_path, capsys):
     assert "not a readable ULog" in err and "Traceback" not in err
 
 
-def test_realtime_run_aligned_by_the_tlog_receive_time(tmp_path):
-    # no lockstep: the estimate is put on the session clock by its tlog receive stamp and
-    # the state log's mono_s. On the pad the truth does not change, so the bias comes back
-    # whatever the link latency
+@pytest.mark.parametrize("fc_lockstep", [True, False])
+def test_realtime_run_aligned_by_the_fc_clock_paired_with_ours(tmp_path, fc_lockstep):
+    # no lockstep on our side: the FC's own stamps (the sensor time it answers with, or
+    # with fc_lockstep False its own clock since boot) are put on our clock through its
+    # HIL_ACTUATOR_CONTROLS in the tlog, then on the session clock by the state log's
+    # mono_s. On the pad the truth does not change, so the bias comes back whatever the
+    # alignment; the alignment itself: every message lands at or before its arrival
     path = rocket_copy(tmp_path, "model-subsonic.toml")
+    cfg = fc_cfg(20.0, BIAS_M)
+    cfg.lockstep = fc_lockstep
     _s, run = fly_session(
         path,
         tmp_path / "runs",
-        fc_cfg(20.0, BIAS_M),
+        cfg,
         clock="realtime",
         launch_on="arm",
         duration_s=ARM_S + 0.5,
         rt_priority=False,
     )
     r = score_run(run).report
-    assert r["time_alignment"]["method"] == "tlog_receive_time"
+    a = r["time_alignment"]
+    assert a["method"] == "tlog_fc_time_paired", a
+    assert 0.0 <= a["median_arrival_lag_s"] < 0.1 and a["pairing_answers"] > 100
     pad = r["fc_altitude_error_m"]["by_phase"]["pad"]
     assert pad["n"] > 20 and abs(pad["mean"] - BIAS_M) < 0.25, pad
+
+
+def test_telemetry_on_another_clock_falls_back_to_the_receive_time(biased_run, tmp_path):
+    # the FC's answers on one clock, its telemetry on another (shifted 10 s): the pairing
+    # does not hold for the telemetry (it would arrive before it was sent), so each
+    # message's tlog receive stamp is used, and said
+    from links.mavlink.wire import mavlink, mavutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(biased_run, copy)
+    summary = json.loads((copy / "summary.json").read_text())
+    summary["clock"] = "realtime"
+    (copy / "summary.json").write_text(json.dumps(summary))
+    src = mavutil.mavlink_connection(str(biased_run / "telemetry.tlog"))
+    codec = mavlink.MAVLink(None)
+    out = bytearray()
+    try:
+        while (m := src.recv_msg()) is not None:
+            if m.get_type() == "LOCAL_POSITION_NED":
+                m.time_boot_ms += 10_000
+                codec.srcSystem, codec.srcComponent = m.get_srcSystem(), m.get_srcComponent()
+                buf = m.pack(codec, force_mavlink1=False)
+            else:
+                buf = m.get_msgbuf()
+            out += int(m._timestamp * 1e6).to_bytes(8, "big") + bytes(buf)
+    finally:
+        src.close()
+    (copy / "telemetry.tlog").write_bytes(bytes(out))
+    r = score_run(copy).report
+    assert r["time_alignment"]["method"] == "tlog_receive_time"
+    assert r["fc_altitude_error_m"]["by_phase"]["pad"]["n"] > 20
 
 
 MISSION = """

@@ -134,11 +134,16 @@ def pair_from_tlog(tlog: Path, round_trip_ms: dict | None) -> ClockPairing:
                 fc.append(m.time_usec)
     finally:
         mlog.close()
+    bound, source = round_trip_bound(round_trip_ms)
+    return pair_from_answers(np.asarray(rx), np.asarray(fc), bound, source)
+
+
+def round_trip_bound(round_trip_ms: dict | None) -> tuple[float, str]:
+    """The one-way latency bound (s) from the run summary's ``round_trip_ms``: its
+    smallest round trip, else its median; NaN when neither is there."""
     rt = round_trip_ms or {}
     if isinstance(rt.get("min"), (int, float)):
-        bound, source = rt["min"] / 1000.0, "smallest"
-    elif isinstance(rt.get("p50"), (int, float)):
-        bound, source = rt["p50"] / 1000.0, "median"
-    else:
-        bound, source = float("nan"), "(unknown)"
-    return pair_from_answers(np.asarray(rx), np.asarray(fc), bound, source)
+        return rt["min"] / 1000.0, "smallest"
+    if isinstance(rt.get("p50"), (int, float)):
+        return rt["p50"] / 1000.0, "median"
+    return float("nan"), "(unknown)"

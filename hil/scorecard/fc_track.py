@@ -8,9 +8,14 @@ clock is the HIL_SENSOR time_usec the run sent, and session time is
 ``(time_usec - time_base_us) / 1e6`` exactly (``time_base_us`` is the run's first
 time_usec, in events.jsonl); the only uncertainty is the message's resolution (1 ms for
 time_boot_ms, 1 µs for time_usec) and the one sensor period between the sample the
-estimate used and the answer. Otherwise the tlog's receive stamp (the machine's
-monotonic clock) is mapped to session time through the state log's ``mono_s`` column;
-the uncertainty is then the link's latency, bounded by the median round trip.
+estimate used and the answer. Otherwise the flight computer's own stamps are put on our
+clock by pairing its clock with ours through the HIL_ACTUATOR_CONTROLS time_usec in the
+tlog (``hil.scorecard.clock_pairing``; PX4 stamps its telemetry and its answers with one
+clock), when that pairing holds for the telemetry: every message must arrive after the
+time it is stamped with, to within the pairing's uncertainty (a flight computer whose
+telemetry runs on another clock fails that). Failing that, the tlog's receive stamp (the
+machine's monotonic clock) is mapped to session time through the state log's ``mono_s``
+column; the uncertainty is then the link's latency, bounded by the median round trip.
 """
 
 from __future__ import annotations
@@ -103,6 +108,7 @@ def read_tlog_track(
     mono_s: np.ndarray,
     t_s: np.ndarray,
     round_trip_ms: float | None = None,
+    round_trip: dict | None = None,
 ) -> FcTrack:
     """The FC's estimate from a run's tlog (see the module docstring for the time base)."""
     from pymavlink import mavutil
@@ -113,7 +119,7 @@ def read_tlog_track(
         raise UserError(f"{tlog}: unreadable: {exc.strerror}") from None
     sim_sys: set[tuple[int, int]] = set()
     raw: dict[str, list] = {k: [] for k in TELEMETRY_TYPES}
-    fc_times: list[tuple[float, float]] = []  # (receive stamp s, FC time_usec s)
+    fc_times: list[tuple[float, int]] = []  # (receive stamp s, FC time_usec)
     try:
         while True:
             m = mlog.recv_match(type=[*TELEMETRY_TYPES, "HIL_SENSOR", "HIL_ACTUATOR_CONTROLS"])
@@ -124,7 +130,7 @@ def read_tlog_track(
                 sim_sys.add((m.get_srcSystem(), m.get_srcComponent()))
                 continue
             if mtype == "HIL_ACTUATOR_CONTROLS":
-                fc_times.append((m._timestamp, m.time_usec * 1e-6))
+                fc_times.append((m._timestamp, m.time_usec))
                 continue
             raw[mtype].append(m)
     finally:
@@ -147,6 +153,8 @@ def read_tlog_track(
 
         def t_us(m, us: int) -> float:
             return (us - time_base_us) * 1e-6
+    elif (paired := _paired(raw, fc_times, round_trip, mono_s, t_s)) is not None:
+        align, t_ms, t_us = paired
     else:
         if len(mono_s) < 2:
             raise UserError(f"{tlog.parent}: the state log has no mono_s to align the tlog")
@@ -193,3 +201,61 @@ def read_tlog_track(
         status=_series(st, 1),
         counts=counts,
     )
+
+
+PAIRING_SLACK_S = 2e-3  # time_boot_ms resolution (1 ms) and a margin
+PAIRED_LAG_MAX_S = 1.0  # a paired message arriving later than this: not the same clock
+
+
+def _paired(raw: dict, fc_times: list, round_trip: dict | None, mono_s, t_s):
+    """(Alignment, t_ms, t_us) from the FC's stamps paired with our clock, or None when
+    there is nothing to pair or the telemetry is not on the clock of its answers."""
+    from hil.scorecard.clock_pairing import MIN_ANSWERS, pair_from_answers, round_trip_bound
+
+    if len(fc_times) < MIN_ANSWERS or len(mono_s) < 2:
+        return None
+    rx = np.array([r for r, _ in fc_times], dtype=float)
+    fc = np.array([u for _, u in fc_times], dtype=float)
+    bound, source = round_trip_bound(round_trip)
+    pair = pair_from_answers(rx, fc, bound, source)
+    stamps = [
+        (m._timestamp, m.time_boot_ms * 1000.0)
+        for k in TELEMETRY_TYPES
+        if k != "ALTITUDE" and k != "ESTIMATOR_STATUS"
+        for m in raw[k]
+    ]
+    stamps += [(m._timestamp, float(m.time_usec)) for k in ("ALTITUDE", "ESTIMATOR_STATUS")
+               for m in raw[k]]  # fmt: skip
+    if not stamps:
+        return None
+    a = np.array(stamps)
+    lag = a[:, 0] - pair.mono_of(a[:, 1])
+    slack = (pair.uncertainty_s if math.isfinite(pair.uncertainty_s) else 0.0) + PAIRING_SLACK_S
+    if np.min(lag) < -slack or np.max(lag) > PAIRED_LAG_MAX_S:
+        return None
+    mono, ts = np.asarray(mono_s, float), np.asarray(t_s, float)
+
+    def on_session(us: float) -> float:
+        return float(np.interp(pair.mono_of(np.array([us]))[0], mono, ts))
+
+    def t_ms(m, ms: int) -> float:
+        return on_session(ms * 1000.0)
+
+    def t_us(m, us: int) -> float:
+        return on_session(float(us))
+
+    align = Alignment(
+        "tlog_fc_time_paired",
+        pair.uncertainty_s + 1e-3,
+        pair.detail() + "; every message's own FC time stamp mapped so (1 ms resolution "
+        f"for time_boot_ms); its arrival {float(np.median(lag)) * 1e3:.3f} ms later (median)",
+        {
+            "fc_clock_offset_s": pair.offset_s,
+            "fc_clock_drift_ppm": pair.drift * 1e6,
+            "pairing_answers": pair.answers,
+            "pairing_scatter_s": pair.scatter_s,
+            "latency_bound_s": pair.latency_bound_s,
+            "median_arrival_lag_s": float(np.median(lag)),
+        },
+    )
+    return align, t_ms, t_us

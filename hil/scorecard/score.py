@@ -127,9 +127,9 @@ def score_run(run_dir: str | Path, ulog: str | Path | None = None) -> Scorecard:
         tlog = d / "telemetry.tlog"
         if not tlog.is_file():
             raise UserError(f"{d}: no telemetry.tlog; " + NO_TELEMETRY.format(where="this run"))
-        rt = ((rec.summary or {}).get("round_trip_ms") or {}).get("p50")
+        rtt = (rec.summary or {}).get("round_trip_ms") or {}
         mono = data[:, columns.index("mono_s")]
-        track = read_tlog_track(tlog, base, lockstep, mono, truth.t, rt)
+        track = read_tlog_track(tlog, base, lockstep, mono, truth.t, rtt.get("p50"), round_trip=rtt)
         where = str(tlog)
     if track.empty():
         raise UserError(NO_TELEMETRY.format(where=where))

@@ -301,8 +301,10 @@ class MockFlightController:
             self._control(m.xgyro, m.ygyro, m.zgyro)
         if cfg.lockstep:
             self._send_controls(t_us, 1)
-        # after the answer: telemetry never delays the lockstep step
-        for tm in self.telemetry.due(t_us, self.estimator, self.nav):
+        # after the answer: telemetry never delays the lockstep step. Its stamps are the
+        # clock its answers carry: the sensor's in lockstep, else its own (as PX4's are)
+        t_fc = t_us if cfg.lockstep else int((self._clock() - self._boot) * 1e6)
+        for tm in self.telemetry.due(t_fc, self.estimator, self.nav):
             self._send_telemetry(tm)
 
     def _control(self, p: float, q: float, r: float) -> None:
