@@ -537,12 +537,12 @@ class Session:
 
     def _fc_alt_error(self) -> float | None:
         """The FC's newest altitude estimate (its telemetry) minus the truth then."""
-        watch = getattr(self.fc, "estimate", None)
+        watch = self.fc.estimate
         est = None if watch is None else watch.latest
         if est is None:
             return None
         sim = self.sim
-        age = self.fc.clock_now() - est.received_at if hasattr(self.fc, "clock_now") else 0.0
+        age = self.fc.clock_now() - est.received_at
         return fc_altitude_error(
             est,
             lockstep=self.opt.clock in ("lockstep", "fast"),

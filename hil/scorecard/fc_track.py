@@ -11,11 +11,12 @@ time_boot_ms, 1 µs for time_usec) and the one sensor period between the sample 
 estimate used and the answer. Otherwise the flight computer's own stamps are put on our
 clock by pairing its clock with ours through the HIL_ACTUATOR_CONTROLS time_usec in the
 tlog (``hil.scorecard.clock_pairing``; PX4 stamps its telemetry and its answers with one
-clock), when that pairing holds for the telemetry: every message must arrive after the
-time it is stamped with, to within the pairing's uncertainty (a flight computer whose
-telemetry runs on another clock fails that). Failing that, the tlog's receive stamp (the
-machine's monotonic clock) is mapped to session time through the state log's ``mono_s``
-column; the uncertainty is then the link's latency, bounded by the median round trip.
+clock), when that pairing holds for the telemetry: 99 % of the messages must arrive after
+the time they are stamped with, to within the pairing's uncertainty, and within 1 s (a
+flight computer whose telemetry runs on another clock fails that). Failing that, the
+tlog's receive stamp (the machine's monotonic clock) is mapped to session time through the
+state log's ``mono_s`` column; the uncertainty is then the link's latency, bounded by the
+median round trip.
 """
 
 from __future__ import annotations
@@ -205,6 +206,7 @@ def read_tlog_track(
 
 PAIRING_SLACK_S = 2e-3  # time_boot_ms resolution (1 ms) and a margin
 PAIRED_LAG_MAX_S = 1.0  # a paired message arriving later than this: not the same clock
+PAIRED_SHARE = 0.99  # the share of messages that must hold for the pairing to be used
 
 
 def _paired(raw: dict, fc_times: list, round_trip: dict | None, mono_s, t_s):
@@ -231,12 +233,14 @@ def _paired(raw: dict, fc_times: list, round_trip: dict | None, mono_s, t_s):
     a = np.array(stamps)
     lag = a[:, 0] - pair.mono_of(a[:, 1])
     slack = (pair.uncertainty_s if math.isfinite(pair.uncertainty_s) else 0.0) + PAIRING_SLACK_S
-    if np.min(lag) < -slack or np.max(lag) > PAIRED_LAG_MAX_S:
+    held = (lag >= -slack) & (lag <= PAIRED_LAG_MAX_S)
+    if np.mean(held) < PAIRED_SHARE:  # (a stray bad stamp does not undo the pairing)
         return None
     mono, ts = np.asarray(mono_s, float), np.asarray(t_s, float)
 
     def on_session(us: float) -> float:
-        return float(np.interp(pair.mono_of(np.array([us]))[0], mono, ts))
+        # outside the run: infinitely far, so never scored
+        return float(np.interp(pair.mono_of(np.array([us]))[0], mono, ts, -np.inf, np.inf))
 
     def t_ms(m, ms: int) -> float:
         return on_session(ms * 1000.0)

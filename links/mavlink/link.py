@@ -121,7 +121,13 @@ class FlightControllerLink(abc.ABC):
     """
 
     peer_armed: bool = False  # the armed bit of the peer's last HEARTBEAT
+    # the FC's newest altitude estimate from its telemetry (None: this link reads none)
+    estimate: EstimateWatch | None = None
     _event_handler: Callable[[LinkEvent], None] | None = None
+
+    def clock_now(self) -> float:
+        """The clock the link stamps what it receives with (``estimate.received_at``)."""
+        return time.monotonic()
 
     @abc.abstractmethod
     def send_sensors(
@@ -370,7 +376,6 @@ class MavlinkLink(FlightControllerLink):
             self.tlog.tick()
 
     def clock_now(self) -> float:
-        """The link's clock (what its receive times are on)."""
         return self._clock()
 
     def peer_alive(self, monotonic_now: float) -> bool:
