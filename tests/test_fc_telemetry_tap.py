@@ -273,3 +273,22 @@ def test_cli_run_records_the_loopback_fc_ground_station_port_as_px4_sitl(tmp_pat
     pad = r["fc_altitude_error_m"]["by_phase"]["pad"]
     # the bias on the pad, to within the baro noise averaged (see test_scorecard)
     assert pad["n"] > 20 and abs(pad["mean"] - 7.0) < 0.25, pad
+
+
+def test_a_busy_telemetry_port_is_a_clear_error_before_any_wait(tmp_path, capsys):
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
+        held.bind(("127.0.0.1", 0))
+        port = held.getsockname()[1]
+        rc = main(
+            [
+                "run", str(CONFIGS / "model-subsonic.toml"), "--fc", "tcpin:127.0.0.1:0",
+                "--fc-telemetry", f"udpin:127.0.0.1:{port}", "--log", str(tmp_path / "runs"),
+                "--wait-peer", "30",
+            ]
+        )  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err
+    assert "flight-computer telemetry link (--fc-telemetry)" in err and "busy" in err
+    assert "waiting for the flight controller" not in err
