@@ -178,15 +178,20 @@ def test_quaternion_angle_and_stats_by_hand():
     assert s["by_phase"]["pad"]["rms"] == 3.0 and s["by_phase"]["coast"]["n"] == 0
 
 
-def _ulog_from_truth(run, path, alt_offset_m, roll_err_deg, invalid, dropout):
+def _ulog_from_truth(
+    run, path, alt_offset_m, roll_err_deg, invalid, dropout, extra=None, fc_us=None
+):
     """A ULog of the run's truth with known errors: altitude + ``alt_offset_m``, attitude
     turned ``roll_err_deg`` about the body x axis, xy_valid false in ``invalid`` (s), no
-    sample at all in ``dropout`` (s); 50 Hz on the physics ticks, PX4's clock = time_usec."""
+    sample at all in ``dropout`` (s); 50 Hz on the physics ticks, PX4's clock = time_usec
+    (or ``fc_us(row)`` of the state log's row). ``extra(writer, fc_us_of_t)`` adds topics."""
     from tests.ulog_writer import UlogWriter
 
     s = state(run)
     tb = next(e for e in events(run) if e["event"] == "time_base")["time_base_us"]
     w = UlogWriter()
+    if extra is not None:
+        extra(w, lambda t: tb + int(round(t * 1e6)))
     lpos = w.topic(
         "vehicle_local_position",
         [("float", n) for n in ("x", "y", "z", "vz")] + [("bool", "xy_valid"), ("bool", "z_valid")],
@@ -209,7 +214,7 @@ def _ulog_from_truth(run, path, alt_offset_m, roll_err_deg, invalid, dropout):
             + 2 * (y0 * z0 + w0 * x0) * s["v"][i]
             + (1 - 2 * (x0 * x0 + y0 * y0)) * s["w"][i]
         )
-        us = tb + int(round(t * 1e6))
+        us = tb + int(round(t * 1e6)) if fc_us is None else fc_us(i)
         alt = -(s["d"][i] - s["d"][0])
         valid = not (invalid[0] <= t < invalid[1])
         w.add(
@@ -248,6 +253,92 @@ def test_ulog_with_known_offset_roll_error_invalid_window_and_dropout(biased_run
     assert kept == len(range(0, len(state(biased_run)["t_s"]), 20)) - 50
 
 
+CLIP = (4.0, 4.5)  # s of session time the IMU clips
+T_PARACHUTE = 9.5  # the DO_PARACHUTE release in vehicle_command
+T_OUT = 9.75  # actuator_outputs[8] (the drogue channel, threshold 0.5) to 2000 us
+T_FAILSAFE = 11.0
+T_ARMED = 3.0
+WARN = "Baro sensor timeout"
+
+
+def _events_and_sensors(w, us_of):
+    """sensor_combined at 100 Hz clipping in CLIP; vehicle_status arming at T_ARMED, into
+    AUTO_LOITER at T_FAILSAFE with failsafe set; a parachute command; a PWM output step;
+    a logged warning and a logged info line (not a warning)."""
+    sc = w.topic(
+        "sensor_combined", [("uint8_t", "accelerometer_clipping"), ("uint8_t", "gyro_clipping")]
+    )
+    for k in range(0, 1600):
+        t = k * 0.01
+        w.add(sc, us_of(t), 1 if CLIP[0] - 1e-9 <= t < CLIP[1] - 1e-9 else 0, 0)
+    vs = w.topic(
+        "vehicle_status",
+        [("uint8_t", "arming_state"), ("uint8_t", "nav_state"), ("bool", "failsafe")],
+    )
+    for t, arming, nav, fs in (
+        (0.5, 1, 4, False),
+        (T_ARMED, 2, 3, False),
+        (T_FAILSAFE, 2, 4, True),
+    ):
+        w.add(vs, us_of(t), arming, nav, fs)
+    vc = w.topic(
+        "vehicle_command", [("float", "param1"), ("float", "param2"), ("uint32_t", "command")]
+    )
+    w.add(vc, us_of(T_PARACHUTE), 2.0, 0.0, 208)
+    w.add(vc, us_of(T_PARACHUTE + 0.1), 1.0, 0.0, 400)  # arm/disarm: not a deployment
+    ao = w.topic("actuator_outputs", [("uint32_t", "noutputs"), ("float[16]", "output")])
+    for t in (1.0, 5.0, T_OUT, 12.0):
+        out = [1500.0] * 16
+        out[8] = 2000.0 if t >= T_OUT else 1000.0
+        w.add(ao, us_of(t), 16, out)
+    w.log(4, us_of(8.0), WARN)
+    w.log(6, us_of(8.5), "Takeoff detected")
+
+
+def test_ulog_events_clipping_and_warnings_come_back_exactly(biased_run, tmp_path):
+    ulg = tmp_path / "events.ulg"
+    _ulog_from_truth(biased_run, ulg, 0.0, 0.0, (0, 0), (0, 0), extra=_events_and_sensors)
+    r = score_run(biased_run, ulg).report
+    # clipping: 50 samples of 10 ms, each counted until the next
+    assert r["fc_clipping_s"] == pytest.approx(CLIP[1] - CLIP[0], abs=1e-6)
+    assert sum(r["fc_clipping_by_phase_s"].values()) == pytest.approx(0.5, abs=1e-6)
+    ev = {(e["what"], e["source"]): e for e in r["fc_events"]}
+    s = state(biased_run)
+    alt = -(s["d"] - s["d"][0])
+
+    def true_alt(t):  # the state log's altitude, interpolated between its 1 kHz rows
+        return float(np.interp(t, s["t_s"], alt))
+
+    para = ev[("MAV_CMD_DO_PARACHUTE (2, 0)", "ulog vehicle_command")]
+    assert para["t_s"] == pytest.approx(T_PARACHUTE, abs=1e-6)
+    assert para["true_altitude_m"] == pytest.approx(true_alt(T_PARACHUTE), abs=1e-6)
+    drogue = ev[("drogue", "ulog actuator_outputs output[8]")]
+    assert drogue["t_s"] == pytest.approx(T_OUT, abs=1e-6)
+    assert drogue["true_altitude_m"] == pytest.approx(true_alt(T_OUT), abs=1e-6)
+    assert ev[("armed", "ulog vehicle_status.arming_state")]["t_s"] == pytest.approx(T_ARMED)
+    assert ev[("nav_state AUTO_MISSION", "ulog vehicle_status.nav_state")]["true_phase"] == "pad"
+    fs = ev[("failsafe on", "ulog vehicle_status.failsafe")]
+    assert fs["t_s"] == pytest.approx(T_FAILSAFE, abs=1e-6)
+    # the command 400 is not a deployment; the run's own drogue (seen on its link) is there too
+    assert not any("400" in e["what"] for e in r["fc_events"])
+    assert any(e["what"] == "drogue" and e["source"] == "run" for e in r["fc_events"])
+    ulog_warn = [w for w in r["fc_warnings"] if w["source"] != "STATUSTEXT"]
+    assert [(w["text"], w["severity"]) for w in ulog_warn] == [
+        (WARN, 4),
+        ("failsafe (vehicle_status; nav_state AUTO_LOITER)", 4),
+    ]
+    assert ulog_warn[0]["t_s"] == pytest.approx(8.0, abs=1e-6)
+
+
+def test_ulog_without_sensor_combined_has_no_clipping_figure(biased_run, tmp_path):
+    ulg = tmp_path / "plain.ulg"
+    _ulog_from_truth(biased_run, ulg, 0.0, 0.0, (0, 0), (0, 0))
+    r = score_run(biased_run, ulg).report
+    assert r["fc_clipping_s"] is None
+    # the telemetry has no clipping either
+    assert score_run(biased_run).report["fc_clipping_s"] is None
+
+
 def test_ulog_errors_are_clear(biased_run, tmp_path, capsys):
     assert main(["scorecard", str(biased_run), "--ulog", str(tmp_path / "none.ulg")]) == 2
     assert "no such file" in capsys.readouterr().err
@@ -258,24 +349,62 @@ def test_ulog_errors_are_clear(biased_run, tmp_path, capsys):
     assert "not a readable ULog" in err and "Traceback" not in err
 
 
-def test_realtime_run_aligned_by_the_tlog_receive_time(tmp_path):
-    # no lockstep: the estimate is put on the session clock by its tlog receive stamp and
-    # the state log's mono_s. On the pad the truth does not change, so the bias comes back
-    # whatever the link latency
+@pytest.mark.parametrize("fc_lockstep", [True, False])
+def test_realtime_run_aligned_by_the_fc_clock_paired_with_ours(tmp_path, fc_lockstep):
+    # no lockstep on our side: the FC's own stamps (the sensor time it answers with, or
+    # with fc_lockstep False its own clock since boot) are put on our clock through its
+    # HIL_ACTUATOR_CONTROLS in the tlog, then on the session clock by the state log's
+    # mono_s. On the pad the truth does not change, so the bias comes back whatever the
+    # alignment; the alignment itself: every message lands at or before its arrival
     path = rocket_copy(tmp_path, "model-subsonic.toml")
+    cfg = fc_cfg(20.0, BIAS_M)
+    cfg.lockstep = fc_lockstep
     _s, run = fly_session(
         path,
         tmp_path / "runs",
-        fc_cfg(20.0, BIAS_M),
+        cfg,
         clock="realtime",
         launch_on="arm",
         duration_s=ARM_S + 0.5,
         rt_priority=False,
     )
     r = score_run(run).report
-    assert r["time_alignment"]["method"] == "tlog_receive_time"
+    a = r["time_alignment"]
+    assert a["method"] == "tlog_fc_time_paired", a
+    assert 0.0 <= a["median_arrival_lag_s"] < 0.1 and a["pairing_answers"] > 100
     pad = r["fc_altitude_error_m"]["by_phase"]["pad"]
     assert pad["n"] > 20 and abs(pad["mean"] - BIAS_M) < 0.25, pad
+
+
+def test_telemetry_on_another_clock_falls_back_to_the_receive_time(biased_run, tmp_path):
+    # the FC's answers on one clock, its telemetry on another (shifted 10 s): the pairing
+    # does not hold for the telemetry (it would arrive before it was sent), so each
+    # message's tlog receive stamp is used, and said
+    from links.mavlink.wire import mavlink, mavutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(biased_run, copy)
+    summary = json.loads((copy / "summary.json").read_text())
+    summary["clock"] = "realtime"
+    (copy / "summary.json").write_text(json.dumps(summary))
+    src = mavutil.mavlink_connection(str(biased_run / "telemetry.tlog"))
+    codec = mavlink.MAVLink(None)
+    out = bytearray()
+    try:
+        while (m := src.recv_msg()) is not None:
+            if m.get_type() == "LOCAL_POSITION_NED":
+                m.time_boot_ms += 10_000
+                codec.srcSystem, codec.srcComponent = m.get_srcSystem(), m.get_srcComponent()
+                buf = m.pack(codec, force_mavlink1=False)
+            else:
+                buf = m.get_msgbuf()
+            out += int(m._timestamp * 1e6).to_bytes(8, "big") + bytes(buf)
+    finally:
+        src.close()
+    (copy / "telemetry.tlog").write_bytes(bytes(out))
+    r = score_run(copy).report
+    assert r["time_alignment"]["method"] == "tlog_receive_time"
+    assert r["fc_altitude_error_m"]["by_phase"]["pad"]["n"] > 20
 
 
 MISSION = """
@@ -316,3 +445,61 @@ def test_mission_expects_on_scorecard_keys(tmp_path, capsys, hz):
         # no telemetry: the expectations fail (a CI run catches a lost estimate), and why
         assert rc == 1 and [e["passed"] for e in out["expectations"]] == [False, False]
         assert "no flight-computer telemetry" in summary["scorecard_error"]
+
+
+def test_realtime_ulog_paired_through_the_fc_clock_in_the_tlog(tmp_path):
+    # no lockstep: the loopback FC streams HIL_ACTUATOR_CONTROLS stamped with its own
+    # clock, µs since it booted, as a board's hrt_absolute_time. The ULog below is stamped
+    # on that clock: the known offset between its clock and ours is its boot time
+    path = rocket_copy(tmp_path, "model-subsonic.toml")
+    peers = []
+    _s, run = fly_session(
+        path,
+        tmp_path / "runs",
+        MockFcConfig(lockstep=False, rate_hz=200.0, arm_after_s=1.0),
+        peer_hook=lambda peer, _session: peers.append(peer),
+        clock="realtime",
+        launch_on="arm",
+        duration_s=4.0,
+        rt_priority=False,
+    )
+    boot = peers[0].fc.boot_s
+    mono = state(run)["mono_s"]
+    ulg = tmp_path / "board.ulg"
+    _ulog_from_truth(
+        run,
+        ulg,
+        3.0,
+        0.0,
+        (0, 0),
+        (0, 0),
+        fc_us=lambda i: int(round((mono[i] - boot) * 1e6)),
+    )
+    r = score_run(run, ulg).report
+    a = r["time_alignment"]
+    assert a["method"] == "ulog_paired_by_hil_actuator_controls"
+    # the offset found is the boot time, late by the link's smallest one-way latency
+    # (loopback: well under a millisecond at the least-delayed of hundreds of answers)
+    assert abs(a["fc_clock_offset_s"] - boot) < 5e-3, a
+    assert abs(a["fc_clock_drift_ppm"]) < 1000.0
+    assert a["pairing_answers"] > 100 and math.isfinite(a["uncertainty_s"])
+    alt = r["fc_altitude_error_m"]
+    # on the pad the truth stands still: the 3 m offset exactly (float32)
+    assert abs(alt["by_phase"]["pad"]["mean"] - 3.0) < 1e-3
+    # in flight a pairing late by delta costs delta x the climb rate (< 5 ms x 100 m/s)
+    assert abs(alt["mean"] - 3.0) < 0.5 and alt["by_phase"]["boost"]["n"] > 10
+
+
+def test_realtime_ulog_without_fc_answers_is_a_clear_error(biased_run, tmp_path, capsys):
+    # a ULog of a real-time run whose tlog has no FC clock to pair it with
+    copy = tmp_path / "run"
+    shutil.copytree(biased_run, copy)
+    (copy / "telemetry.tlog").write_bytes(b"")
+    summary = json.loads((copy / "summary.json").read_text())
+    summary["clock"] = "realtime"
+    (copy / "summary.json").write_text(json.dumps(summary))
+    ulg = tmp_path / "f.ulg"
+    _ulog_from_truth(biased_run, ulg, 0.0, 0.0, (0, 0), (0, 0))
+    assert main(["scorecard", str(copy), "--ulog", str(ulg)]) == 2
+    err = capsys.readouterr().err
+    assert "too few to pair" in err and "Traceback" not in err
