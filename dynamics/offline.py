@@ -1,9 +1,10 @@
 """Offline flight: the same physics with larger steps ending on every known breakpoint.
 
 Steps end exactly at thrust-curve breakpoints, ignition and burnout (so RK4 never
-straddles a kink of the thrust curve), are finer on the rail, and the state-dependent
-events (rail exit, apogee, landing) are located inside the step by interpolation
-(cubic Hermite for apogee). The real-time loop uses the same ``Simulation.step``.
+straddles a kink of the thrust curve), grow in free flight and under a chute as far as
+the error allows, and the state-dependent events (rail exit, apogee, landing) are
+located inside the step by interpolation (cubic Hermite for apogee). The real-time loop
+uses the same ``Simulation.step``.
 """
 
 from __future__ import annotations
@@ -43,22 +44,25 @@ class StepBound:
         model = sim.model
         self.aero = model.aero
         self.mass = model.mass
+        self.airframe = model.airframe
         self.sd = model.sref * model.airframe.diameter
         self.d = model.airframe.diameter
-        x_cg0 = model.mass.state(0.0)[1]
+        self.x_cg0 = model.mass.state(0.0)[1]
         self.step_m = 0.25
         self._static: dict[int, tuple[float, float]] = {}  # Mach / 0.01 -> (CN_alpha, X_cp)
-        self.damping = []
-        for i in range(17):
-            der = aero_derivatives(model.airframe, i * self.step_m, x_cg0)
-            self.damping.append((abs(der.Cm_q), abs(der.Cl_p)))
+        self.damping: list[tuple[float, float] | None] = [None] * 17  # as Mach reaches them
+
+    def _damping(self, i: int) -> tuple[float, float]:
+        der = aero_derivatives(self.airframe, i * self.step_m, self.x_cg0)
+        value = self.damping[i] = (abs(der.Cm_q), abs(der.Cl_p))
+        return value
 
     def __call__(self, row: Sample) -> float:
         if row.airspeed < 1.0:
             return math.inf
         m, x_cg, ixx, iyy = self.mass.state(row.t)[:4]
         i = min(int(row.mach / self.step_m + 0.5), len(self.damping) - 1)
-        cmq, clp = self.damping[i]
+        cmq, clp = self.damping[i] or self._damping(i)
         qsd = row.qbar * self.sd
         j = int(row.mach * 100.0 + 0.5)
         static = self._static.get(j)
@@ -96,29 +100,66 @@ def _descent_bound(sim: Simulation) -> float:
 # lambda = rho V CdA / m (= 2 g / V_terminal at terminal speed: 0.8 /s under a 25 m/s
 # drogue, 3.3 /s under a 6 m/s main). RK4's error on that slow manifold is set by how
 # fast V_terminal and the mean wind change along the descent, not by lambda, so the step
-# is held to DESCENT_ACCURACY / lambda (a transient such as an inflation is still resolved:
-# RK4's amplification at lambda h = 0.8 is 0.4517 for exp(-0.8) = 0.4493, an error of
-# 2.4e-3 of the transient's amplitude per step, on a transient that itself decays), to a fifth
-# of the shortest Dryden time constant L / V (the gust is held over a step), and ends just
-# past every altitude the flight must meet exactly: an altitude trigger and the ground.
-DEFAULT_DT = 0.02  # s: fly's step, at which the descent bounds below hold as they are
-DESCENT_MAX_STEP = 1.0  # s at DEFAULT_DT
-DESCENT_ACCURACY = 0.8  # largest lambda h under a chute (half the stability bound)
+# is held to DESCENT_ACCURACY / lambda, inside RK4's stability interval (2.78) with room
+# for lambda to grow within a step (it is taken with every fired chute fully open). A
+# transient such as an inflation decays by RK4's 0.270 per step at lambda h = 1.6 where
+# exp(-1.6) = 0.202: off by 7 % of an amplitude that is itself down to a quarter after
+# the step, and gone in a few steps. The step is also held to a fifth of the shortest
+# Dryden time constant L / V (the gust is held over a step), and ends just past every
+# altitude the flight must meet exactly: an altitude trigger and the ground. Measured
+# (tests/test_step_convergence.py): the landing point within 0.2 m of the dt -> 0 flight.
+G0 = 9.80665  # m/s^2: standard gravity, for the terminal speed of a step bound
+DEFAULT_DT = 0.02  # s: fly's step, at which the bounds below hold as they are
+DESCENT_MAX_STEP = 2.0  # s at DEFAULT_DT
+DESCENT_ACCURACY = 1.6  # largest lambda h under a chute (RK4 is stable to 2.78)
 GUST_FRACTION = 0.2  # largest step as a share of the turbulence's L / V
 CROSSING_MARGIN = 1e-3  # a crossing step overshoots its prediction by this share (+1 us)
+
+# In free flight the step grows past ``fly``'s dt too, to the smallest of: FREE_MAX_STEP;
+# the stability bound of the rigid-body modes (``StepBound``: 1.6 / lambda, where RK4
+# still damps a neutral oscillation by only 8 % a step, which the aerodynamic damping
+# dwarfs at the modes' own rates); SPEED_FRACTION V / a, with a the specific force (thrust
+# and aerodynamics) so that the airspeed changes by at most a tenth per step (the boost,
+# where the dynamic pressure and with it the modes' rates grow within a step); and in
+# turbulence the gust bound above. The motor's breakpoints still end steps. Measured
+# (tests/test_step_convergence.py): apogee within 0.01 % and landing within 0.2 m of the
+# dt -> 0 flight, in a quarter of the steps of the fixed 0.02 s ascent.
+FREE_MAX_STEP = 0.5  # s at DEFAULT_DT
+SPEED_FRACTION = 0.1  # largest share of the airspeed a free-flight step may change it by
+RAIL_FRACTION = 1.0  # the rail step is dt times this: the exit is found within the step
+
+
+def _free_step(sim: Simulation, bound: StepBound, h_max: float, scale: float) -> float:
+    """Step in free flight: see the comment above; ``scale`` as for the descent."""
+    stable = min(scale, 1.0)  # a larger dt never takes the step past the stability bound
+    row = sim.last
+    h = min(h_max, stable * bound(row))
+    fx, fy, fz = row.fx, row.fy, row.fz
+    accel = math.sqrt(fx * fx + fy * fy + fz * fz) / row.mass
+    speed = max(row.airspeed, 1.0)
+    if accel > 0.0:
+        h = min(h, scale * SPEED_FRACTION * speed / accel)
+    wind = sim.wind
+    if wind is not None and wind.model.turbulence_w20 > 0.0:
+        lengths = dryden_parameters(max(sim.altitude(), 0.0), wind.model.turbulence_w20)[:3]
+        h = min(h, scale * GUST_FRACTION * min(lengths) / max(speed, MIN_AIRSPEED))
+    return h
 
 
 def _long_descent_step(sim: Simulation, h_max: float, scale: float = 1.0) -> float:
     """Step under a chute after apogee: see the comment above. ``scale`` multiplies the
     accuracy and gust bounds (``fly`` passes dt / 0.02 s, so a smaller --dt refines the
-    descent too)."""
+    descent too; a larger one does not take lambda h past DESCENT_ACCURACY)."""
     row = sim.last
     fired = sim.record.chute_fired  # the chutes out (fully open: the largest rate)
     cda = sum(c.cd_area for c in sim.recovery.chutes() if c.name in fired)
     cda += 0.5 * sim.model.sref
     speed = max(row.airspeed, 1.0)
-    lam = sim.model.last_eval.rho * speed * cda / row.mass
-    h = min(h_max, scale * DESCENT_ACCURACY / lam)
+    rho = sim.model.last_eval.rho
+    # below the terminal speed (just after apogee) the rate grows as the body falls: take
+    # it at the terminal speed sqrt(2 m g / (rho CdA)), lambda = sqrt(2 g rho CdA / m)
+    lam = max(rho * speed * cda / row.mass, math.sqrt(2.0 * G0 * rho * cda / row.mass))
+    h = min(h_max, min(scale, 1.0) * DESCENT_ACCURACY / lam)
     alt = sim.altitude()
     wind = sim.wind
     if wind is not None and wind.model.turbulence_w20 > 0.0:
@@ -186,6 +227,7 @@ def fly(
     on_step: Callable[[Sample], None] | None = None,
     max_rows: int = MAX_ROWS,
     descent_dt: float | None = DESCENT_MAX_STEP,
+    free_dt: float | None = FREE_MAX_STEP,
 ) -> list[Sample]:
     """Fly until ``apogee`` or ``ground`` (or ``max_time``); return the logged samples.
 
@@ -196,17 +238,24 @@ def fly(
     that must not depend on the thinning, e.g. ``FlightStats.update``). A flight the
     integration loses (a state not finite, beyond 30 km/s) raises ``FlightDiverged``.
 
-    Under a chute after apogee the step grows up to ``descent_dt`` where the error allows
-    (``_long_descent_step``), ending on the altitude trigger and on the ground; every
-    bound of it scales with ``dt`` / 0.02 s (so ``dt`` still refines the whole flight);
-    ``descent_dt=None`` keeps ``dt`` there too. The ascent and apogee do not change.
+    ``dt`` sets the scale of every step: on the rail the step is ``rail_dt`` (default
+    ``dt``; the step that leaves the rail ends just past its end). In free flight it grows
+    up to ``free_dt`` where the error allows (``_free_step``), under a chute after apogee
+    up to ``descent_dt`` (``_long_descent_step``, ending on the altitude trigger and on
+    the ground); every bound of both scales with ``dt`` / 0.02 s (the stability bounds
+    only down), so ``dt`` refines the whole flight. ``free_dt=None`` / ``descent_dt=None``
+    hold the step to ``dt`` there (below the stability bound): a trajectory sampled at a
+    fixed rate. With a
+    ``controller`` the free-flight step stays ``dt``: the controller samples at that rate
+    and holds its commands over the step, so its step is part of the closed loop.
     """
     rows: list[Sample] = []
     stride = 1
     marks = breakpoints(sim)
     k = 0
     n_steps = 0
-    rail_dt = rail_dt if rail_dt is not None else dt / 10.0
+    rail_dt = rail_dt if rail_dt is not None else RAIL_FRACTION * dt
+    scale = dt / DEFAULT_DT
     next_progress = 0.0
     bound = StepBound(sim)
     burnout = sim.model.motor.burnout_time
@@ -224,10 +273,11 @@ def fly(
         elif sim.last is None:
             h = dt
         elif sim.phase == DESCENT and sim.record.t_apogee is not None and descent_dt:
-            scale = dt / DEFAULT_DT
             h = _long_descent_step(sim, descent_dt * scale, scale)
         elif sim.phase == DESCENT:
             h = min(dt, _descent_bound(sim))
+        elif free_dt and controller is None:
+            h = _free_step(sim, bound, free_dt * scale, scale)
         else:
             h = min(dt, bound(sim.last))
         while k < len(marks) and marks[k] <= sim.t + 1e-12:

@@ -10,6 +10,7 @@ what was expected.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -232,6 +233,12 @@ def parse_eng(text: str, file: str = "<eng>") -> list[EngMotor]:
     return motors
 
 
+@functools.lru_cache(maxsize=16)
+def _parsed(text: str, file: str) -> tuple[EngMotor, ...]:
+    # keyed by the file's text: a campaign builds its rocket for every flight
+    return tuple(parse_eng(text, file))
+
+
 def load_eng(path: str | Path, name: str | None = None) -> EngMotor:
     """The motor ``name`` (default: the first) from the ``.eng`` file at ``path``."""
     from hil.config.reader import read_text_file
@@ -241,7 +248,7 @@ def load_eng(path: str | Path, name: str | None = None) -> EngMotor:
         text = read_text_file(path, "a RASP .eng motor file")
     except ConfigError as exc:
         raise ConfigError(file, "motor", f"cannot read the file: {exc.problem}") from None
-    motors = parse_eng(text, file)
+    motors = _parsed(text, file)
     if name is None:
         return motors[0]
     for m in motors:

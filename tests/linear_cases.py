@@ -18,5 +18,6 @@ def plant(name: str = "canard-controlled"):
     """(rocket file, flight model, trajectory to apogee) of ``configs/<name>.toml``."""
     rocket = load_rocket(CONFIGS / f"{name}.toml")
     model = build_model(rocket)
-    rows = fly(Simulation(model, rocket.recovery, None, None), until="apogee", dt=0.02)
+    sim = Simulation(model, rocket.recovery, None, None)
+    rows = fly(sim, until="apogee", dt=0.02, rail_dt=0.002, free_dt=None)  # as linearize's
     return rocket, model, tuple(rows)

@@ -282,10 +282,12 @@ def test_shipped_files_load_inside_every_range():
 def test_kept_rows_are_thinned_but_figures_come_from_every_step(tmp_path):
     rocket = load_rocket(write(tmp_path, VALID))
     full_sim = build_simulation(rocket)
-    full = fly(full_sim, until="apogee")
+    # fixed steps (2 ms on the rail, 20 ms after): enough rows to thin
+    fixed = {"rail_dt": 0.002, "free_dt": None}
+    full = fly(full_sim, until="apogee", **fixed)
     sim = build_simulation(rocket)
     stats = FlightStats(sim)
-    kept = fly(sim, until="apogee", on_step=stats.update, max_rows=100)
+    kept = fly(sim, until="apogee", on_step=stats.update, max_rows=100, **fixed)
     assert len(full) > 800  # so that the thinning had to happen three times
     assert len(kept) <= 101
     assert kept[-1].t == full[-1].t  # the last step is always kept

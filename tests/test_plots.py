@@ -26,7 +26,7 @@ from tests.hil_helpers import CONFIGS, fly_session  # noqa: E402
 def test_fly_plot_marks_the_events_and_spans_free_flight(tmp_path):
     rocket = load_rocket(CONFIGS / "model-subsonic.toml")
     sim = build_simulation(rocket)
-    rows = fly(sim, until="ground", dt=0.02)
+    rows = fly(sim, until="ground", dt=0.02, free_dt=None)  # rows every 0.02 s in free flight
     events = flight_events((e.t, e.name) for e in sim.events)
     labels = [label for _, label in events]
     assert labels[:3] == ["rail exit", "burnout", "drogue"] and labels[-1] == "landing"

@@ -129,6 +129,7 @@ def body_volume(body: tuple[BodySection, ...]) -> float:
     return sum(section_volume(sec) for sec in body)
 
 
+@functools.lru_cache(maxsize=64)
 def body_planform(body: tuple[BodySection, ...]) -> tuple[float, float]:
     """Total planform area (m^2) and the station of its centroid (m from the nose tip)."""
     areas = [planform_area(sec) for sec in body]

@@ -49,6 +49,7 @@ Equation and errata numbers: docs/equations.md.
 
 from __future__ import annotations
 
+import functools
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
@@ -190,6 +191,7 @@ def _forebody(sin_joint: float, sin_phi: float, c1: float, k_sup: float) -> _For
 # --------------------------------------------------------------------- geometry
 
 
+@functools.lru_cache(maxsize=256)
 def section_wetted_area(sec: BodySection, n: int = _QUAD_POINTS) -> float:
     """Lateral surface area of one body section, by a sum of frustum panels."""
     area = 0.0
@@ -380,6 +382,65 @@ def zero_lift_drag(
 # --------------------------------------------------------------------- hot-path table
 
 
+class _Grid:
+    """C_D0 of one geometry at drag_scale 1 on the (Mach, log Re) grid, its rows filled as
+    flights first reach them; shared by every ``DragTable`` of that geometry."""
+
+    __slots__ = ("geo", "nozzle_exit_area", "n_re", "surfaces", "re_part", "rough")
+    __slots__ += ("grid", "base_off", "base_on", "filled")
+
+    def __init__(self, geo: _Geometry, nozzle_exit_area: float, n_mach: int, n_re: int) -> None:
+        self.geo = geo
+        self.nozzle_exit_area = nozzle_exit_area
+        self.n_re = n_re
+        t = DragTable
+        res = [10.0 ** (t.LOG_RE_MIN + j * t.LOG_RE_STEP) for j in range(n_re)]
+        # _friction on the whole grid with the same arithmetic, its factors hoisted: the
+        # Reynolds part of each surface's skin friction depends on j only, the Mach part on
+        # i only (and the roughness limit on i and the surface)
+        self.surfaces = [(geo.length, None)] + [(f.mac, f) for f in geo.fins]
+        self.re_part = [
+            [1.0 / (1.50 * math.log(max(re * length, RE_FLOOR)) - 5.6) ** 2 for re in res]
+            for length, _ in self.surfaces
+        ]
+        self.rough = [geo.roughness / length for length, _ in self.surfaces]
+        # rows of Mach are filled as a flight first reaches them (a flight to Mach 1.6
+        # needs about half of the table)
+        self.grid = [0.0] * (n_mach * n_re)
+        self.base_off = [0.0] * n_mach
+        self.base_on = [0.0] * n_mach
+        self.filled = bytearray(n_mach)
+
+    def fill(self, i: int, mach_step: float) -> None:
+        """Row i of the grid (Mach i * mach_step) and its base drag."""
+        geo = self.geo
+        m = i * mach_step
+        pressure, wave = _pressure_wave(geo, m)
+        self.base_off[i] = _base(geo, m, 0.0)
+        self.base_on[i] = _base(geo, m, self.nozzle_exit_area)
+        m2 = m * m
+        mach_part = (1.0 + 0.15 * m2) ** -0.58
+        limits = [0.032 * rr**0.2 / (1.0 + 0.18 * m2) if rr > 0.0 else 0.0 for rr in self.rough]
+        row = None
+        for (_, f), parts, limit in zip(self.surfaces, self.re_part, limits, strict=True):
+            cfs = [a * mach_part for a in parts]
+            if limit > 0.0:
+                cfs = [limit if limit > cf else cf for cf in cfs]
+            if f is None:
+                row = [cf * geo.body_wet_ratio for cf in cfs]
+            else:
+                w = f.wet_ratio
+                tf = 1.0 + f.thick_factor
+                row = [t + cf * tf * w for t, cf in zip(row, cfs, strict=True)]
+        n = self.n_re
+        self.grid[i * n : (i + 1) * n] = [t + pressure + wave for t in row]
+        self.filled[i] = 1
+
+
+_SHARED_GRIDS: dict[tuple[_Geometry, float], _Grid] = {}
+_SHARED_MAX = 16  # geometries kept per process (a campaign varying the shape cycles them)
+
+
 class DragTable:
     """C_D0 precomputed on a grid for the simulation loop; lookups are scalar interpolation.
 
@@ -409,51 +470,24 @@ class DragTable:
         if self._table_mode:
             return
         geo = _geometry(airframe)
-        self._geo = geo
-        self._nozzle_exit_area = nozzle_exit_area
-        res = [10.0 ** (self.LOG_RE_MIN + j * self.LOG_RE_STEP) for j in range(self._n_re)]
-        # _friction on the whole grid with the same arithmetic, its factors hoisted: the
-        # Reynolds part of each surface's skin friction depends on j only, the Mach part on
-        # i only (and the roughness limit on i and the surface)
-        self._surfaces = [(geo.length, None)] + [(f.mac, f) for f in geo.fins]
-        self._re_part = [
-            [1.0 / (1.50 * math.log(max(re * length, RE_FLOOR)) - 5.6) ** 2 for re in res]
-            for length, _ in self._surfaces
-        ]
-        self._rough = [geo.roughness / length for length, _ in self._surfaces]
-        # rows of Mach are filled as a flight first reaches them (a flight to Mach 1.6
-        # needs about half of the table)
-        self._grid = [0.0] * (self._n_mach * self._n_re)
-        self._base_off = [0.0] * self._n_mach
-        self._base_on = [0.0] * self._n_mach
-        self._filled = bytearray(self._n_mach)
         self._scale = scale  # aero.drag_scale: C_D0 is linear in the grid values
+        # the grid holds C_D0 at drag_scale 1: it depends on the geometry (and nozzle) only,
+        # so tables of the same geometry share it (the flights of a campaign that does
+        # not vary the airframe's shape fill it once per process)
+        key = (geo, nozzle_exit_area)
+        shared = _SHARED_GRIDS.get(key)
+        if shared is None:
+            shared = _SHARED_GRIDS[key] = _Grid(geo, nozzle_exit_area, self._n_mach, self._n_re)
+            while len(_SHARED_GRIDS) > _SHARED_MAX:
+                del _SHARED_GRIDS[next(iter(_SHARED_GRIDS))]  # the oldest
+        self._shared = shared
+        self._grid = shared.grid
+        self._base_off = shared.base_off
+        self._base_on = shared.base_on
+        self._filled = shared.filled
 
     def _fill(self, i: int) -> None:
-        """Row i of the grid (Mach i * MACH_STEP) and its base drag."""
-        geo = self._geo
-        m = i * self.MACH_STEP
-        pressure, wave = _pressure_wave(geo, m)
-        k = self._scale
-        self._base_off[i] = _base(geo, m, 0.0) * k
-        self._base_on[i] = _base(geo, m, self._nozzle_exit_area) * k
-        m2 = m * m
-        mach_part = (1.0 + 0.15 * m2) ** -0.58
-        limits = [0.032 * rr**0.2 / (1.0 + 0.18 * m2) if rr > 0.0 else 0.0 for rr in self._rough]
-        row = None
-        for (_, f), parts, limit in zip(self._surfaces, self._re_part, limits, strict=True):
-            cfs = [a * mach_part for a in parts]
-            if limit > 0.0:
-                cfs = [limit if limit > cf else cf for cf in cfs]
-            if f is None:
-                row = [cf * geo.body_wet_ratio for cf in cfs]
-            else:
-                w = f.wet_ratio
-                tf = 1.0 + f.thick_factor
-                row = [t + cf * tf * w for t, cf in zip(row, cfs, strict=True)]
-        n = self._n_re
-        self._grid[i * n : (i + 1) * n] = [(t + pressure + wave) * k for t in row]
-        self._filled[i] = 1
+        self._shared.fill(i, self.MACH_STEP)
 
     def cd0(self, mach: float, reynolds_per_m: float, power_on: bool) -> float:
         """C_D0 at ``mach`` and ``reynolds_per_m``; ``power_on`` while the motor burns."""
@@ -499,4 +533,5 @@ class DragTable:
         lo = g[k0] + (g[k0 + 1] - g[k0]) * tr
         hi = g[k1] + (g[k1 + 1] - g[k1]) * tr
         base = self._base_on if power_on else self._base_off
-        return lo + (hi - lo) * tm + base[i] + (base[i + 1] - base[i]) * tm
+        cd = lo + (hi - lo) * tm + base[i] + (base[i + 1] - base[i]) * tm
+        return cd * self._scale

@@ -15,7 +15,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
     p.add_argument("config", help="rocket file (TOML)")
     p.add_argument("--until", choices=("apogee", "ground"), default="ground")
-    p.add_argument("--dt", type=float, default=0.02, help="step in s (default 0.02)")
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=0.02,
+        help="step scale in s (default 0.02): the rail step; free flight and descent steps "
+        "grow where the error allows, every bound in proportion to it",
+    )
+    p.add_argument(
+        "--fixed-step",
+        action="store_true",
+        help="hold the step to --dt in free flight and under the chutes (a trajectory "
+        "sampled at a fixed rate)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
     p.add_argument("--plot", metavar="FILE.png", help="plot altitude, speed, Mach, alpha, SM")
@@ -91,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
             controller=controller,
             progress=progress,
             on_step=stats.update,
+            **({"free_dt": None, "descent_dt": None} if args.fixed_step else {}),
         )
     except FlightDiverged as exc:
         raise UserError(f"{args.config}: {diverged(sim, exc, stats)}") from None

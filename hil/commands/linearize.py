@@ -62,7 +62,8 @@ def plant(rocket, dt: float = 0.02):
         raise UserError(f"--dt {dt}: expected a step in 0.0001..0.2 s")
     model = _model(rocket)
     sim = Simulation(model, rocket.recovery, None, None)
-    return model, fly(sim, until="apogee", dt=dt)
+    # fixed steps: the reference state at any time is interpolated linearly between rows
+    return model, fly(sim, until="apogee", dt=dt, rail_dt=dt / 10.0, free_dt=None)
 
 
 def controls_for(rocket, fins: str | None, tvc: bool):
