@@ -204,7 +204,7 @@ SPEED_LIMIT = 30_000.0  # m/s: four times orbital speed; beyond it the numbers a
 def check_state(sim: Simulation) -> None:
     """Raise ``FlightDiverged`` when the state is not finite or beyond SPEED_LIMIT."""
     s = sim.s
-    if not all(math.isfinite(x) for x in s):
+    if not math.isfinite(sum(s)):  # any inf or nan (or a sum past 1e308: lost as well)
         raise FlightDiverged(sim.t, "the state is not finite")
     speed = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
     if speed > SPEED_LIMIT:

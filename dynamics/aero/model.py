@@ -48,6 +48,7 @@ class AeroModel:
         self._tables = []
         self._roll_tables = []
         self._set_consts = []  # (k_tb, area, sum sin^2 sin(dihedral) y_cp)
+        self._pitch_factors = []  # per set: K_T(B) times the sum of cos^2 phi
         self._fins = []  # per fin, file order
         self._hinge = []
         slices = []
@@ -57,7 +58,8 @@ class AeroModel:
             table = slope_table(geom, s_ref, opts)
             self._tables.append(table)
             self._roll_tables.append(roll_slope_table(table, opts))
-            yaw = projection(geom)[1]
+            pitch, yaw, _ = projection(geom)
+            self._pitch_factors.append(geom.k_tb * pitch)  # for C_N_alpha and X_cp
             self._set_consts.append(
                 (geom.k_tb, geom.area, yaw * math.sin(math.radians(fin.dihedral_deg)) * geom.y_cp)
             )
@@ -227,16 +229,16 @@ class AeroModel:
     def cn_alpha_total(self, mach: float) -> float:
         """Total pitch-plane C_N_alpha per rad (body plus fins with interference)."""
         total = self._kb_sum
-        for table in self._tables:
-            total += table.geom.k_tb * projection(table.geom)[0] * table.value(mach)
+        for table, factor in zip(self._tables, self._pitch_factors, strict=True):
+            total += factor * table.value(mach)
         return total
 
     def x_cp(self, mach: float) -> float:
         """Station of the total centre of pressure (m from the nose tip), eq (55)."""
         num = self._kbx_sum
         den = self._kb_sum
-        for table in self._tables:
-            c = table.geom.k_tb * projection(table.geom)[0] * table.value(mach)
+        for table, factor in zip(self._tables, self._pitch_factors, strict=True):
+            c = factor * table.value(mach)
             num += c * table.geom.x_cp
             den += c
         return num / den

@@ -167,6 +167,11 @@ def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[
         return
     import multiprocessing
 
+    # the flight's modules imported once here: forked workers share them
+    import dynamics.offline  # noqa: F401
+    import dynamics.summary  # noqa: F401
+    import hil.flight_setup  # noqa: F401
+
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     chunk = max(1, min(16, len(indices) // (workers * 8)))
     with ctx.Pool(min(workers, len(indices)), initializer=_init, initargs=(campaign,)) as pool:
