@@ -1,12 +1,12 @@
 """The offline descent step: larger steps under a chute, converged to the small-step flight.
 
-Under a chute (after apogee) ``fly`` lets the step grow up to ``descent_dt`` (1 s by
+Under a chute (after apogee) ``fly`` lets the step grow up to ``descent_dt`` (2 s by
 default) where the error allows and ends it on the altitude trigger and on the ground.
 The reference here is the same flight with the descent step held to 0.01 s: RK4's global
 error goes as h^4, so from the 1 s flight's error E the 0.01 s reference is off by about
-E (0.01 / 1)^4 = 1e-8 E (measured on this rocket: 0.004 s and 0.001 s references agree
+E (0.01 / 2)^4 = 6e-10 E (measured on this rocket: 0.004 s and 0.001 s references agree
 to 5e-9 s and 4e-5 m), i.e. it stands for dt -> 0. The ascent is not touched, so the
-apogee must be bit for bit the fixed-step flight's.
+apogee must be bit for bit the fixed-descent flight's.
 """
 
 from __future__ import annotations
@@ -44,19 +44,20 @@ def flights():
     return {
         "long": _fly(rocket),  # the default descent step
         "ref": _fly(rocket, descent_dt=0.01),
-        "fixed": _fly(rocket, descent_dt=None),  # fly's dt (0.02 s) all the way
+        "fixed": _fly(rocket, descent_dt=None),  # the descent at fly's dt (0.02 s)
     }
 
 
 def test_landing_converges_to_the_small_step_flight(flights):
     long, _ = flights["long"]
     ref, _ = flights["ref"]
-    # tolerance: 5 cm and 5 ms over a 230 s, 1.5 km drift (measured 1.4 cm and 0.7 ms);
-    # the fixed 0.02 s step is off by 0.24 m and 37 ms (its main fires at the first step
-    # end below 400 m), so the long step is both faster and closer
+    # tolerance: 10 cm and 5 ms over a 230 s, 1.5 km drift (measured 4.2 cm and 2.0 ms at
+    # lambda h <= 1.6 and 2 s; 1.4 cm and 0.7 ms at the earlier 0.8 and 1 s, for twice
+    # the descent steps); the fixed 0.02 s step is off by 0.22 m and 34 ms (its main fires
+    # at the first step end below 400 m), so the long step is both faster and closer
     dn = long.landing_ne[0] - ref.landing_ne[0]
     de = long.landing_ne[1] - ref.landing_ne[1]
-    assert math.hypot(dn, de) < 0.05
+    assert math.hypot(dn, de) < 0.1
     assert abs(long.t_landing - ref.t_landing) < 0.005
     assert abs(long.chute_fired["main"] - ref.chute_fired["main"]) < 0.002
 
