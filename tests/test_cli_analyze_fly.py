@@ -176,3 +176,19 @@ def test_fly_until_apogee_and_wind_override(capsys):
 def test_fly_control_refused_without_movable_fins(capsys):
     code = main(["fly", str(configs_dir() / "model-subsonic.toml"), "--control", "roll-damping"])
     assert code == 2 and "no movable fins" in capsys.readouterr().err
+
+
+def test_fly_fixed_step_samples_free_flight_at_dt(tmp_path, capsys):
+    # by default the free-flight step grows (up to 0.5 s near apogee); --fixed-step holds
+    # it to --dt, so the CSV's free-flight rows are at most 0.02 s apart
+    config = str(configs_dir() / "highpower-transonic.toml")
+    gaps = {}
+    for label, extra in (("grown", ()), ("fixed", ("--fixed-step",))):
+        path = tmp_path / f"{label}.csv"
+        run_json(capsys, "fly", config, "--until", "apogee", "--json", "--csv", str(path), *extra)
+        with open(path) as f:
+            rows = [r for r in csv.DictReader(f) if r["phase"] == "free"]
+        times = [float(r["t_s"]) for r in rows]
+        gaps[label] = max(b - a for a, b in zip(times, times[1:], strict=False))
+    assert gaps["fixed"] <= 0.02 + 1e-9
+    assert gaps["grown"] > 0.2
