@@ -19,7 +19,8 @@ class FlightStats:
 
     ``max_accel_mps2`` is the largest specific force (what an accelerometer at the CG
     reads); ``max_alpha_deg`` the largest total angle of attack in free flight before
-    apogee above 20 m/s; ``min_static_margin_cal`` the smallest margin in that phase.
+    apogee above 20 m/s (and at the airspeed's fall through 20 m/s, interpolated within
+    the step); ``min_static_margin_cal`` the smallest margin in that phase.
     """
 
     def __init__(self, sim: Simulation) -> None:
@@ -30,6 +31,7 @@ class FlightStats:
         self.validity = ValidityTracker(sim.model.airframe)
         self.warnings: list[dict] = []
         self._t_prev: float | None = None
+        self._alpha_prev: tuple[float, float] | None = None  # (airspeed, alpha deg)
         model = sim.model
         self.stability = stability_check(model.airframe, model.mass, model.aero)
         self.max_h_msl = -math.inf
@@ -58,11 +60,22 @@ class FlightStats:
             for msg in self.validity.update(row.mach, row.alpha, row.beta, dt):
                 self.warnings.append({"t_s": row.t, "warning": msg})
         if row.phase == FREE and (rec.t_apogee is None or row.t <= rec.t_apogee):
-            if row.airspeed > ALPHA_MIN_AIRSPEED:
-                ca = math.cos(row.alpha) * math.cos(row.beta)
-                alpha = math.degrees(math.acos(max(-1.0, min(1.0, ca))))
+            ca = math.cos(row.alpha) * math.cos(row.beta)
+            alpha = math.degrees(math.acos(max(-1.0, min(1.0, ca))))
+            speed_air = row.airspeed
+            if speed_air > ALPHA_MIN_AIRSPEED:
                 if alpha > self.max_alpha:
                     self.max_alpha = alpha
+            elif self._alpha_prev is not None and self._alpha_prev[0] > ALPHA_MIN_AIRSPEED:
+                # the airspeed fell through the cut within the step (near apogee, where
+                # alpha grows as it falls): alpha at the cut, interpolated in airspeed, so
+                # the figure does not depend on where the step ends
+                v0, a0 = self._alpha_prev
+                f = (v0 - ALPHA_MIN_AIRSPEED) / (v0 - speed_air)
+                cut = a0 + f * (alpha - a0)
+                if cut > self.max_alpha:
+                    self.max_alpha = cut
+            self._alpha_prev = (speed_air, alpha)
             if margin:
                 sm = self.sim.model.aero.static_margin(row.mach, row.x_cg)
                 if sm < self.min_sm:

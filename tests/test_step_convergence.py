@@ -93,3 +93,26 @@ def test_a_larger_dt_keeps_the_stability_bounds():
     apo_ref, land_ref, _, _ = _fly(rocket, dt=0.0025)
     assert abs(apo - apo_ref) / apo_ref < 1e-3
     assert math.dist(land, land_ref) < 20.0
+
+
+def test_max_alpha_takes_the_cut_at_20_mps_inside_a_step():
+    # near apogee alpha grows as the airspeed falls; max_alpha_deg counts it above 20 m/s.
+    # A step from 30 m/s at 5 deg to 10 m/s at 15 deg crosses 20 m/s halfway in airspeed:
+    # alpha there is 5 + 0.5 (15 - 5) = 10 deg, whatever the step's length (a fixed 20 ms
+    # step would have sampled just above the cut)
+    import math as m
+
+    from dynamics.simulation import Sample
+    from dynamics.summary import FlightStats
+
+    sim = build_simulation(_calm("highpower-transonic"))
+    stats = FlightStats(sim)
+    state = tuple(sim.s)
+
+    def row(t, airspeed, alpha_deg):
+        a = m.radians(alpha_deg)
+        return Sample(t, state, "free", (), (), 7.0, 1.0, 0.0, airspeed, 0.1, a, 0.0, 1.0, 0, 0, 0)
+
+    stats.update(row(28.0, 30.0, 5.0))
+    stats.update(row(28.5, 10.0, 15.0))
+    assert stats.max_alpha == pytest.approx(10.0, abs=1e-9)
