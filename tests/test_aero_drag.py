@@ -301,3 +301,31 @@ def test_drag_table_reproduces_the_buildup():
     assert tab.cd0(4.0, 1e6, False) == pytest.approx(tab.cd0(3.0, 1e6, False), rel=1e-12)
     assert tab.cd0(0.5, 0.0, False) == pytest.approx(tab.cd0(0.5, 1e3, False), rel=1e-12)
     assert tab.cd0(0.5, 1e12, False) == pytest.approx(tab.cd0(0.5, 1e9, False), rel=1e-12)
+
+
+def test_tables_share_a_grid_only_within_one_geometry():
+    # the grid is shared by the tables of one geometry (a campaign builds one per flight):
+    # interleaved tables of two geometries, and a drag-scaled table of the first, each
+    # reproduce their own buildup (computed directly, no table) at grid nodes
+    from dataclasses import replace
+
+    short = hpr()
+    longer = replace(
+        short,
+        body=tuple(
+            replace(sec, length=sec.length + 0.3) if sec.kind == "tube" else sec
+            for sec in short.body
+        ),
+    )
+    scaled = replace(short, aero=replace(short.aero, drag_scale=1.1))
+    nodes = ((0.3, 1e6), (0.9, 10**6.75), (1.5, 1e7))
+    first = DragTable(short, 1e-3)
+    for m, re in nodes:
+        first.cd0(m, re, False)  # fills the short body's rows
+    tables = [(DragTable(longer, 1e-3), longer), (DragTable(short, 1e-3), short)]
+    tables.append((DragTable(scaled, 1e-3), scaled))
+    for tab, af in tables:
+        for m, re in nodes:
+            want = zero_lift_drag(af, m, re).cd0
+            assert tab.cd0(m, re, False) == pytest.approx(want, rel=1e-9), (af.body, m)
+    assert tables[0][0].cd0(0.3, 1e6, False) > first.cd0(0.3, 1e6, False)  # more wetted area
