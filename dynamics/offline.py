@@ -107,7 +107,7 @@ def _descent_bound(sim: Simulation) -> float:
 # the step, and gone in a few steps. The step is also held to a fifth of the shortest
 # Dryden time constant L / V (the gust is held over a step), and ends just past every
 # altitude the flight must meet exactly: an altitude trigger and the ground. Measured
-# (tests/test_step_convergence.py): the landing point within 0.2 m of the dt -> 0 flight.
+# (tests/test_descent_step.py): the landing point within 4 cm of a 0.01 s descent.
 G0 = 9.80665  # m/s^2: standard gravity, for the terminal speed of a step bound
 DEFAULT_DT = 0.02  # s: fly's step, at which the bounds below hold as they are
 DESCENT_MAX_STEP = 2.0  # s at DEFAULT_DT
@@ -117,13 +117,14 @@ CROSSING_MARGIN = 1e-3  # a crossing step overshoots its prediction by this shar
 
 # In free flight the step grows past ``fly``'s dt too, to the smallest of: FREE_MAX_STEP;
 # the stability bound of the rigid-body modes (``StepBound``: 1.6 / lambda, where RK4
-# still damps a neutral oscillation by only 8 % a step, which the aerodynamic damping
-# dwarfs at the modes' own rates); SPEED_FRACTION V / a, with a the specific force (thrust
-# and aerodynamics) so that the airspeed changes by at most a tenth per step (the boost,
-# where the dynamic pressure and with it the modes' rates grow within a step); and in
-# turbulence the gust bound above. The motor's breakpoints still end steps. Measured
-# (tests/test_step_convergence.py): apogee within 0.01 % and landing within 0.2 m of the
-# dt -> 0 flight, in a quarter of the steps of the fixed 0.02 s ascent.
+# damps a neutral oscillation by 8 % a step, an added damping ratio of about 0.05, the
+# order of a rocket's own: it shortens a ringing transient, not the trajectory);
+# SPEED_FRACTION V / a, with a the specific force (thrust and aerodynamics), so that the
+# airspeed changes by at most a tenth per step (the boost, where the dynamic pressure and
+# with it the modes' rates grow within a step); and in turbulence the gust bound above.
+# The motor's breakpoints still end steps. Measured (tests/test_step_convergence.py, the
+# shipped rockets, turbulence off): apogee within 0.003 % and landing within 0.12 m of
+# the dt -> 0 flight, in a quarter of the steps of the fixed 0.02 s ascent.
 FREE_MAX_STEP = 0.5  # s at DEFAULT_DT
 SPEED_FRACTION = 0.1  # largest share of the airspeed a free-flight step may change it by
 RAIL_FRACTION = 1.0  # the rail step is dt times this: the exit is found within the step
@@ -245,9 +246,9 @@ def fly(
     the ground); every bound of both scales with ``dt`` / 0.02 s (the stability bounds
     only down), so ``dt`` refines the whole flight. ``free_dt=None`` / ``descent_dt=None``
     hold the step to ``dt`` there (below the stability bound): a trajectory sampled at a
-    fixed rate. With a
-    ``controller`` the free-flight step stays ``dt``: the controller samples at that rate
-    and holds its commands over the step, so its step is part of the closed loop.
+    fixed rate. With a ``controller`` the free-flight step stays ``dt``: the controller
+    samples at that rate and holds its commands over the step, so its step is part of
+    the closed loop.
     """
     rows: list[Sample] = []
     stride = 1
