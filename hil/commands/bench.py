@@ -51,8 +51,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def hil_loop(path, clock: str, duration_s: float, log_dir: str, rt_priority: bool = True) -> dict:
-    """One session at 1 kHz physics / 250 Hz sensors against ``mock-fc`` in a subprocess."""
+def _proc_cpu_s(pid: int) -> float | None:
+    """CPU time (user + system, s) a process has used so far, from /proc; None elsewhere."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def hil_loop(
+    path,
+    clock: str,
+    duration_s: float,
+    log_dir: str,
+    rt_priority: bool = True,
+    profile_dir: str | None = None,
+) -> dict:
+    """One session at 1 kHz physics / 250 Hz sensors against ``mock-fc`` in a subprocess.
+
+    Besides the wall-clock figures it counts the CPU each side spent on the session
+    (the simulator's process time over ``Session.run``, the mock FC's from /proc over the
+    same span), per tick and per HIL_SENSOR exchange: figures a loaded machine does not
+    change the way it changes steps/s. ``profile_dir``: both sides under cProfile,
+    ``simulator.prof`` and ``mock_fc.prof`` written there.
+    """
     import io
     import subprocess
     from pathlib import Path
@@ -75,23 +99,48 @@ def hil_loop(path, clock: str, duration_s: float, log_dir: str, rt_priority: boo
     link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
     root = Path(__file__).resolve().parents[2]
     env = dict(os.environ, PYTHONPATH=str(root))
+    prof_args: list[str] = []
+    if profile_dir is not None:
+        prof_args = ["-m", "cProfile", "-o", str(Path(profile_dir) / "mock_fc.prof")]
     fc = subprocess.Popen(
-        [sys.executable, "-m", "hil", "mock-fc", f"tcp:127.0.0.1:{link.conn.local_port}",
+        [sys.executable, *prof_args, "-m", "hil", "mock-fc",
+         f"tcp:127.0.0.1:{link.conn.local_port}",
          "--arm-after", "0", "--duration", str(duration_s * 20 + 30)],
         cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
+    fc_cpu = None
     try:
         if not link.wait_for_peer(30.0):
             link.close()
             log.close({"ended": "no peer"})
             return {"error": "the mock FC did not connect"}
-        s = Session(rocket, link, opts, out=io.StringIO(), log=log).run()
+        session = Session(rocket, link, opts, out=io.StringIO(), log=log)
+        fc_cpu0 = _proc_cpu_s(fc.pid)
+        cpu0 = time.process_time()
+        if profile_dir is not None:
+            import cProfile
+
+            prof = cProfile.Profile()
+            s = prof.runcall(session.run)
+            prof.dump_stats(str(Path(profile_dir) / "simulator.prof"))
+        else:
+            s = session.run()
+        sim_cpu = time.process_time() - cpu0
+        fc_cpu1 = _proc_cpu_s(fc.pid)
+        if fc_cpu0 is not None and fc_cpu1 is not None:
+            fc_cpu = fc_cpu1 - fc_cpu0
     finally:
+        if profile_dir is not None:
+            try:  # the mock FC ends with the session: let it write its profile
+                fc.wait(10)
+            except subprocess.TimeoutExpired:
+                pass
         fc.terminate()
         try:
             fc.wait(5)
         except subprocess.TimeoutExpired:
             fc.kill()
+    exchanges = s["messages"]["hil_sensor"]
     out = {
         "duration_s": duration_s,
         "rate_hz": 1000.0,
@@ -101,12 +150,28 @@ def hil_loop(path, clock: str, duration_s: float, log_dir: str, rt_priority: boo
         "steps_per_s": s["ticks"] / s["wall_time_s"] if s["wall_time_s"] else None,
         "real_time_factor": s["real_time_factor"],
         "round_trip_ms": s["round_trip_ms"],
-        "hil_sensor_sent": s["messages"]["hil_sensor"],
+        "hil_sensor_sent": exchanges,
         "malformed": s["link"].get("malformed"),
+        "simulator_cpu_s": sim_cpu,
+        "simulator_cpu_us_per_tick": 1e6 * sim_cpu / s["ticks"] if s["ticks"] else None,
+        "simulator_cpu_us_per_exchange": 1e6 * sim_cpu / exchanges if exchanges else None,
+        "mock_fc_cpu_s": fc_cpu,
+        "mock_fc_cpu_us_per_exchange": (
+            1e6 * fc_cpu / exchanges if exchanges and fc_cpu is not None else None
+        ),
+        "load_average": _load(),
     }
     if clock == "realtime":
         out["realtime"] = s["realtime"]
     return out
+
+
+def _load() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages (None where the platform has none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
 
 
 def _pcts(samples_s: list[float]) -> dict:

@@ -21,6 +21,7 @@ from links.mavlink.urls import LinkUrl, parse_url
 from links.mavlink.wire import mavutil
 
 _RECV_CHUNK = 65536
+_HAVE_POLL = hasattr(select, "poll")  # not on Windows: there every read is tried
 _TX_BUFFER_MAX = 1 << 20  # bytes kept for a slow stream reader before frames are dropped
 
 
@@ -62,6 +63,8 @@ class Connection:
         self._txbuf = bytearray()
         self._conn = None  # the pymavlink mavfile
         self._sock: socket.socket | None = None  # tcp/tcpin stream socket
+        self._poll_sock: socket.socket | None = None  # the socket ``_poller`` watches
+        self._poller = None
         self._serial = None
         self._last_error = ""
         self._udp_peer: tuple | None = None  # udpin: the one address we answer
@@ -252,6 +255,22 @@ class Connection:
                 self._connect_tcp()
             else:
                 self._open_serial()
+
+    def readable(self) -> bool:
+        """False only when a connected TCP stream has nothing to read now: a cheap check
+        (one poll) before a read that would find nothing. Anything else (a stream down, a
+        listening socket, UDP, serial) is True: the read itself finds out."""
+        sock = self._sock
+        if sock is None or not _HAVE_POLL:
+            return True
+        if self._poll_sock is not sock:
+            self._poller = select.poll()
+            self._poller.register(sock, select.POLLIN)
+            self._poll_sock = sock
+        try:
+            return bool(self._poller.poll(0))
+        except OSError:
+            return True
 
     def wait(self, timeout_s: float) -> bool:
         """Block up to ``timeout_s`` until there is something to read; True if there is."""

@@ -20,6 +20,7 @@ from dynamics.samples import (
     MagSample,
 )
 from links.mavlink.counters import FieldClamps
+from links.mavlink.hot import finite_float32
 from links.mavlink.wire import (
     FIELDS_ACCEL,
     FIELDS_BARO,
@@ -58,6 +59,59 @@ def fields_updated(
     if diff:
         mask |= FIELDS_DIFF
     return mask
+
+
+_SENSOR_KEYS = tuple(
+    "HIL_SENSOR." + k
+    for k in (
+        "xacc",
+        "yacc",
+        "zacc",
+        "xgyro",
+        "ygyro",
+        "zgyro",
+        "xmag",
+        "ymag",
+        "zmag",
+        "abs_pressure",
+        "diff_pressure",
+        "pressure_alt",
+        "temperature",
+    )
+)
+
+
+_CLAMP_ORDER = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 10)  # imu, mag, baro, then diff
+
+
+def hil_sensor_values(
+    clamps: FieldClamps,
+    imu: ImuSample | None,
+    baro: BaroSample | None,
+    mag: MagSample | None,
+    diff: DiffPressureSample | None,
+) -> tuple[float, ...]:
+    """HIL_SENSOR's 13 float fields in wire order (xacc .. temperature), clamped and
+    counted as ``hil_sensor`` does; a missing sample sends zeros."""
+    if imu is not None:
+        a = (imu.ax, imu.ay, imu.az, imu.gx, imu.gy, imu.gz)
+    else:
+        a = (0.0,) * 6
+    m = (mag.mx, mag.my, mag.mz) if mag is not None else (0.0, 0.0, 0.0)
+    dp = diff.diff_pressure_pa * 0.01 if diff is not None else 0.0
+    if baro is not None:
+        values = (*a, *m, baro.pressure_pa * 0.01, dp, baro.pressure_alt_m, baro.temperature_c)
+    else:
+        values = (*a, *m, 0.0, dp, 0.0, 0.0)
+    if finite_float32(values):
+        return values
+    # a value to clamp or zero: every field through the counted clamp, in the order
+    # ``hil_sensor`` counts them (a zero of a missing sample passes uncounted)
+    f = clamps.float_field
+    out = list(values)
+    for i in _CLAMP_ORDER:
+        out[i] = f(_SENSOR_KEYS[i], values[i])
+    return tuple(out)
 
 
 def hil_sensor(

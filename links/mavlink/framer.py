@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from links.mavlink.hot import decode_hot
 from links.mavlink.wire import mavlink
 
 V1 = 0xFE
@@ -128,7 +129,10 @@ class Framer:
                 pos += 1
                 continue
             try:
-                m = self._codec.decode(bytearray(buf[pos:end]))
+                raw = bytes(buf[pos:end])
+                m = decode_hot(raw)  # the lockstep messages, unpacked by hand
+                if m is None:
+                    m = self._codec.decode(bytearray(raw))
             except Exception:  # noqa: BLE001 - a frame pymavlink cannot unpack
                 self._reject(pos, 1, end - pos, "undecodable frame")
                 pos += 1

@@ -27,6 +27,7 @@ from links.mavlink.connection import Connection
 from links.mavlink.counters import LinkCounters
 from links.mavlink.framer import Framer
 from links.mavlink.gcs_forward import NOT_FORWARDED_FROM_FC, GcsForwarder
+from links.mavlink.hot import pack_hil_sensor
 from links.mavlink.tlog import TlogWriter
 from links.mavlink.wire import (
     HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
@@ -66,6 +67,18 @@ _SALVAGED = frozenset(
         mavlink.MAVLINK_MSG_ID_COMMAND_LONG,
     )
 )
+
+
+class _Skim:
+    """``Framer.skim``'s keeper: the last few frames of each salvaged id, in arrival order."""
+
+    def __init__(self) -> None:
+        self.kept: dict[int, deque[tuple[int, bytes]]] = {}
+        self.order = 0
+
+    def __call__(self, msgid: int, raw: bytes) -> None:
+        self.order += 1
+        self.kept.setdefault(msgid, deque(maxlen=_SKIM_KEPT)).append((self.order, raw))
 
 
 @dataclass(frozen=True, slots=True)
@@ -307,9 +320,23 @@ class MavlinkLink(FlightControllerLink):
         return buf
 
     def send_sensors(self, time_usec, imu, baro, mag, diff, fields_updated) -> None:
-        self._sensor_buf = self._send(
-            encode.hil_sensor(self.counters.clamps, time_usec, imu, baro, mag, diff, fields_updated)
+        # the hot path: packed by hand, the same bytes as pymavlink's (see links.mavlink.hot)
+        mav = self._mav
+        time_usec = int(time_usec)
+        buf = pack_hil_sensor(
+            mav.seq,
+            mav.srcSystem,
+            mav.srcComponent,
+            time_usec,
+            encode.hil_sensor_values(self.counters.clamps, imu, baro, mag, diff),
+            int(fields_updated) & 0xFFFFFFFF,
         )
+        mav.seq = (mav.seq + 1) & 0xFF
+        if self.conn.write(buf):
+            self.counters.count_sent("HIL_SENSOR", len(buf))
+            if self.tlog is not None:
+                self.tlog.write(buf)
+        self._sensor_buf = buf
         self._sensor_usec = time_usec
         self._tokens = min(float(self.frames_per_poll), self._tokens + FRAMES_PER_SENSOR)
 
@@ -511,20 +538,24 @@ class MavlinkLink(FlightControllerLink):
         deadline = time.monotonic() + timeout_s
         gcs = self.gcs
         budget = start = self._budget()
+        conn = self.conn
+        ready = False  # the last wait saw bytes: no need to ask again
         while True:
             if gcs is not None:
                 self._from_gcs(gcs)
-            budget = self._drain(out, budget)
-            if out:
-                break
+            # a read that would find nothing is skipped (a poll costs a third of that read)
+            if ready or conn.readable():
+                budget = self._drain(out, budget)
+                if out:
+                    break
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
             if gcs is not None and remaining > GCS_POLL_S:
                 remaining = GCS_POLL_S  # a blocking wait still lets the GCS through
-            if self.conn.wait(remaining):
-                continue
-            self.conn.service()
+            ready = conn.wait(remaining)
+            if not ready:
+                conn.service()
         self._tokens -= start - budget
         if out:
             self._last_controls_at = time.monotonic()
@@ -553,13 +584,7 @@ class MavlinkLink(FlightControllerLink):
         conn = self.conn
         framer = self._framer
         datagram = conn.is_datagram
-        skimmed: dict[int, deque[tuple[int, bytes]]] = {}
-        order = [0]
-
-        def keep(msgid: int, raw: bytes) -> None:
-            order[0] += 1
-            skimmed.setdefault(msgid, deque(maxlen=_SKIM_KEPT)).append((order[0], raw))
-
+        skim: _Skim | None = None  # made only under a flood
         walked = 0
         nread = 0
         while nread < BYTES_PER_POLL:
@@ -573,7 +598,9 @@ class MavlinkLink(FlightControllerLink):
             budget -= len(msgs)
             if budget <= 0 and framer.pending:
                 before = framer.discarded_bytes
-                walked += framer.skim(_SALVAGED, keep)
+                if skim is None:
+                    skim = _Skim()
+                walked += framer.skim(_SALVAGED, skim)
                 self.counters.flood_dropped_bytes += framer.discarded_bytes - before
             if datagram:
                 framer.reset()  # a frame never continues in the next datagram
@@ -583,9 +610,9 @@ class MavlinkLink(FlightControllerLink):
                 self._handle(m, out)
             if not datagram and len(data) < 4096:
                 break
-        if skimmed:
+        if skim is not None and skim.kept:
             newest = []
-            for kept in skimmed.values():
+            for kept in skim.kept.values():
                 found = framer.decode_newest([raw for _order, raw in kept])
                 if found is not None:
                     newest.append((kept[found[0]][0], found[1]))

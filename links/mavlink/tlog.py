@@ -29,8 +29,7 @@ class TlogWriter:
     def write(self, frame: bytes | bytearray) -> None:
         """Log one raw MAVLink frame stamped with ``clock()`` (seconds -> µs)."""
         now = self._clock()
-        self._file.write(_STAMP.pack(max(0, int(now * 1e6))))
-        self._file.write(frame)
+        self._file.write(_STAMP.pack(max(0, int(now * 1e6))) + frame)
         self.frames += 1
         if now - self._last_flush >= self._flush_interval_s:
             self._file.flush()

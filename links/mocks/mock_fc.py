@@ -22,6 +22,7 @@ from links.errors import UserError
 from links.mavlink import encode
 from links.mavlink.connection import Connection
 from links.mavlink.counters import LinkCounters
+from links.mavlink.hot import pack_hil_actuator_controls, split_hot
 from links.mavlink.wire import (
     FIELDS_ACCEL,
     FIELDS_BARO,
@@ -196,7 +197,15 @@ class MockFlightController:
         mode = MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
         out = self.controls if self.armed else [0.0] * N_CONTROLS
         self.actuators_sent += 1
-        self._send(mavlink.MAVLink_hil_actuator_controls_message(time_usec, out, mode, flags))
+        mav = self._mav
+        buf = self._wire(
+            pack_hil_actuator_controls(
+                mav.seq, mav.srcSystem, mav.srcComponent, time_usec, out, mode, flags
+            )
+        )
+        mav.seq = (mav.seq + 1) & 0xFF
+        if self.conn.write(buf):
+            self.counters.count_sent("HIL_ACTUATOR_CONTROLS", len(buf))
 
     # -- state changes -------------------------------------------------------------------
 
@@ -334,6 +343,15 @@ class MockFlightController:
                     break
                 self.counters.bytes_received += len(data)
                 self._last_rx = self._clock()
+                if self._parser.buf_len() == 0:
+                    # the exchange's HIL_SENSOR, unpacked by hand (see links.mavlink.hot);
+                    # anything else, or anything after a partial frame, goes to pymavlink
+                    hot = split_hot(data)
+                    if hot is not None:
+                        self._handle(hot[0])
+                        data = data[hot[1] :]
+                        if not data:
+                            continue
                 msgs = self._parser.parse_buffer(data)
                 if msgs:
                     for m in msgs:
