@@ -220,6 +220,75 @@ class QuietGc:
             gc.enable()
 
 
+STALLS_KEPT = 1000  # stalls whose first tick and length are kept (the worst are reported)
+
+
+class MachineTime:
+    """What the machine took from a real-time loop, read from Linux's own counters.
+
+    ``start()`` and ``stop()`` bracket the loop; ``as_dict()`` gives ``run_delay_ms``
+    (time the loop's thread was ready to run but waited for its CPU: other tasks of its
+    priority or above), ``steal_ms`` (time the hypervisor ran something else on the
+    machine's virtual CPUs, the loop's own CPU if pinned, else all of them; on a shared
+    virtual machine a stall nobody inside it can prevent), and ``involuntary_switches``.
+    Where a counter is not available its value is None.
+    """
+
+    def __init__(self) -> None:
+        self.cpu: int | None = None
+        self._t0: tuple | None = None
+        self._t1: tuple | None = None
+
+    def _read(self) -> tuple:
+        run_delay = steal = switches = None
+        try:
+            with open("/proc/thread-self/schedstat") as fh:
+                run_delay = int(fh.read().split()[1])  # ns
+        except (OSError, IndexError, ValueError):
+            pass
+        try:
+            name = "cpu" if self.cpu is None else f"cpu{self.cpu}"
+            with open("/proc/stat") as fh:
+                for line in fh:
+                    parts = line.split()
+                    if parts and parts[0] == name:
+                        steal = int(parts[8])  # USER_HZ ticks
+                        break
+        except (OSError, IndexError, ValueError):
+            pass
+        try:
+            with open("/proc/thread-self/status") as fh:
+                for line in fh:
+                    if line.startswith("nonvoluntary_ctxt_switches:"):
+                        switches = int(line.split()[1])
+        except (OSError, IndexError, ValueError):
+            pass
+        return run_delay, steal, switches
+
+    def start(self, cpu: int | None = None) -> None:
+        """Read the counters at the loop's start (``cpu``: the core it is pinned to)."""
+        self.cpu = cpu
+        self._t0 = self._read()
+
+    def stop(self) -> None:
+        """Read them at its end."""
+        if self._t0 is not None:
+            self._t1 = self._read()
+
+    def as_dict(self) -> dict:
+        """The differences over the loop (None where unknown)."""
+        if self._t0 is None or self._t1 is None:
+            return {"run_delay_ms": None, "steal_ms": None, "involuntary_switches": None}
+        (d0, s0, c0), (d1, s1, c1) = self._t0, self._t1
+        hz = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+        return {
+            "run_delay_ms": None if d0 is None or d1 is None else (d1 - d0) / 1e6,
+            "steal_ms": None if s0 is None or s1 is None else (s1 - s0) * 1e3 / hz,
+            "steal_cpu": self.cpu,
+            "involuntary_switches": None if c0 is None or c1 is None else c1 - c0,
+        }
+
+
 class Pacer:
     """Holds tick k to the wall clock at ``t0 + k * period``; counts every overrun.
 
@@ -250,10 +319,17 @@ class Pacer:
         self.stalls = 0
         self.longest_stall_ticks = 0
         self._run = 0  # overruns in a row so far
+        self._stall_log: list[tuple[float, int, int]] = []  # (lateness, first tick, ticks)
 
     def start(self) -> None:
         """The first deadline is one tick from now."""
         self.t0 = self.clock()
+
+    def rebase(self, k: int) -> None:
+        """Tick ``k``'s deadline is now (the schedule moves, the counts stay): after the
+        first tick, whose one-time costs (first frames, first log writes, the code's first
+        run) are no missed deadline of the schedule."""
+        self.t0 = self.clock() - k * self.period
 
     def wait(self, k: int, idle: Callable[[float], object] | None = None) -> float:
         """Wait for tick ``k``; returns its lateness (s)."""
@@ -275,12 +351,22 @@ class Pacer:
             self.overruns += 1
             if self._run == 0:
                 self.stalls += 1
+                if len(self._stall_log) < STALLS_KEPT:
+                    self._stall_log.append((late, k, 1))
+            elif self._stall_log and self._stall_log[-1][1] == k - self._run:  # this stall's
+                worst, first, _n = self._stall_log[-1]
+                self._stall_log[-1] = (max(worst, late), first, self._run + 1)
             self._run += 1
             if self._run > self.longest_stall_ticks:
                 self.longest_stall_ticks = self._run
         else:
             self._run = 0
         return late
+
+    def worst_stalls(self, n: int = 5) -> list[dict]:
+        """The ``n`` stalls with the largest lateness: first tick, ticks overrun, lateness."""
+        worst = sorted(self._stall_log, key=lambda r: -r[0])[:n]
+        return [{"tick": k, "ticks": m, "late_us": round(late * 1e6, 1)} for late, k, m in worst]
 
     def stats(self) -> dict:
         """Ticks, overruns (count and %) and lateness percentiles in µs."""
@@ -298,6 +384,7 @@ class Pacer:
             "stalls": self.stalls,
             "longest_stall_ticks": self.longest_stall_ticks,
             "lateness_us": {"p50": pct(50), "p90": pct(90), "p99": pct(99), "max": lat[-1] * 1e6},
+            "worst_stalls": self.worst_stalls(),
         }
         out["held"] = realtime_held(out)
         out["thresholds"] = {

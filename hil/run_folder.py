@@ -30,6 +30,7 @@ from hil import __version__
 from hil.errors import UserError
 from hil.event_log import EventLimiter, json_safe, strict_record
 
+STATE_BUFFER = 1 << 20  # bytes: 0.5 s of rows of ~40 columns, 160 KiB at 1 kHz, 800 at 5
 # the 6DOF state, in the order of the state vector (see dynamics.state)
 STATE_NAMES = sv.NAMES
 
@@ -99,7 +100,9 @@ class RunLog:
             self.dir / "state.json",
             {"columns": columns, "dtype": "<f8", "units": column_units(columns)},
         )
-        self._state = open(self.dir / "state.f64", "wb")  # noqa: SIM115 (held open)
+        # a buffer larger than what half a second of rows fills: the file is written at
+        # the flushes (in a real-time run's slack), never by a row mid-tick
+        self._state = open(self.dir / "state.f64", "wb", buffering=STATE_BUFFER)  # noqa: SIM115
         self._events = open(self.dir / "events.jsonl", "w")  # noqa: SIM115
         self._last_flush = clock()
         self.rows = 0

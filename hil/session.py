@@ -39,6 +39,7 @@ from hil.config import RocketFile
 from hil.errors import UserError
 from hil.flight_setup import build_simulation, fallback_holds
 from hil.pacing import (
+    MachineTime,
     Pacer,
     QuietGc,
     RealtimeGrant,
@@ -210,6 +211,7 @@ class Session:
         self.log: RunLog = log if log is not None else open_run_log(rocket, options)
         self.pacer = Pacer(self.dt)
         self.quiet_gc = QuietGc()
+        self.machine_time = MachineTime()  # what the machine took from a real-time loop
         self._fine_slack = False
         self.rt_grant: RealtimeGrant | None = None
         # HIL_SENSOR goes out every ``sensor_every`` ticks, at a phase past the IMU's
@@ -321,8 +323,10 @@ class Session:
                 self.rt_grant = acquire_realtime()
                 self.say(self.rt_grant.describe())
             self.quiet_gc.start()
+            self.machine_time.start(self.rt_grant.cpu if self.rt_grant is not None else None)
             self.pacer.start()
         landed_at = None
+        rebase = realtime  # the schedule starts once the loop's first tick is done
         try:
             while True:
                 t = self.session_time()
@@ -335,11 +339,15 @@ class Session:
                 if realtime:
                     self.pacer.wait(self.ticks, self._slack)
                 self.tick()
+                if rebase:
+                    rebase = False
+                    self.pacer.rebase(self.ticks)
                 if self.sim.phase == LANDED and landed_at is None:
                     landed_at = t
                 self.ticks += 1
         finally:
             if realtime:
+                self.machine_time.stop()
                 self.quiet_gc.stop()
                 if old_slack is not None:
                     set_timer_slack(old_slack)
@@ -605,6 +613,7 @@ class Session:
         return {
             **self.pacer.stats(),
             "gc_collections": self.quiet_gc.collections,
+            "machine": self.machine_time.as_dict(),
             "fine_timer_slack": self._fine_slack,
             "rt": self.rt_grant.as_dict() if self.rt_grant is not None else None,
         }

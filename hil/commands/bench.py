@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+from hil.errors import UserError
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
@@ -32,6 +34,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="S",
         help="seconds of each HIL measurement (default 10, 2 with --quick)",
+    )
+    p.add_argument(
+        "--realtime-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="seconds of the real-time HIL measurement only (default: --hil-duration); "
+        "60 gives the overrun share to 0.002 %%",
     )
     p.add_argument("--quick", action="store_true", help="shorter HIL measurements")
     p.add_argument("--no-hil", action="store_true", help="skip the HIL loop measurements")
@@ -380,9 +390,12 @@ def run(args: argparse.Namespace) -> int:
         import tempfile
 
         d = args.hil_duration or (2.0 if args.quick else 10.0)
+        d_rt = args.realtime_s or d
+        if not 0.0 < d_rt <= 3600.0 or not 0.0 < d <= 3600.0:
+            raise UserError("--realtime-s / --hil-duration: expected 0 < S <= 3600 seconds")
         with tempfile.TemporaryDirectory(prefix="rocket-hil-bench-") as tmp:
-            _progress(f"HIL real time, 1 kHz physics / 250 Hz HIL_SENSOR, {d:g} s ...")
-            rt_run = hil_loop(path, "realtime", d, tmp, rt_priority=not args.no_rt_priority)
+            _progress(f"HIL real time, 1 kHz physics / 250 Hz HIL_SENSOR, {d_rt:g} s ...")
+            rt_run = hil_loop(path, "realtime", d_rt, tmp, rt_priority=not args.no_rt_priority)
             _progress(f"HIL lockstep over TCP, {d:g} s of simulated time ...")
             ls_run = hil_loop(path, "lockstep", d, tmp)
         rt = rt_run.pop("realtime", None) or {}
@@ -390,6 +403,11 @@ def run(args: argparse.Namespace) -> int:
         out["hil_realtime_overrun_pct"] = rt.pop("overrun_pct", None)
         out["hil_round_trip_ms"] = rt_run.pop("round_trip_ms", None)
         out["hil_lockstep_steps_per_s"] = ls_run.pop("steps_per_s", None)
+        # CPU per exchange: what a loaded machine changes far less than steps/s
+        out["hil_lockstep_cpu_us_per_exchange"] = {
+            "simulator": ls_run.get("simulator_cpu_us_per_exchange"),
+            "mock_fc": ls_run.get("mock_fc_cpu_us_per_exchange"),
+        }
         out["hil_lockstep_round_trip_ms"] = ls_run.pop("round_trip_ms", None)
         rt_run.pop("steps_per_s", None)  # paced to the clock: 1000 by construction
         rt_run["realtime"] = rt  # the rest: ticks, overruns, stalls, gc, scheduling got
@@ -466,6 +484,11 @@ def format_report(out: dict) -> str:
             got = (r.get("realtime") or {}).get("rt")
             if got is not None:
                 row("  scheduling", _describe_rt(got))
+            took = (r.get("realtime") or {}).get("machine") or {}
+            if took.get("steal_ms") is not None or took.get("run_delay_ms") is not None:
+                row("  the machine took", _describe_machine(took))
+            if r.get("load_average"):
+                row("  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in r["load_average"]))
         ls = out["hil_lockstep_tcp"]
         if "error" in ls:
             row("HIL lockstep", ls["error"])
@@ -475,6 +498,18 @@ def format_report(out: dict) -> str:
                 f"{out['hil_lockstep_steps_per_s']:.0f} steps/s",
                 "hil_lockstep_steps_per_s",
             )
+            cpu = out.get("hil_lockstep_cpu_us_per_exchange") or {}
+            if cpu.get("simulator") is not None:
+                fc = cpu.get("mock_fc")
+                row(
+                    "  CPU per exchange (4 ticks)",
+                    f"simulator {cpu['simulator']:.0f} us, mock FC "
+                    + ("?" if fc is None else f"{fc:.0f} us"),
+                )
+            if ls.get("load_average"):
+                row(
+                    "  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in ls["load_average"])
+                )
     if "can_command_to_status_us" in out:
         c = out["can_command_to_status_us"]
         if c.get("p50") is not None:
@@ -497,3 +532,13 @@ def _describe_rt(got: dict) -> str:
     if got.get("cpu") is not None:
         parts.append(f"CPU {got['cpu']}")
     return ", ".join(parts) or "normal (not permitted)"
+
+
+def _describe_machine(took: dict) -> str:
+    parts = []
+    if took.get("steal_ms") is not None:
+        cpu = took.get("steal_cpu")
+        parts.append(f"steal {took['steal_ms']:.0f} ms" + ("" if cpu is None else f" (CPU {cpu})"))
+    if took.get("run_delay_ms") is not None:
+        parts.append(f"run delay {took['run_delay_ms']:.1f} ms")
+    return ", ".join(parts)

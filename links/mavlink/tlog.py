@@ -22,7 +22,8 @@ class TlogWriter:
         self.path = str(path)
         self._clock = clock
         self._flush_interval_s = flush_interval_s
-        self._file = open(self.path, "ab")  # noqa: SIM115 - kept open for the run
+        # written at the flushes, not by whichever frame fills an 8 KiB buffer mid-tick
+        self._file = open(self.path, "ab", buffering=1 << 18)  # noqa: SIM115 - kept open
         self._last_flush = clock()
         self.frames = 0
 
