@@ -163,7 +163,8 @@ SPEED_LIMIT = 30_000.0  # m/s: four times orbital speed; beyond it the numbers a
 def check_state(sim: Simulation) -> None:
     """Raise ``FlightDiverged`` when the state is not finite or beyond SPEED_LIMIT."""
     s = sim.s
-    if not all(math.isfinite(x) for x in s):
+    total = sum(s)  # finite when every element is (an overflow only means: look closer)
+    if total - total != 0.0 and not all(math.isfinite(x) for x in s):
         raise FlightDiverged(sim.t, "the state is not finite")
     speed = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
     if speed > SPEED_LIMIT:

@@ -251,3 +251,52 @@ def test_a_refused_request_is_noted_not_raised():
     assert any(x.startswith("SCHED_FIFO: ") for x in r["grant"]["refused"])
     assert "not permitted: SCHED_FIFO" in r["line"] and "\n" not in r["line"]
     assert r["after"] == r["before"]
+
+
+def test_worst_stalls_name_the_first_tick_the_length_and_the_lateness_of_each():
+    # two stalls on the fake clock: 3.5 ms in tick 9, 2.5 ms in tick 29. A tick's
+    # lateness is the stall plus its 100 µs of work less the 1 ms period, caught up by
+    # 0.9 ms a tick: tick 10 is 2.6 ms late, 11 1.7, 12 0.8 (no longer an overrun): 2
+    # ticks; tick 30 is 1.6 ms late, 31 0.7: 1 tick.
+    clock = FakeClock()
+    p = _pacer(clock)
+    for k in range(1, 40):
+        clock.work(0.0001)
+        if k == 10:
+            clock.work(0.0035)
+        if k == 30:
+            clock.work(0.0025)
+        p.wait(k)
+    worst = p.stats()["worst_stalls"]
+    assert [(w["tick"], w["ticks"]) for w in worst] == [(10, 2), (30, 1)]
+    assert worst[0]["late_us"] == pytest.approx(3500.0 + 100.0 - 1000.0, abs=5.0)
+    assert worst[1]["late_us"] == pytest.approx(2500.0 + 100.0 - 1000.0, abs=5.0)
+    assert p.stalls == 2 and p.overruns == 3
+
+
+def test_rebase_moves_the_schedule_not_the_counts():
+    # a first tick of 5 ms: without a rebase tick 1 would be 4 ms late (an overrun and a
+    # stall of 5 ticks); rebased at tick 0 its deadline is one period after tick 0 ended
+    clock = FakeClock()
+    p = _pacer(clock)
+    p.wait(0)
+    clock.work(0.005)
+    p.rebase(0)
+    for k in range(1, 20):
+        clock.work(0.0002)
+        assert p.wait(k) < 2 * STEP
+    assert p.overruns == 0 and p.stats()["ticks"] == 20
+
+
+def test_machine_time_reads_linux_counters_or_says_it_cannot():
+    from hil.pacing import MachineTime
+
+    m = MachineTime()
+    assert m.as_dict()["steal_ms"] is None  # nothing read yet
+    m.start(cpu=None)
+    sum(range(100000))
+    m.stop()
+    got = m.as_dict()
+    assert set(got) >= {"run_delay_ms", "steal_ms", "involuntary_switches"}
+    for key in ("run_delay_ms", "steal_ms", "involuntary_switches"):
+        assert got[key] is None or got[key] >= 0

@@ -350,12 +350,12 @@ class MockFlightController:
                     if hot is not None:
                         self._handle(hot[0])
                         data = data[hot[1] :]
-                        if not data:
-                            continue
-                msgs = self._parser.parse_buffer(data)
+                msgs = self._parser.parse_buffer(data) if data else None
                 if msgs:
                     for m in msgs:
                         self._handle(m)
+                if not self.conn.readable():
+                    break  # a poll: cheaper than the read that would find nothing
         else:
             self.conn.service()
         if not self.cfg.lockstep:
