@@ -409,6 +409,14 @@ def realtime_held(stats: dict) -> bool | None:
 def not_held_warning(stats: dict) -> str:
     """The end-of-run warning for a real-time run that did not hold real time."""
     lat = stats["lateness_us"]
+    took = stats.get("machine") or {}
+    machine = ""
+    if took.get("steal_ms") or took.get("run_delay_ms"):
+        machine = (
+            f"  The machine took {took.get('steal_ms') or 0:.0f} ms of steal time (the "
+            f"hypervisor) and {took.get('run_delay_ms') or 0:.0f} ms of run delay (other "
+            "tasks on the loop's CPU).\n"
+        )
     return (
         f"WARNING: real time was NOT held: {stats['overrun_pct']:.1f} % of "
         f"{stats['ticks']} ticks overran (limit {HELD_MAX_OVERRUN_PCT:g} %), lateness "
@@ -416,6 +424,7 @@ def not_held_warning(stats: dict) -> str:
         f"{lat['max'] / 1e3:.1f} ms.\n"
         "  The flight computer saw its sensor data late and bunched: treat timing-sensitive "
         "results of this run as suspect.\n"
-        "  Run on a quiet machine with fewer background jobs, and at real-time priority: "
+        + machine
+        + "  Run on a quiet machine with fewer background jobs, and at real-time priority: "
         "chrt -f 50 rocket-hil run ... (the flight computer's process too)."
     )

@@ -300,3 +300,11 @@ def test_machine_time_reads_linux_counters_or_says_it_cannot():
     assert set(got) >= {"run_delay_ms", "steal_ms", "involuntary_switches"}
     for key in ("run_delay_ms", "steal_ms", "involuntary_switches"):
         assert got[key] is None or got[key] >= 0
+
+
+def test_the_warning_says_what_the_machine_took_when_it_took_something():
+    s = _paced(PERIOD, 1000, stall_every=50, stall=0.0025)
+    assert "steal time" not in not_held_warning(s)  # nothing known: nothing said
+    s["machine"] = {"steal_ms": 40.0, "run_delay_ms": 2.4, "involuntary_switches": 3}
+    text = not_held_warning(s)
+    assert "40 ms of steal time" in text and "2 ms of run delay" in text
