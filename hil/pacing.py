@@ -230,7 +230,9 @@ class MachineTime:
     (time the loop's thread was ready to run but waited for its CPU: other tasks of its
     priority or above), ``steal_ms`` (time the hypervisor ran something else on the
     machine's virtual CPUs, the loop's own CPU if pinned, else all of them; on a shared
-    virtual machine a stall nobody inside it can prevent), and ``involuntary_switches``.
+    virtual machine a stall nobody inside it can prevent), ``involuntary_switches`` and
+    ``major_faults`` (pages the loop waited for the disk to read: code or data touched
+    for the first time, memory locking only keeps what was once read).
     Where a counter is not available its value is None.
     """
 
@@ -263,7 +265,14 @@ class MachineTime:
                         switches = int(line.split()[1])
         except (OSError, IndexError, ValueError):
             pass
-        return run_delay, steal, switches
+        faults = None
+        try:
+            import resource
+
+            faults = resource.getrusage(resource.RUSAGE_THREAD).ru_majflt
+        except (ImportError, AttributeError, OSError, ValueError):
+            pass
+        return run_delay, steal, switches, faults
 
     def start(self, cpu: int | None = None) -> None:
         """Read the counters at the loop's start (``cpu``: the core it is pinned to)."""
@@ -278,14 +287,20 @@ class MachineTime:
     def as_dict(self) -> dict:
         """The differences over the loop (None where unknown)."""
         if self._t0 is None or self._t1 is None:
-            return {"run_delay_ms": None, "steal_ms": None, "involuntary_switches": None}
-        (d0, s0, c0), (d1, s1, c1) = self._t0, self._t1
+            return {
+                "run_delay_ms": None,
+                "steal_ms": None,
+                "involuntary_switches": None,
+                "major_faults": None,
+            }
+        (d0, s0, c0, f0), (d1, s1, c1, f1) = self._t0, self._t1
         hz = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
         return {
             "run_delay_ms": None if d0 is None or d1 is None else (d1 - d0) / 1e6,
             "steal_ms": None if s0 is None or s1 is None else (s1 - s0) * 1e3 / hz,
             "steal_cpu": self.cpu,
             "involuntary_switches": None if c0 is None or c1 is None else c1 - c0,
+            "major_faults": None if f0 is None or f1 is None else f1 - f0,
         }
 
 

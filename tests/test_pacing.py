@@ -297,8 +297,9 @@ def test_machine_time_reads_linux_counters_or_says_it_cannot():
     sum(range(100000))
     m.stop()
     got = m.as_dict()
-    assert set(got) >= {"run_delay_ms", "steal_ms", "involuntary_switches"}
-    for key in ("run_delay_ms", "steal_ms", "involuntary_switches"):
+    keys = ("run_delay_ms", "steal_ms", "involuntary_switches", "major_faults")
+    assert set(got) >= set(keys)
+    for key in keys:
         assert got[key] is None or got[key] >= 0
 
 

@@ -84,7 +84,9 @@ def hil_loop(
     Besides the wall-clock figures it counts the CPU each side spent on the session
     (the simulator's process time over ``Session.run``, the mock FC's from /proc over the
     same span), per tick and per HIL_SENSOR exchange: figures a loaded machine does not
-    change the way it changes steps/s. ``profile_dir``: both sides under cProfile,
+    change the way it changes steps/s. In real time with ``rt_priority`` the mock FC's
+    process gets SCHED_FIFO below the simulator's where permitted
+    (``mock_fc_sched_fifo_priority``). ``profile_dir``: both sides under cProfile,
     ``simulator.prof`` and ``mock_fc.prof`` written there.
     """
     import io
@@ -119,6 +121,18 @@ def hil_loop(
         cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     fc_cpu = None
+    fc_priority = None
+    if clock == "realtime" and rt_priority:
+        # the mock FC stands in for a flight computer with a processor of its own: it gets
+        # real-time scheduling too (below the simulator's), as the README advises for a
+        # flight computer process (chrt), so the round trip measures the link, not the queue
+        from hil.pacing import RT_PRIORITY
+
+        try:
+            os.sched_setscheduler(fc.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY - 5))
+            fc_priority = RT_PRIORITY - 5
+        except (OSError, AttributeError):
+            pass
     try:
         if not link.wait_for_peer(30.0):
             link.close()
@@ -170,6 +184,7 @@ def hil_loop(
             1e6 * fc_cpu / exchanges if exchanges and fc_cpu is not None else None
         ),
         "load_average": _load(),
+        "mock_fc_sched_fifo_priority": fc_priority,
     }
     if clock == "realtime":
         out["realtime"] = s["realtime"]
@@ -541,4 +556,6 @@ def _describe_machine(took: dict) -> str:
         parts.append(f"steal {took['steal_ms']:.0f} ms" + ("" if cpu is None else f" (CPU {cpu})"))
     if took.get("run_delay_ms") is not None:
         parts.append(f"run delay {took['run_delay_ms']:.1f} ms")
+    if took.get("major_faults"):
+        parts.append(f"{took['major_faults']} major page faults")
     return ", ".join(parts)
