@@ -211,7 +211,8 @@ SPEED_LIMIT = 30_000.0  # m/s: four times orbital speed; beyond it the numbers a
 def check_state(sim: Simulation) -> None:
     """Raise ``FlightDiverged`` when the state is not finite or beyond SPEED_LIMIT."""
     s = sim.s
-    if not math.isfinite(sum(s)):  # any inf or nan (or a sum past 1e308: lost as well)
+    total = sum(s)  # finite when every element is (an overflow only means: look closer)
+    if total - total != 0.0 and not all(math.isfinite(x) for x in s):
         raise FlightDiverged(sim.t, "the state is not finite")
     u, v, w = s[sv.U], s[sv.V], s[sv.W]
     speed = math.sqrt(u * u + v * v + w * w)  # not ** 2: that raises on overflow

@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+from hil.errors import UserError
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
@@ -33,6 +35,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="seconds of each HIL measurement (default 10, 2 with --quick)",
     )
+    p.add_argument(
+        "--realtime-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="seconds of the real-time HIL measurement only (default: --hil-duration); "
+        "60 gives the overrun share to 0.002 %%",
+    )
     p.add_argument("--quick", action="store_true", help="shorter HIL measurements")
     p.add_argument("--no-hil", action="store_true", help="skip the HIL loop measurements")
     p.add_argument("--no-can", action="store_true", help="skip the CAN servo path measurement")
@@ -51,8 +61,34 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def hil_loop(path, clock: str, duration_s: float, log_dir: str, rt_priority: bool = True) -> dict:
-    """One session at 1 kHz physics / 250 Hz sensors against ``mock-fc`` in a subprocess."""
+def _proc_cpu_s(pid: int) -> float | None:
+    """CPU time (user + system, s) a process has used so far, from /proc; None elsewhere."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def hil_loop(
+    path,
+    clock: str,
+    duration_s: float,
+    log_dir: str,
+    rt_priority: bool = True,
+    profile_dir: str | None = None,
+) -> dict:
+    """One session at 1 kHz physics / 250 Hz sensors against ``mock-fc`` in a subprocess.
+
+    Besides the wall-clock figures it counts the CPU each side spent on the session
+    (the simulator's process time over ``Session.run``, the mock FC's from /proc over the
+    same span), per tick and per HIL_SENSOR exchange: figures a loaded machine does not
+    change the way it changes steps/s. In real time with ``rt_priority`` the mock FC's
+    process gets SCHED_FIFO below the simulator's where permitted
+    (``mock_fc_sched_fifo_priority``). ``profile_dir``: both sides under cProfile,
+    ``simulator.prof`` and ``mock_fc.prof`` written there.
+    """
     import io
     import subprocess
     from pathlib import Path
@@ -75,23 +111,60 @@ def hil_loop(path, clock: str, duration_s: float, log_dir: str, rt_priority: boo
     link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
     root = Path(__file__).resolve().parents[2]
     env = dict(os.environ, PYTHONPATH=str(root))
+    prof_args: list[str] = []
+    if profile_dir is not None:
+        prof_args = ["-m", "cProfile", "-o", str(Path(profile_dir) / "mock_fc.prof")]
     fc = subprocess.Popen(
-        [sys.executable, "-m", "hil", "mock-fc", f"tcp:127.0.0.1:{link.conn.local_port}",
+        [sys.executable, *prof_args, "-m", "hil", "mock-fc",
+         f"tcp:127.0.0.1:{link.conn.local_port}",
          "--arm-after", "0", "--duration", str(duration_s * 20 + 30)],
         cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
+    fc_cpu = None
+    fc_priority = None
+    if clock == "realtime" and rt_priority:
+        # the mock FC stands in for a flight computer with a processor of its own: it gets
+        # real-time scheduling too (below the simulator's), as the README advises for a
+        # flight computer process (chrt), so the round trip measures the link, not the queue
+        from hil.pacing import RT_PRIORITY
+
+        try:
+            os.sched_setscheduler(fc.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY - 5))
+            fc_priority = RT_PRIORITY - 5
+        except (OSError, AttributeError):
+            pass
     try:
         if not link.wait_for_peer(30.0):
             link.close()
             log.close({"ended": "no peer"})
             return {"error": "the mock FC did not connect"}
-        s = Session(rocket, link, opts, out=io.StringIO(), log=log).run()
+        session = Session(rocket, link, opts, out=io.StringIO(), log=log)
+        fc_cpu0 = _proc_cpu_s(fc.pid)
+        cpu0 = time.process_time()
+        if profile_dir is not None:
+            import cProfile
+
+            prof = cProfile.Profile()
+            s = prof.runcall(session.run)
+            prof.dump_stats(str(Path(profile_dir) / "simulator.prof"))
+        else:
+            s = session.run()
+        sim_cpu = time.process_time() - cpu0
+        fc_cpu1 = _proc_cpu_s(fc.pid)
+        if fc_cpu0 is not None and fc_cpu1 is not None:
+            fc_cpu = fc_cpu1 - fc_cpu0
     finally:
+        if profile_dir is not None:
+            try:  # the mock FC ends with the session: let it write its profile
+                fc.wait(10)
+            except subprocess.TimeoutExpired:
+                pass
         fc.terminate()
         try:
             fc.wait(5)
         except subprocess.TimeoutExpired:
             fc.kill()
+    exchanges = s["messages"]["hil_sensor"]
     out = {
         "duration_s": duration_s,
         "rate_hz": 1000.0,
@@ -101,12 +174,29 @@ def hil_loop(path, clock: str, duration_s: float, log_dir: str, rt_priority: boo
         "steps_per_s": s["ticks"] / s["wall_time_s"] if s["wall_time_s"] else None,
         "real_time_factor": s["real_time_factor"],
         "round_trip_ms": s["round_trip_ms"],
-        "hil_sensor_sent": s["messages"]["hil_sensor"],
+        "hil_sensor_sent": exchanges,
         "malformed": s["link"].get("malformed"),
+        "simulator_cpu_s": sim_cpu,
+        "simulator_cpu_us_per_tick": 1e6 * sim_cpu / s["ticks"] if s["ticks"] else None,
+        "simulator_cpu_us_per_exchange": 1e6 * sim_cpu / exchanges if exchanges else None,
+        "mock_fc_cpu_s": fc_cpu,
+        "mock_fc_cpu_us_per_exchange": (
+            1e6 * fc_cpu / exchanges if exchanges and fc_cpu is not None else None
+        ),
+        "load_average": _load(),
+        "mock_fc_sched_fifo_priority": fc_priority,
     }
     if clock == "realtime":
         out["realtime"] = s["realtime"]
     return out
+
+
+def _load() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages (None where the platform has none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
 
 
 def _pcts(samples_s: list[float]) -> dict:
@@ -315,9 +405,12 @@ def run(args: argparse.Namespace) -> int:
         import tempfile
 
         d = args.hil_duration or (2.0 if args.quick else 10.0)
+        d_rt = args.realtime_s or d
+        if not 0.0 < d_rt <= 3600.0 or not 0.0 < d <= 3600.0:
+            raise UserError("--realtime-s / --hil-duration: expected 0 < S <= 3600 seconds")
         with tempfile.TemporaryDirectory(prefix="rocket-hil-bench-") as tmp:
-            _progress(f"HIL real time, 1 kHz physics / 250 Hz HIL_SENSOR, {d:g} s ...")
-            rt_run = hil_loop(path, "realtime", d, tmp, rt_priority=not args.no_rt_priority)
+            _progress(f"HIL real time, 1 kHz physics / 250 Hz HIL_SENSOR, {d_rt:g} s ...")
+            rt_run = hil_loop(path, "realtime", d_rt, tmp, rt_priority=not args.no_rt_priority)
             _progress(f"HIL lockstep over TCP, {d:g} s of simulated time ...")
             ls_run = hil_loop(path, "lockstep", d, tmp)
         rt = rt_run.pop("realtime", None) or {}
@@ -325,6 +418,11 @@ def run(args: argparse.Namespace) -> int:
         out["hil_realtime_overrun_pct"] = rt.pop("overrun_pct", None)
         out["hil_round_trip_ms"] = rt_run.pop("round_trip_ms", None)
         out["hil_lockstep_steps_per_s"] = ls_run.pop("steps_per_s", None)
+        # CPU per exchange: what a loaded machine changes far less than steps/s
+        out["hil_lockstep_cpu_us_per_exchange"] = {
+            "simulator": ls_run.get("simulator_cpu_us_per_exchange"),
+            "mock_fc": ls_run.get("mock_fc_cpu_us_per_exchange"),
+        }
         out["hil_lockstep_round_trip_ms"] = ls_run.pop("round_trip_ms", None)
         rt_run.pop("steps_per_s", None)  # paced to the clock: 1000 by construction
         rt_run["realtime"] = rt  # the rest: ticks, overruns, stalls, gc, scheduling got
@@ -401,6 +499,11 @@ def format_report(out: dict) -> str:
             got = (r.get("realtime") or {}).get("rt")
             if got is not None:
                 row("  scheduling", _describe_rt(got))
+            took = (r.get("realtime") or {}).get("machine") or {}
+            if took.get("steal_ms") is not None or took.get("run_delay_ms") is not None:
+                row("  the machine took", _describe_machine(took))
+            if r.get("load_average"):
+                row("  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in r["load_average"]))
         ls = out["hil_lockstep_tcp"]
         if "error" in ls:
             row("HIL lockstep", ls["error"])
@@ -410,6 +513,18 @@ def format_report(out: dict) -> str:
                 f"{out['hil_lockstep_steps_per_s']:.0f} steps/s",
                 "hil_lockstep_steps_per_s",
             )
+            cpu = out.get("hil_lockstep_cpu_us_per_exchange") or {}
+            if cpu.get("simulator") is not None:
+                fc = cpu.get("mock_fc")
+                row(
+                    "  CPU per exchange (4 ticks)",
+                    f"simulator {cpu['simulator']:.0f} us, mock FC "
+                    + ("?" if fc is None else f"{fc:.0f} us"),
+                )
+            if ls.get("load_average"):
+                row(
+                    "  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in ls["load_average"])
+                )
     if "can_command_to_status_us" in out:
         c = out["can_command_to_status_us"]
         if c.get("p50") is not None:
@@ -432,3 +547,15 @@ def _describe_rt(got: dict) -> str:
     if got.get("cpu") is not None:
         parts.append(f"CPU {got['cpu']}")
     return ", ".join(parts) or "normal (not permitted)"
+
+
+def _describe_machine(took: dict) -> str:
+    parts = []
+    if took.get("steal_ms") is not None:
+        cpu = took.get("steal_cpu")
+        parts.append(f"steal {took['steal_ms']:.0f} ms" + ("" if cpu is None else f" (CPU {cpu})"))
+    if took.get("run_delay_ms") is not None:
+        parts.append(f"run delay {took['run_delay_ms']:.1f} ms")
+    if took.get("major_faults"):
+        parts.append(f"{took['major_faults']} major page faults")
+    return ", ".join(parts)

@@ -22,15 +22,15 @@ class TlogWriter:
         self.path = str(path)
         self._clock = clock
         self._flush_interval_s = flush_interval_s
-        self._file = open(self.path, "ab")  # noqa: SIM115 - kept open for the run
+        # written at the flushes, not by whichever frame fills an 8 KiB buffer mid-tick
+        self._file = open(self.path, "ab", buffering=1 << 18)  # noqa: SIM115 - kept open
         self._last_flush = clock()
         self.frames = 0
 
     def write(self, frame: bytes | bytearray) -> None:
         """Log one raw MAVLink frame stamped with ``clock()`` (seconds -> µs)."""
         now = self._clock()
-        self._file.write(_STAMP.pack(max(0, int(now * 1e6))))
-        self._file.write(frame)
+        self._file.write(_STAMP.pack(max(0, int(now * 1e6))) + frame)
         self.frames += 1
         if now - self._last_flush >= self._flush_interval_s:
             self._file.flush()
