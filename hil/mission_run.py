@@ -231,10 +231,10 @@ class MissionRunner:
     """Builds and runs one mission; ``run()`` returns (outcomes, summary). ``scorecard``
     then holds the flight computer's scorecard when an expectation named one of its keys."""
 
-    def __init__(self, mission: Mission, log_dir: str, out=sys.stderr, status: bool = False):
+    def __init__(self, mission: Mission, log_dir: str, out=None, status: bool = False):
         self.mission = mission
         self.log_dir = log_dir
-        self.out = out
+        self.out = out if out is not None else sys.stderr
         self.status = status
         self.fired: list[dict] = []
         self.scorecard = None

@@ -166,7 +166,7 @@ class Session:
         fc: FlightControllerLink,
         options: SessionOptions,
         servos=None,
-        out=sys.stderr,
+        out=None,
         log: RunLog | None = None,
     ) -> None:
         check_options(options, real_time_servos=getattr(servos, "real_time_only", False))
@@ -180,7 +180,9 @@ class Session:
         )
         self.opt = options
         self.servos = servos
-        self.out = out
+        self.out = (
+            out if out is not None else sys.stderr
+        )  # the stream of the call, not of the import
         self.launch_kind, self.launch_t = parse_launch(options.launch_on)
         self.dt_us = round(1e6 / options.rate_hz)
         self.dt = self.dt_us / 1e6
@@ -318,18 +320,20 @@ class Session:
         self.event("start", clock=opt.clock)
         realtime = opt.clock == "realtime"
         old_slack = None
-        if realtime:
-            old_slack = set_timer_slack(1000)
-            self._fine_slack = old_slack is not None
-            if opt.rt_priority:
-                self.rt_grant = acquire_realtime()
-                self.say(self.rt_grant.describe())
-            self.quiet_gc.start()
-            self.machine_time.start(self.rt_grant.cpu if self.rt_grant is not None else None)
-            self.pacer.start()
         landed_at = None
         rebase = realtime  # the schedule starts once the loop's first tick is done
         try:
+            # inside the try: whatever fails from here on, the thread gets its scheduling,
+            # affinity and memory back (a test process or a caller's thread runs on after)
+            if realtime:
+                old_slack = set_timer_slack(1000)
+                self._fine_slack = old_slack is not None
+                if opt.rt_priority:
+                    self.rt_grant = acquire_realtime()
+                    self.say(self.rt_grant.describe())
+                self.quiet_gc.start()
+                self.machine_time.start(self.rt_grant.cpu if self.rt_grant is not None else None)
+                self.pacer.start()
             while True:
                 t = self.session_time()
                 if opt.duration_s is not None and t >= opt.duration_s:

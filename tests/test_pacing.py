@@ -309,3 +309,36 @@ def test_the_warning_says_what_the_machine_took_when_it_took_something():
     s["machine"] = {"steal_ms": 40.0, "run_delay_ms": 2.4, "involuntary_switches": 3}
     text = not_held_warning(s)
     assert "40 ms of steal time" in text and "2 ms of run delay" in text
+
+
+def test_a_realtime_session_that_fails_at_its_start_gives_the_thread_back(tmp_path):
+    # The real-time grant (SCHED_FIFO, locked memory, one pinned core) is taken at the start
+    # of the loop; a failure right after it (here: the console stream is already closed, so
+    # announcing the grant raises) must still give the calling thread its scheduling and
+    # affinity back, or everything the process runs afterwards is pinned to one core.
+    import io
+    import os
+
+    from hil.config import load_rocket
+    from hil.session import Session, SessionOptions, open_run_log
+    from links.mavlink.link import MavlinkLink
+    from links.mocks.mock_fc import MockFcConfig
+    from tests.hil_helpers import CONFIGS, MockPeer
+
+    before = (os.sched_getscheduler(0), os.sched_getaffinity(0))
+    rocket = load_rocket(CONFIGS / "model-subsonic.toml")
+    opts = SessionOptions(log_dir=str(tmp_path), status=False, clock="realtime", duration_s=0.5)
+    log = open_run_log(rocket, opts)
+    link = MavlinkLink("tcpin:127.0.0.1:0", tlog_path=str(log.path("telemetry.tlog")))
+    peer = MockPeer(link.conn.local_port, MockFcConfig(arm_after_s=0.0))
+    closed = io.StringIO()
+    closed.close()
+    try:
+        assert link.wait_for_peer(5.0)
+        session = Session(rocket, link, opts, out=closed, log=log)
+        with pytest.raises(ValueError, match="closed file"):
+            session.run()
+    finally:
+        peer.close()
+        link.close()
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
