@@ -3,6 +3,7 @@ worker counts, resume after an interruption, and bad campaign files."""
 
 import json
 import math
+import os
 import shutil
 from pathlib import Path
 
@@ -339,3 +340,48 @@ def test_ctrl_c_keeps_the_finished_flights_and_resume_completes(tmp_path, capsys
     full = run_json(capsys, f, "--workers", "1", "--out", tmp_path / "full")
     assert (out / "outputs.csv").read_bytes() == (tmp_path / "full" / "outputs.csv").read_bytes()
     assert rest["stats"] == full["stats"]
+
+
+def test_a_worker_killed_mid_campaign_ends_it_with_a_clear_error(tmp_path):
+    # A worker process that dies (the OOM killer, a kill -9) must end the campaign at once
+    # with one line and exit 1, the finished flights kept: not a wait for results that
+    # will never come. Kill one worker once some flights are in outputs.csv (polled).
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    f = campaign_file(tmp_path, flights=2000)
+    out = tmp_path / "cut"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil", "campaign", str(f), "--workers", "2", "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    killed = False
+    try:
+        deadline = time.monotonic() + 120.0
+        children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+        while time.monotonic() < deadline and proc.poll() is None:
+            p = out / "outputs.csv"
+            if p.exists() and p.read_text().count("\n") >= 4 and children.exists():
+                pids = [int(x) for x in children.read_text().split()]
+                if pids:
+                    os.kill(pids[0], signal.SIGKILL)
+                    killed = True
+                    break
+            time.sleep(0.05)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    if not killed:
+        pytest.skip("the campaign finished before a worker could be killed")
+    assert proc.returncode == 1, err
+    lines = [line for line in err.splitlines() if "error" in line]
+    assert len(lines) == 1 and "a worker process died" in lines[0], err
+    assert "Traceback" not in err
+    assert len((out / "outputs.csv").read_text().splitlines()) - 1 >= 3

@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterable, Iterator
 
 from hil.campaign.sampling import SEED_KEY, flight_inputs, flight_rocket
 from hil.campaign.spec import Campaign
+from hil.errors import UserError
 
 # the numeric summary keys of `fly` kept per flight (and landing_distance_m, derived)
 OUTPUT_KEYS = (
@@ -162,9 +163,16 @@ def _init(campaign: Campaign) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _fly_index(i: int) -> Result:
+def _fly_chunk(indices: list[int]) -> list[Result]:
     assert _CAMPAIGN is not None
-    return fly_flight(_CAMPAIGN, i)
+    return [fly_flight(_CAMPAIGN, i) for i in indices]
+
+
+class WorkerLost(UserError):
+    """A worker process died mid-flight (killed, out of memory): the campaign ends at once
+    with what finished, instead of waiting for results that will never come."""
+
+    exit_code = 1
 
 
 def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[Result]:
@@ -175,6 +183,8 @@ def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[
             yield fly_flight(campaign, i)
         return
     import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     # the flight's modules imported once here: forked workers share them
     import dynamics.offline  # noqa: F401
@@ -183,8 +193,25 @@ def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[
 
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     chunk = max(1, min(16, len(indices) // (workers * 8)))
-    with ctx.Pool(min(workers, len(indices)), initializer=_init, initargs=(campaign,)) as pool:
-        yield from pool.imap_unordered(_fly_index, indices, chunksize=chunk)
+    chunks = [indices[k : k + chunk] for k in range(0, len(indices), chunk)]
+    # a process pool that notices a worker dying (multiprocessing.Pool would wait forever
+    # for the results that worker held)
+    pool = ProcessPoolExecutor(
+        min(workers, len(chunks)), mp_context=ctx, initializer=_init, initargs=(campaign,)
+    )
+    try:
+        pending = {pool.submit(_fly_chunk, c) for c in chunks}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield from future.result()
+    except BrokenProcessPool:
+        raise WorkerLost(
+            "a worker process died while flying (killed, or out of memory?); the flights "
+            "that finished are kept in --out DIR, and the same command resumes from them"
+        ) from None
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 class Progress:
