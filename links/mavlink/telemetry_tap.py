@@ -3,8 +3,9 @@
 PX4 SITL sends its estimate (ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ALTITUDE,
 ESTIMATOR_STATUS, STATUSTEXT...) on its ground-station port, not on the simulator link:
 ``run --fc-telemetry udpout:127.0.0.1:18570`` connects there as a ground station (a
-HEARTBEAT each second, so PX4 streams to us), and every verified frame that comes back
-goes into the run's tlog with the run's clock, where ``scorecard`` reads it.
+HEARTBEAT each second, ten a second until it answers, so PX4 streams to us), and every
+verified frame that comes back goes into the run's tlog with the run's clock, where
+``scorecard`` reads it.
 
 Everything received is untrusted: one poll reads at most ``BYTES_PER_POLL`` and decodes at
 most ``FRAMES_PER_POLL`` frames, ``FRAMES_PER_S`` on average (a token bucket); the rest
@@ -29,6 +30,8 @@ ROLE = "flight-computer telemetry link (--fc-telemetry)"
 GCS_SYSTEM = 255  # a ground station's system id, as QGroundControl's
 GCS_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER
 HEARTBEAT_S = 1.0
+HEARTBEAT_SEEKING_S = 0.1  # until the port first answers: a UDP heartbeat sent before the
+# flight computer was up is lost, and a lockstep run may be over in a few seconds of wall
 BYTES_PER_POLL = 1 << 16
 FRAMES_PER_POLL = 256
 FRAMES_PER_S = 5000.0
@@ -73,10 +76,12 @@ class TelemetryTap:
         self.heartbeats_sent = 0
 
     def heartbeat_tick(self, now: float) -> None:
-        """Send a ground-station HEARTBEAT every ``HEARTBEAT_S`` of ``now`` (monotonic)."""
+        """Send a ground-station HEARTBEAT every ``HEARTBEAT_S`` of ``now`` (monotonic);
+        every ``HEARTBEAT_SEEKING_S`` until the port has sent anything back."""
         if now < self._next_heartbeat:
             return
-        self._next_heartbeat = now + HEARTBEAT_S
+        answered = self.counters.bytes_received > 0
+        self._next_heartbeat = now + (HEARTBEAT_S if answered else HEARTBEAT_SEEKING_S)
         msg = encode.heartbeat(mavlink.MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID)
         buf = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) & 0xFF
