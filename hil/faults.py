@@ -11,6 +11,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
+from collections.abc import Callable
 
 from dynamics.sensors import pressure_altitude
 from dynamics.simulation import Observation
@@ -46,9 +47,9 @@ class FaultySensors:
     def __getattr__(self, name):
         return getattr(self.suite, name)
 
-    def poll(self, t: float, obs: Observation) -> SensorFrame:
+    def poll(self, t: float, observe: Callable[[], Observation]) -> SensorFrame:
         """The suite's samples with the injected dropouts, biases and saturation."""
-        f = self.suite.poll(t, obs)
+        f = self.suite.poll(t, observe)
         for name, until in self.dropouts.items():
             attr = FRAME_FIELD[name]
             if t < until and getattr(f, attr) is not None:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from dynamics import state as sv
+from dynamics.flight import Evaluation
 from dynamics.quaternion import body_to_ned, dcm
 from dynamics.samples import BaroSample, DiffPressureSample, GpsSample, ImuSample, MagSample
 from dynamics.sensors import BaroModel, GpsModel, ImuModel, NoiseStreams, PitotModel
@@ -13,6 +15,8 @@ from dynamics.simulation import Observation, Simulation
 from hil.config import RocketFile
 from hil.magnetic_field import mag_at_site
 from links.mavlink.encode import fields_updated
+
+_NOT_READ = Observation((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), Evaluation(mass=1.0))
 
 
 @dataclass(slots=True)
@@ -56,11 +60,17 @@ class SensorSuite:
     def _temperature(self, h: float) -> float:
         return self._atm.at_clamped(h)[0]
 
-    def poll(self, t: float, obs: Observation) -> SensorFrame:
+    def poll(self, t: float, observe: Callable[[], Observation]) -> SensorFrame:
         """Sample every sensor that is due at loop time ``t`` from the simulation's state
-        and ``obs``, the physics evaluated there (the tick's ``Simulation.observe``)."""
+        and the physics evaluated there (``observe()``: the tick's ``Simulation.observe``,
+        asked for only when a sensor that reads it takes a sample this tick)."""
         sim = self.sim
         s = sim.s
+        readers = (self.imu, self.baro, self.gps, self.pitot)
+        if any(m is not None and m.due_at(t) for m in readers):
+            obs = observe()
+        else:
+            obs = _NOT_READ  # nothing below samples: the values are not used
         f, wdot, diag = obs.specific_force, obs.angular_accel, obs.loads
         omega = (s[sv.P], s[sv.Q], s[sv.R])
         q = (s[sv.Q0], s[sv.Q1], s[sv.Q2], s[sv.Q3])

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from dynamics import state as sv
-from dynamics.flight import DESCENT, FREE, LANDED, RAIL, Evaluation
+from dynamics.flight import DESCENT, FREE, LANDED, RAIL
 from dynamics.offline import FlightDiverged
 from dynamics.quaternion import to_euler
 from dynamics.samples import GroundTruth
@@ -195,7 +195,7 @@ class Session:
         self.sensors = SensorSuite(rocket, options.seed, options.sensor_rate_hz)
         self.sensors.bind(self.sim)
         self.stats = FlightStats(self.sim)
-        self.observation: Observation | None = None  # the last tick's (``Tick.observation``)
+        self._observation: Observation | None = None  # of the current state (``observed``)
         self._alt0 = self.sim.altitude()  # the pad: the FC's origin, the scorecard's
         self.controls: tuple[float, ...] = (0.0,) * 16
         self.fc_armed = False  # the armed bit of the last HIL_ACTUATOR_CONTROLS
@@ -436,6 +436,17 @@ class Session:
         (PX4 SITL sends few HEARTBEATs on its simulator link; the controls carry it)."""
         return self.fc_armed or bool(self.fc.peer_armed)
 
+    def observed(self) -> Observation:
+        """The physics evaluated at the current state (``Simulation.observe``): once per
+        state, when first asked for (a tick whose sensors sample nothing needs none)."""
+        if self._observation is None:
+            self._observation = self.sim.observe()
+        return self._observation
+
+    def state_moved(self) -> None:
+        """The physics stage has run: the next ``observed()`` evaluates the new state."""
+        self._observation = None
+
     def log_sim_events(self) -> None:
         """Log the simulation's new events (liftoff, rail exit, chutes, landing)."""
         evs = self.sim.events
@@ -449,8 +460,8 @@ class Session:
         sim = self.sim
         s = sim.s
         lat, lon, alt = self.sensors.gps.frame.to_geodetic(s[sv.N], s[sv.E], s[sv.D])
-        f = self.observation.specific_force
-        air = self.observation.loads.airspeed
+        obs = self.observed()
+        f, air = obs.specific_force, obs.loads.airspeed
         self.fc.send_state(
             self.time_usec(),
             GroundTruth(
@@ -471,7 +482,7 @@ class Session:
         sim = self.sim
         last = sim.last
         if last is None or not self.launched:
-            d = self.observation.loads
+            d = self.observed().loads
             extra = (0.0, 0.0, 0.0, 0.0, d.mass, d.x_cg, 0.0, 0.0, 0.0, 0.0)
         else:
             extra = (
@@ -512,7 +523,7 @@ class Session:
         n_in = self.messages["hil_actuator_controls"]
         t0, n0 = self._status_prev
         self._status_prev = (t, n_in)
-        d = self.observation.loads if self.observation is not None else Evaluation()
+        d = self.observed().loads
         fields = StatusFields(
             t=t,
             real_time_factor=t / wall if wall > 0 else None,

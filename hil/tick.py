@@ -30,7 +30,6 @@ class Tick:
     commands: tuple[float, ...] = ()  # per-fin deflection commands, rad
     tvc: tuple[float, float] = (0.0, 0.0)  # thrust-vector angles, rad
     measured: Any = None  # servo-measured deflections (CAN), or None: the servo model
-    observation: Any = None  # the physics at the end of this tick (``Observation``)
     frame: Any = None  # this tick's sensor samples (``SensorFrame``)
     answers: list[list] = field(default_factory=list)  # batches of actuator controls taken
 
@@ -151,14 +150,15 @@ class Servos(SessionStage):
 
 
 class Physics(SessionStage):
-    """Advance the 6DOF one step once launched (on the pad: hold the commands only), and
-    evaluate the physics at the new state: the tick's ``observation``, which the sensors,
-    the ground truth, the log and the status line read."""
+    """Advance the 6DOF one step once launched (on the pad: hold the commands only). The
+    physics at the new state (``Session.observed()``, the tick's observation, which the
+    sensors, the ground truth, the log and the status line read) is evaluated once, when
+    first asked for."""
 
     name = "physics"
 
     def run(self, tick: Tick) -> None:
-        """Step the flight (or hold the pad), then evaluate the physics at the new state."""
+        """Step the flight (or hold the pad); the new state's observation is due again."""
         s = self.session
         sim = s.sim
         if s.launched:
@@ -174,7 +174,7 @@ class Physics(SessionStage):
             sim.commands = tick.commands
             if tick.measured is not None:
                 sim.deflections = tick.measured
-        tick.observation = s.observation = sim.observe()
+        s.state_moved()
 
 
 class SensorsOut(SessionStage):
@@ -193,7 +193,7 @@ class SensorsOut(SessionStage):
         s = self.session
         fc = s.fc
         hil_opt = s.rocket.hil.options
-        frame = tick.frame = s.sensors.poll(tick.t, tick.observation)
+        frame = tick.frame = s.sensors.poll(tick.t, s.observed)
         if frame.imu is not None:
             self.imu = frame.imu
         if frame.baro is not None:

@@ -109,6 +109,10 @@ class TimedSensor:
         """One sample at time ``t`` from the true ``inputs``."""
         raise NotImplementedError
 
+    def due_at(self, t: float) -> bool:
+        """Whether ``poll`` at loop time ``t`` takes a sample (asks, changes nothing)."""
+        return t + _EPS >= self.timing.clock.next_due
+
     def poll(self, t: float, *inputs, **options):
         """Sample if due at loop time ``t`` (inputs as for ``sample``); return the sample
         whose latency has elapsed, or None."""
