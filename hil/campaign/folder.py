@@ -122,6 +122,7 @@ class Folder:
         return rows
 
     def write_inputs(self, inputs: dict[int, dict]) -> None:
+        """Write inputs.csv: every flight's drawn values."""
         keys = [v.key for v in self.campaign.vary]
         extra = sorted({k for x in inputs.values() for k in x} - set(keys))
         with (self.path / "inputs.csv").open("w", newline="") as fh:
@@ -131,6 +132,7 @@ class Folder:
                 w.writerow([i, *(_cell(inputs[i].get(k)) for k in [*keys, *extra])])
 
     def append(self, row: Result) -> None:
+        """Append one finished flight's row to outputs.csv (flushed)."""
         if self._out is None:
             fresh = not self.outputs_path.exists() or self.outputs_path.stat().st_size == 0
             self._end_line()
@@ -166,6 +168,7 @@ class Folder:
         )
 
     def close(self) -> None:
+        """Close outputs.csv."""
         if self._out is not None:
             self._out.close()
             self._out = None

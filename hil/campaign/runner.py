@@ -226,6 +226,7 @@ class Progress:
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
 
     def update(self, result: Result) -> None:
+        """Count one finished flight and redraw the bar when due."""
         self.done += 1
         self.failed += result["status"] != "ok"
         now = time.perf_counter()
@@ -249,10 +250,12 @@ class Progress:
             print(text, file=self.stream, flush=True)
 
     def close(self) -> None:
+        """Draw the bar's last state and end its line."""
         self._show(time.perf_counter(), end="\n")
 
 
 def batches(indices: list[int], size: int) -> Iterable[list[int]]:
+    """``indices`` in lists of at most ``size``."""
     for k in range(0, len(indices), size):
         yield indices[k : k + size]
 

@@ -64,6 +64,7 @@ class Campaign:
     run_dir: str | None = None  # where mission flights keep their run folders
 
     def with_overrides(self, flights: int | None = None, seed: int | None = None) -> Campaign:
+        """The campaign with the command line's --flights / --seed in place of the file's."""
         from dataclasses import replace
 
         return replace(

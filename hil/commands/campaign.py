@@ -21,6 +21,7 @@ CI_MIN_FLIGHTS = 20
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("file", metavar="FILE.toml", help="campaign file")
     p.add_argument("--flights", type=int, help="number of flights (overrides the file)")
     p.add_argument("--seed", type=int, help="campaign seed (overrides the file)")
@@ -65,6 +66,7 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from hil.campaign.sampling import flight_inputs, flight_rocket
     from hil.campaign.spec import load_campaign
 
@@ -226,6 +228,7 @@ def _distribution(v) -> dict:
 
 
 def format_summary(s: dict) -> str:
+    """The campaign's result as text (what --json gives as one object)."""
     lines = [
         f"{s['campaign']}: {s['flights']} flights ({s['ok']} ok, {len(s['failed'])} failed) "
         f"in {s['wall_s']:.1f} s",

@@ -15,6 +15,7 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `rocket-hil run`")
     p.add_argument(
         "--ulog",
@@ -29,6 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
     from hil.scorecard.score import score_run, text_report
 
     sc = score_run(args.run_dir, args.ulog)

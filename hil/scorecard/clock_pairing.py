@@ -43,6 +43,7 @@ class ClockPairing:
 
     @property
     def uncertainty_s(self) -> float:
+        """How far an FC time put on our clock may be off (s): latency bound plus scatter."""
         return self.latency_bound_s + self.scatter_s
 
     def mono_of(self, fc_us: np.ndarray) -> np.ndarray:
@@ -51,6 +52,7 @@ class ClockPairing:
         return self.offset_s + (1.0 + self.drift) * fc_s
 
     def detail(self) -> str:
+        """How the pairing was made, in words, for the report."""
         return (
             f"FC clock paired with ours by {self.answers} HIL_ACTUATOR_CONTROLS time_usec in "
             f"the tlog (lower envelope of receive - FC time, {BIN_S:g} s bins): offset "

@@ -72,6 +72,7 @@ class Alignment:
     extra: dict = field(default_factory=dict)  # the method's own figures
 
     def as_dict(self) -> dict:
+        """The alignment for the JSON: method, offset, uncertainty, detail."""
         return {
             "method": self.method,
             "uncertainty_s": self.uncertainty_s,
@@ -99,6 +100,7 @@ class FcTrack:
     log_warnings: list[dict] = field(default_factory=list)
 
     def empty(self) -> bool:
+        """Whether the track holds no estimate at all."""
         return not (len(self.altitude) or len(self.attitude) or len(self.position_ne))
 
 

@@ -85,21 +85,27 @@ class HotMessage:
         self.__dict__.update(fields)
 
     def get_msgId(self) -> int:  # noqa: N802 - pymavlink's name
+        """The message id, as pymavlink's messages give it."""
         return self._id
 
     def get_type(self) -> str:
+        """The message name, as pymavlink's messages give it."""
         return self._type
 
     def get_msgbuf(self) -> bytes:
+        """The frame's bytes."""
         return self._buf
 
     def get_srcSystem(self) -> int:  # noqa: N802
+        """The sender's system id."""
         return self._buf[5]
 
     def get_srcComponent(self) -> int:  # noqa: N802
+        """The sender's component id."""
         return self._buf[6]
 
     def get_seq(self) -> int:
+        """The frame's sequence number."""
         return self._buf[4]
 
 

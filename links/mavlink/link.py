@@ -341,6 +341,7 @@ class MavlinkLink(FlightControllerLink):
 
     def send_sensors(self, time_usec, imu, baro, mag, diff, fields_updated) -> None:
         # the hot path: packed by hand, the same bytes as pymavlink's (see links.mavlink.hot)
+        """Send HIL_SENSOR (hand-packed; non-finite or out-of-range values clamped and counted)."""
         mav = self._mav
         time_usec = int(time_usec)
         buf = pack_hil_sensor(
@@ -361,12 +362,15 @@ class MavlinkLink(FlightControllerLink):
         self._tokens = min(float(self.frames_per_poll), self._tokens + FRAMES_PER_SENSOR)
 
     def send_gps(self, time_usec: int, gps: GpsSample) -> None:
+        """Send HIL_GPS."""
         self._send(encode.hil_gps(self.counters.clamps, time_usec, gps))
 
     def send_state(self, time_usec: int, truth: samples.GroundTruth) -> None:
+        """Send HIL_STATE_QUATERNION, the ground truth."""
         self._send(encode.hil_state_quaternion(self.counters.clamps, time_usec, truth))
 
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
+        """Send SYSTEM_TIME."""
         self._send(encode.system_time(self.counters.clamps, time_unix_usec, time_boot_ms))
 
     def send_command_long(
@@ -376,12 +380,14 @@ class MavlinkLink(FlightControllerLink):
         target_system: int = 1,
         target_component: int = 1,
     ) -> None:
+        """Send COMMAND_LONG to the flight computer."""
         p = [float(x) for x in params[:7]] + [0.0] * (7 - min(len(params), 7))
         self._send(
             mavlink.MAVLink_command_long_message(target_system, target_component, command, 0, *p)
         )
 
     def heartbeat_tick(self, monotonic_now: float) -> None:
+        """Send our HEARTBEAT when one is due (and the telemetry port's)."""
         epoch = self.conn.reconnects + self.conn.disconnects
         if epoch != self._stream_epoch:
             # a new stream: the peer must show itself again before we slow down
@@ -403,6 +409,7 @@ class MavlinkLink(FlightControllerLink):
             self.tlog.tick()
 
     def clock_now(self) -> float:
+        """The run's clock (s), which stamps the tlog and the receive times."""
         return self._clock()
 
     def peer_alive(self, monotonic_now: float) -> bool:
@@ -411,6 +418,7 @@ class MavlinkLink(FlightControllerLink):
         return t is not None and monotonic_now - t <= self.peer_timeout_s
 
     def wait_for_peer(self, timeout_s: float) -> bool:
+        """Send heartbeats and read until the peer's HEARTBEAT arrives; False on timeout."""
         deadline = time.monotonic() + timeout_s
         while not self.peer_seen:
             left = deadline - time.monotonic()
@@ -438,6 +446,7 @@ class MavlinkLink(FlightControllerLink):
     # -- lockstep ----------------------------------------------------------------------------
 
     def await_answer(self, policy: LockstepPolicy, fast: bool = False) -> list[ActuatorControls]:
+        """Lockstep: wait for the answer to the HIL_SENSOR just sent, resending it by ``policy``."""
         got: list[ActuatorControls] = []
         if self.conn.url.is_stream and not self.conn.connected:
             got += self._wait_for_stream(policy)
@@ -525,6 +534,7 @@ class MavlinkLink(FlightControllerLink):
         return got
 
     def peer_quiet(self, now: float, hold_s: float) -> bool:
+        """Whether the flight computer has sent no actuator controls for ``hold_s``."""
         t = self._last_controls_at
         if t is None:
             return False
@@ -546,11 +556,13 @@ class MavlinkLink(FlightControllerLink):
         queue.append(item)
 
     def take_commands(self) -> list[CommandLong]:
+        """The COMMAND_LONGs received since the last call."""
         out = list(self.commands)
         self.commands.clear()
         return out
 
     def take_statustexts(self) -> list[StatusText]:
+        """The STATUSTEXTs received since the last call."""
         out = list(self._texts_pending)
         self._texts_pending.clear()
         return out
@@ -558,6 +570,7 @@ class MavlinkLink(FlightControllerLink):
     # -- in ----------------------------------------------------------------------------------
 
     def poll(self, timeout_s: float = 0.0) -> list[ActuatorControls]:
+        """The actuator controls received, waiting up to ``timeout_s`` for the first."""
         out: list[ActuatorControls] = []
         # waits are real durations, whatever time base ``clock`` stamps with
         deadline = time.monotonic() + timeout_s
@@ -738,6 +751,7 @@ class MavlinkLink(FlightControllerLink):
     # -- summary -------------------------------------------------------------------------
 
     def stats(self) -> dict:
+        """The link's counters for the summary."""
         d = self.counters.as_dict()
         d.update(
             url=self.conn.url.text,
@@ -770,6 +784,7 @@ class MavlinkLink(FlightControllerLink):
             self.tlog.flush()
 
     def close(self) -> None:
+        """Close the connection, the telemetry and ground-station ports and the tlog."""
         self.conn.close()
         if self.gcs is not None:
             self.gcs.close()

@@ -61,9 +61,11 @@ class NavEstimate:
 
     @property
     def vertical_valid(self) -> bool:
+        """Whether the baro altitude has its ground reference yet."""
         return self.ground_alt is not None
 
     def on_baro(self, t: float, alt: float) -> None:
+        """Take a barometric altitude sample (m) at FC time ``t``."""
         if self.ground_alt is None:
             if self._calib_t0 is None:
                 self._calib_t0 = t
@@ -87,6 +89,7 @@ class NavEstimate:
         self.vz_up += dt * (a_up + self.cfg.k_v * r)
 
     def on_gps(self, m: mavlink.MAVLink_message) -> None:
+        """Take a HIL_GPS fix for the horizontal estimate."""
         if m.fix_type < 3:
             self.gps_ok = False
             return
