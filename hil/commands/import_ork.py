@@ -50,14 +50,15 @@ COMPARED = (
 
 def compare_table(flightdata: dict, summary: dict) -> str:
     """OpenRocket's stored figures beside ours, with the difference in per cent."""
-    lines = [f"{'':<18} {'OpenRocket':>11} {'rocket-hil':>11} {'diff':>8}"]
+    width = max(len(f"{label} ({unit})" if unit else label) for _, _, label, unit in COMPARED)
+    lines = [f"{'':<{width}} {'OpenRocket':>11} {'rocket-hil':>11} {'diff':>8}"]
     for attr, key, label, unit in COMPARED:
         theirs, ours = flightdata.get(attr), summary.get(key)
         if theirs is None or ours is None:
             continue
         diff = f"{100.0 * (ours - theirs) / theirs:+7.1f}%" if theirs else "     n/a"
         name = f"{label} ({unit})" if unit else label
-        lines.append(f"{name:<18} {theirs:11.4g} {ours:11.4g} {diff:>8}")
+        lines.append(f"{name:<{width}} {theirs:11.4g} {ours:11.4g} {diff:>8}")
     return "\n".join(lines)
 
 
