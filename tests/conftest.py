@@ -7,6 +7,7 @@ tests draw the same examples on every run of the default suite (CI stays reprodu
 from __future__ import annotations
 
 import os
+import signal
 
 import pytest
 from hypothesis import settings
@@ -14,6 +15,13 @@ from hypothesis import settings
 settings.register_profile("suite", derandomize=True, database=None)
 settings.register_profile("soak", derandomize=False)
 settings.load_profile("suite")
+
+# The suite sends real SIGINTs to the commands it starts. A shell that ran it as a
+# background job left SIGINT ignored, and an ignored signal is inherited across exec: the
+# commands would never see Ctrl-C. Give this process (each xdist worker loads this file)
+# Python's own handler back, so what it starts gets the default disposition.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 MAX_WORKERS = 2  # CI has two cores; real-time sessions in the suite want one each
 
