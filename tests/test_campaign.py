@@ -298,24 +298,30 @@ def test_reused_folder_copy_is_the_same_campaign(tmp_path, capsys):
     assert s["flown_now"] == 0
 
 
-def test_ctrl_c_keeps_the_finished_flights_and_resume_completes(tmp_path, capsys):
-    # A real interruption: SIGINT to the command once some flights are in outputs.csv
-    # (polled, no timing assumed); it exits 130 without a traceback, and the resumed
-    # campaign flies only what is missing and ends as an uninterrupted run.
-    import signal
+def _campaign_process(f: Path, out: Path):
+    """``campaign F --workers 2 --out OUT`` in its own process (stderr piped)."""
     import subprocess
     import sys
-    import time
 
-    f = campaign_file(tmp_path, flights=16)
-    out = tmp_path / "cut"
-    proc = subprocess.Popen(
+    return subprocess.Popen(
         [sys.executable, "-m", "hil", "campaign", str(f), "--workers", "2", "--out", str(out)],
         cwd=ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def test_ctrl_c_keeps_the_finished_flights_and_resume_completes(tmp_path, capsys):
+    # A real interruption: SIGINT to the command once some flights are in outputs.csv
+    # (polled, no timing assumed); it exits 130 without a traceback, and the resumed
+    # campaign flies only what is missing and ends as an uninterrupted run.
+    import signal
+    import time
+
+    f = campaign_file(tmp_path, flights=16)
+    out = tmp_path / "cut"
+    proc = _campaign_process(f, out)
     try:
         deadline = time.monotonic() + 120.0
         while time.monotonic() < deadline and proc.poll() is None:
@@ -347,19 +353,11 @@ def test_a_worker_killed_mid_campaign_ends_it_with_a_clear_error(tmp_path):
     # with one line and exit 1, the finished flights kept: not a wait for results that
     # will never come. Kill one worker once some flights are in outputs.csv (polled).
     import signal
-    import subprocess
-    import sys
     import time
 
     f = campaign_file(tmp_path, flights=2000)
     out = tmp_path / "cut"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "hil", "campaign", str(f), "--workers", "2", "--out", str(out)],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = _campaign_process(f, out)
     killed = False
     try:
         deadline = time.monotonic() + 120.0

@@ -12,17 +12,18 @@ from tests.test_campaign import campaign_file
 distributed = pytest.importorskip("distributed", reason="the optional 'cluster' extra")
 
 
+def _local_cluster():
+    """Two worker processes on 127.0.0.1, no dashboard."""
+    return distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    )
+
+
 def test_cluster_run_is_identical_to_the_local_run(tmp_path, capsys):
     f = campaign_file(tmp_path, flights=8)
     assert main(["campaign", str(f), "--workers", "2", "--out", str(tmp_path / "local")]) == 0
     capsys.readouterr()
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    ) as cluster:
+    with _local_cluster() as cluster:
         address = cluster.scheduler_address
         assert address.startswith("tcp://127.0.0.1:")
         argv = ["campaign", str(f), "--scheduler", address, "--out", str(tmp_path / "dask")]
@@ -59,13 +60,7 @@ def test_mission_campaign_on_a_cluster_is_identical_to_the_local_run(tmp_path, c
     local = tmp_path / "local"
     assert main(["campaign", str(f), "--workers", "1", "--json", "--out", str(local)]) == 0
     want = json.loads(capsys.readouterr().out)
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    ) as cluster:
+    with _local_cluster() as cluster:
         dask = tmp_path / "dask"
         argv = ["campaign", str(f), "--scheduler", cluster.scheduler_address, "--json"]
         assert main([*argv, "--out", str(dask)]) == 0

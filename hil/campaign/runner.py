@@ -211,7 +211,9 @@ def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[
             "that finished are kept in --out DIR, and the same command resumes from them"
         ) from None
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        # the queued chunks are dropped, the running ones finish (a chunk is at most 16
+        # flights); waiting here, not at interpreter exit, keeps the exit quiet
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 class Progress:
