@@ -1,5 +1,5 @@
 """Suite-wide settings: the suite spreads over the cores with pytest-xdist (``-n auto`` in
-pyproject: one worker more than the cores, at most three); the tests that share an
+pyproject: one worker per core, at most two); the tests that share an
 expensive module-scoped fixture stay on one worker, so the fixture runs once. The fuzz
 tests draw the same examples on every run of the default suite (CI stays reproducible);
 ``-m soak`` draws new ones each time and keeps Hypothesis's example database."""
