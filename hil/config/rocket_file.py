@@ -246,14 +246,7 @@ def _fins(t: Table, body: tuple[BodySection, ...]) -> FinSet:
         raise t.error("thickness", "thicker than the root chord", thickness, f"< {root} m")
     profile = t.get("profile", str, "square", choices=FIN_PROFILES)
     position = t.get("position", float, lo=-100.0, hi=100.0, unit="m (root leading-edge station)")
-    length = body[-1].x_aft
-    if position < 0.0 or position + root > length + 1e-9:
-        raise t.error(
-            "position",
-            "the fin root is off the body",
-            position,
-            f"a root from {position} to {position + root} m within 0..{length:g} m",
-        )
+    _check_on_body(t, body, position, root, "the fin root", "a root")
     r_le = _radius_at(body, position)
     r_te = _radius_at(body, position + root)
     if min(r_le, r_te) <= 0.0:
@@ -285,6 +278,21 @@ def _fins(t: Table, body: tuple[BodySection, ...]) -> FinSet:
     return fin
 
 
+def _check_on_body(
+    t: Table, body: tuple[BodySection, ...], position: float, length: float, part: str, noun: str
+) -> None:
+    """Refuse ``position`` (key "position") when ``part``, ``length`` m long from there, does
+    not lie along the body."""
+    end = body[-1].x_aft
+    if position < 0.0 or position + length > end + 1e-9:
+        raise t.error(
+            "position",
+            f"{part} is off the body",
+            position,
+            f"{noun} from {position:g} to {position + length:g} m within 0..{end:g} m",
+        )
+
+
 def _lug(t: Table, i: int, body: tuple[BodySection, ...], diameter: float) -> LaunchLug:
     """[[launch_lug]]: a tube on the body, its drag only."""
     name = t.get("name", str, f"launch lug {i + 1}")
@@ -296,14 +304,7 @@ def _lug(t: Table, i: int, body: tuple[BodySection, ...], diameter: float) -> La
             "inner_diameter", "the bore is not inside the lug", inner, f"< outer_diameter {outer} m"
         )
     position = t.get("position", float, lo=-100.0, hi=100.0, unit="m (fore end station)")
-    end = body[-1].x_aft
-    if position < 0.0 or position + length > end + 1e-9:
-        raise t.error(
-            "position",
-            "the lug is off the body",
-            position,
-            f"a lug from {position:g} to {position + length:g} m within 0..{end:g} m",
-        )
+    _check_on_body(t, body, position, length, "the lug", "a lug")
     if _radius_at(body, position) <= 0.0:
         raise t.error("position", "the lug is on the nose tip (zero body radius)", position)
     lug = LaunchLug(
