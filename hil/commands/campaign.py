@@ -120,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         if folder is not None:
             folder.close()
-    kept = {i: results[i] for i in range(end) if i in results}
+    kept = {i: results[i] for i in range(end) if i in results}  # in flight order
+    rows = list(kept.values())
     summary = summarize(campaign, inputs, kept, time.perf_counter() - wall0)
     summary.update(
         flights_requested=campaign.flights,
@@ -135,11 +136,11 @@ def run(args: argparse.Namespace) -> int:
     if args.junit:
         from hil.campaign.junit import write_campaign_junit
 
-        write_campaign_junit(args.junit, campaign, [kept[i] for i in sorted(kept)], summary)
+        write_campaign_junit(args.junit, campaign, rows, summary)
     if args.plot:
         from hil.campaign.plots import plot_campaign
 
-        plot_campaign(summary, [kept[i] for i in sorted(kept)], args.plot)
+        plot_campaign(summary, rows, args.plot)
     if args.json:
         json.dump(summary, sys.stdout, indent=2, allow_nan=False)
         print()
