@@ -508,6 +508,17 @@ def test_every_command_takes_the_ork_itself(tmp_path, capsys):
         assert got[".ork"][key] == got[".toml"][key]
     assert main(["fly", str(ork), "--until", "apogee"]) == 0
     assert "apogee" in capsys.readouterr().out
+    # a campaign on the design and on its import: the same flights, to the digit
+    flown = {}
+    for path in (ork, out):
+        spec = tmp_path / f"campaign{path.suffix}.toml"
+        spec.write_text(
+            f'[campaign]\nrocket = "{path}"\nflights = 3\nseed = 5\nuntil = "apogee"\n'
+            '[vary."mass.dry_mass"]\nsigma = 0.002\n'
+        )
+        assert main(["campaign", str(spec), "--workers", "1", "--json"]) == 0
+        flown[path.suffix] = json.loads(capsys.readouterr().out)["stats"]["apogee_m"]
+    assert flown[".ork"] == flown[".toml"]
 
 
 def test_a_mission_rocket_may_be_an_ork_with_overrides(tmp_path):

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.config.reader import Table, load_toml
-from hil.config.rocket_file import rocket_from_data
+from hil.config.rocket_file import rocket_data, rocket_from_data
 from hil.errors import ConfigError
 
 DISTRIBUTIONS = ("sigma", "normal", "uniform", "choice")
@@ -117,7 +117,7 @@ def load_campaign(path: str | Path) -> Campaign:
             raise c.error(
                 "rocket", "no such rocket file", rel, "a path relative to the campaign file"
             )
-        data = load_toml(rocket_path)
+        data = rocket_data(rocket_path)  # a TOML rocket file or an OpenRocket design
         until = None
     flights = c.get("flights", int, 100, lo=1, hi=MAX_FLIGHTS)
     seed = c.get("seed", int, 0, lo=0, hi=2**63 - 1)
@@ -167,7 +167,6 @@ def _mission_rocket(mission_file: Path) -> tuple[Path, dict]:
     motor file made absolute, so a flight's rocket can be written anywhere)."""
     import copy
 
-    from hil.config.rocket_file import rocket_data
     from hil.mission_file import load_mission
     from hil.mission_run import _merge
 
