@@ -135,6 +135,16 @@ SPEED_FRACTION = 0.1  # largest share of the airspeed a free-flight step may cha
 RAIL_FRACTION = 1.0  # the rail step is dt times this: the exit is found within the step
 
 
+def _gust_step(sim: Simulation, speed: float, scale: float) -> float:
+    """In turbulence, GUST_FRACTION of the shortest Dryden time constant L / V (the gust is
+    held over a step); without it no bound."""
+    wind = sim.wind
+    if wind is None or wind.model.turbulence_w20 <= 0.0:
+        return math.inf
+    lengths = dryden_parameters(max(sim.altitude(), 0.0), wind.model.turbulence_w20)[:3]
+    return scale * GUST_FRACTION * min(lengths) / max(speed, MIN_AIRSPEED)
+
+
 def _free_step(sim: Simulation, bound: StepBound, h_max: float, scale: float) -> float:
     """Step in free flight: see the comment above; ``scale`` as for the descent."""
     stable = min(scale, 1.0)  # a larger dt never takes the step past the stability bound
@@ -145,11 +155,7 @@ def _free_step(sim: Simulation, bound: StepBound, h_max: float, scale: float) ->
     speed = max(row.airspeed, 1.0)
     if accel > 0.0:
         h = min(h, scale * SPEED_FRACTION * speed / accel)
-    wind = sim.wind
-    if wind is not None and wind.model.turbulence_w20 > 0.0:
-        lengths = dryden_parameters(max(sim.altitude(), 0.0), wind.model.turbulence_w20)[:3]
-        h = min(h, scale * GUST_FRACTION * min(lengths) / max(speed, MIN_AIRSPEED))
-    return h
+    return min(h, _gust_step(sim, speed, scale))
 
 
 def _long_descent_step(sim: Simulation, h_max: float, scale: float = 1.0) -> float:
@@ -166,11 +172,8 @@ def _long_descent_step(sim: Simulation, h_max: float, scale: float = 1.0) -> flo
     # it at the terminal speed sqrt(2 m g / (rho CdA)), lambda = sqrt(2 g rho CdA / m)
     lam = max(rho * speed * cda / row.mass, math.sqrt(2.0 * G0 * rho * cda / row.mass))
     h = min(h_max, min(scale, 1.0) * DESCENT_ACCURACY / lam)
+    h = min(h, _gust_step(sim, speed, scale))
     alt = sim.altitude()
-    wind = sim.wind
-    if wind is not None and wind.model.turbulence_w20 > 0.0:
-        lengths = dryden_parameters(max(alt, 0.0), wind.model.turbulence_w20)[:3]
-        h = min(h, scale * GUST_FRACTION * min(lengths) / max(speed, MIN_AIRSPEED))
     v_down = sim.velocity_ned()[2]
     if v_down > 0.0:
         for target in sim.altitudes_ahead():
