@@ -46,6 +46,10 @@ class SensorSuite:
         )
         self.gps = GpsModel(spec.gps, streams, site.latitude, site.longitude, site.altitude)
         self.pitot = PitotModel(spec.pitot, streams) if spec.pitot is not None else None
+        # the sensors that read the physics' evaluation (the magnetometer reads the attitude)
+        self._readers = tuple(
+            m for m in (self.imu, self.baro, self.gps, self.pitot) if m is not None
+        )
         self.pad_alt = site.altitude
 
     def bind(self, sim: Simulation) -> None:
@@ -66,8 +70,7 @@ class SensorSuite:
         asked for only when a sensor that reads it takes a sample this tick)."""
         sim = self.sim
         s = sim.s
-        readers = (self.imu, self.baro, self.gps, self.pitot)
-        if any(m is not None and m.due_at(t) for m in readers):
+        if any(m.due_at(t) for m in self._readers):
             obs = observe()
         else:
             obs = _NOT_READ  # nothing below samples: the values are not used
