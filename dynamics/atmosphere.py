@@ -105,10 +105,19 @@ class Atmosphere:
         Raises ValueError outside [-5 km, 86 km].
         """
         if not H_MIN <= h_msl <= H_MAX:
-            raise ValueError(
-                f"altitude {h_msl:.1f} m is outside the standard atmosphere "
-                f"({H_MIN:.0f} m to {H_MAX:.0f} m)"
-            )
+            raise _outside(h_msl)
+        return self.at_clamped(h_msl)  # inside the model the clamp changes nothing
+
+    def at_clamped(self, h_msl: float) -> tuple[float, float, float, float, float]:
+        """``at`` with the altitude held inside the model: a flight above 86 km meets the
+        air of 86 km (density 7e-6 kg/m^3, aerodynamically nothing) rather than an error."""
+        if not H_MIN <= h_msl <= H_MAX:
+            if h_msl < H_MIN:
+                h_msl = H_MIN
+            elif h_msl > H_MAX:
+                h_msl = H_MAX
+            else:
+                raise _outside(h_msl)  # not a number
         hg = R0 * h_msl / (R0 + h_msl)
         i = bisect.bisect_right(_H_BASE, hg) - 1
         if i < 0:
@@ -136,11 +145,6 @@ class Atmosphere:
         mu = SUTHERLAND_BETA * t_kin * math.sqrt(t_kin) / (t_kin + SUTHERLAND_S)
         return t_kin, p, rho, a, mu
 
-    def at_clamped(self, h_msl: float) -> tuple[float, float, float, float, float]:
-        """``at`` with the altitude held inside the model: a flight above 86 km meets the
-        air of 86 km (density 7e-6 kg/m^3, aerodynamically nothing) rather than an error."""
-        return self.at(min(max(h_msl, H_MIN), H_MAX))
-
     def pressure_altitude(self, p: float) -> float:
         """Geometric altitude (m) at which the standard pressure (unscaled) equals ``p`` (Pa)."""
         if not _pressure(H_MAX) <= p <= _pressure(H_MIN):
@@ -156,6 +160,13 @@ class Atmosphere:
             t = t_base * (p / _P_BASE[i]) ** (-R_AIR * lapse / G0)
             hg = _H_BASE[i] + (t - t_base) / lapse
         return R0 * hg / (R0 - hg)
+
+
+def _outside(h_msl: float) -> ValueError:
+    return ValueError(
+        f"altitude {h_msl:.1f} m is outside the standard atmosphere "
+        f"({H_MIN:.0f} m to {H_MAX:.0f} m)"
+    )
 
 
 def site_offsets(altitude: float, temperature: float, pressure: float) -> tuple[float, float]:

@@ -118,6 +118,10 @@ class FlightModel:
         self.mean_wind = None  # callable h_agl -> (n, e, d), set by the simulation
         self._mass_t = float("nan")
         self._mass_val = None
+        self._thrust_t = float("nan")  # thrust cached for the last t, as the mass is
+        self._thrust_val = 0.0
+        g0 = options.uniform_gravity
+        self._gravity_at = self.gravity.at if g0 is None else (lambda _h: g0)
         self._burnout = self.motor.burnout_time
         self._mass_burnt = None  # mass, CG and inertia after burnout: constant
 
@@ -145,9 +149,7 @@ class FlightModel:
 
     def gravity_at(self, h: float) -> float:
         """Gravity (m/s^2) at height ``h`` above sea level, as the physics flies it."""
-        if self.options.uniform_gravity is None:
-            return self.gravity.at(h)
-        return self.options.uniform_gravity
+        return self._gravity_at(h)
 
     def density_at(self, h: float) -> float:
         """Air density (kg/m^3) at height ``h`` above sea level."""
@@ -166,15 +168,21 @@ class FlightModel:
         way is written to ``loads`` when given (``evaluate`` is the usual way to get it)."""
         n, e, d, u, v, w, q0, q1, q2, q3, p, q, r = s
         ev = self._scratch if loads is None else loads
-        mass, x_cg, inertia, inv = self._mass_at(t)
+        # RK4's middle stages share a time: mass and thrust are looked up once for both
+        if t == self._mass_t:
+            mass, x_cg, inertia, inv = self._mass_val
+        else:
+            mass, x_cg, inertia, inv = self._mass_at(t)
         ev.mass = mass
         ev.x_cg = x_cg
-        thrust = self.motor.thrust(t)
+        if t != self._thrust_t:
+            self._thrust_t, self._thrust_val = t, self.motor.thrust(t)
+        thrust = self._thrust_val
         ev.thrust = thrust
         rm = dcm(q0, q1, q2, q3)
         h = self.site.altitude - d
         temp, pres, rho, a_snd, mu = self.atmosphere.at_clamped(h)
-        g = self.gravity_at(h)
+        g = self._gravity_at(h)
         ev.gravity = g
         ev.rho, ev.pressure, ev.temperature, ev.speed_of_sound = rho, pres, temp, a_snd
         # air-relative velocity in body axes: V - R^T wind

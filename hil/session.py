@@ -176,7 +176,9 @@ class Session:
         from links.mavlink.link import LockstepPolicy
 
         self.lockstep = LockstepPolicy(
-            resend_s=hil_opt.lockstep_resend_s, notice_s=hil_opt.lockstep_timeout_s
+            resend_s=hil_opt.lockstep_resend_s,
+            notice_s=hil_opt.lockstep_timeout_s,
+            spin_s=hil_opt.lockstep_spin_s,
         )
         self.opt = options
         self.servos = servos

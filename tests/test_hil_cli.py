@@ -24,10 +24,10 @@ from tests.hil_helpers import cli, events, free_port, rocket_copy, tlog_messages
 MOCK = ("--canard", "--drogue-channel", "8", "--arm-after", "0.5")
 
 
-def _run_against_mock(tmp_path, clock, duration, extra=()):
+def _run_against_mock(tmp_path, clock, duration, extra=(), config="configs/canard-controlled.toml"):
     port = free_port()
     run = cli(
-        "run", "configs/canard-controlled.toml", "--fc", f"tcpin:127.0.0.1:{port}",
+        "run", str(config), "--fc", f"tcpin:127.0.0.1:{port}",
         "--clock", clock, "--duration", str(duration), "--log", str(tmp_path),
         "--launch-on", "arm", "--json", "--quiet", "--wait-peer", "20", *extra,
     )  # fmt: skip
@@ -49,6 +49,30 @@ def test_run_against_mock_fc_lockstep(tmp_path):
     assert s["link"]["fc_lockstep_seen"] and s["t_launch_s"] is not None
     # lockstep: one answer per HIL_SENSOR
     assert s["messages"]["hil_actuator_controls"] >= s["messages"]["hil_sensor"] - 1
+
+
+def test_spinning_for_the_lockstep_answer_flies_the_same_states(tmp_path):
+    # each process here runs one thread, so the simulator polls for every answer without
+    # sleeping for [hil] lockstep_spin_s (2 ms by default) before it blocks. How it waits
+    # must not change what it flies: the same run with the spin turned off logs the same
+    # states, tick for tick, from the launch on (launched when the mock FC arms, 0.5 s of
+    # its clock, which lockstep ties to the simulator's)
+    off = rocket_copy(tmp_path, "canard-controlled.toml", "[hil]\nlockstep_spin_s = 0.0\n")
+    spun = _run_against_mock(tmp_path / "spun", "lockstep", 2.0)
+    slept = _run_against_mock(tmp_path / "slept", "lockstep", 2.0, config=off)
+    assert slept["link"]["lockstep_answers_spun"] == 0
+    assert 0 <= spun["link"]["lockstep_answers_spun"] <= spun["messages"]["hil_actuator_controls"]
+    assert spun["t_launch_s"] == slept["t_launch_s"] is not None
+    (run_a,) = [d for d in (tmp_path / "spun").iterdir() if d.is_dir()]
+    (run_b,) = [d for d in (tmp_path / "slept").iterdir() if d.is_dir()]
+    cols, a = read_state(run_a)
+    cols_b, b = read_state(run_b)
+    assert cols == cols_b and a.shape == b.shape == (2000, len(cols))
+    first = int(np.argmax(a[:, cols.index("launched")] > 0.5))
+    assert first > 0 and b[first - 1, cols.index("launched")] == 0.0
+    for i, c in enumerate(cols):
+        if c != "mono_s":  # the machine's clock
+            assert np.array_equal(a[first:, i], b[first:, i]), c
 
 
 def test_run_against_mock_fc_realtime(tmp_path):

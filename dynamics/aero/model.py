@@ -67,7 +67,17 @@ class AeroModel:
             cant = math.radians(fin.cant_deg)
             for phi in geom.azimuths:
                 self._fins.append(
-                    (j, math.cos(phi), math.sin(phi), geom.x_cp, geom.y_cp, resid, cant, geom.tau)
+                    (
+                        j,
+                        math.cos(phi),
+                        math.sin(phi),
+                        geom.x_cp,
+                        geom.y_cp,
+                        resid,
+                        cant,
+                        geom.tau,
+                        geom.area,
+                    )
                 )
                 if fin.control == "all-moving":
                     self._hinge.append((1, all_moving_hinge_arm(geom, fin.hinge), 0.0, 0.0))
@@ -81,18 +91,30 @@ class AeroModel:
             start += fin.count
         self._slices = tuple(slices)
         self.n_fins = start
+        # per set, what ``_set_slopes`` needs; a finite-span roll slope is the set's own
+        # slope rescaled (RollSlopeTable.value), so the slope is evaluated once for both
+        self._slope_sources = [
+            (table, k_tb, roll, roll.mode == "finite-span", table.ref_area, table.geom.area)
+            for table, roll, (k_tb, _, _) in zip(
+                self._tables, self._roll_tables, self._set_consts, strict=True
+            )
+        ]
+        self._dihedral_sets = [(j, dih) for j, (_, _, dih) in enumerate(self._set_consts) if dih]
 
     def fin_slices(self) -> tuple[tuple[str, slice], ...]:
         """(fin set name, slice of the deflection tuple) for each fin set, in file order."""
         return self._slices
 
-    def _set_slopes(self, mach: float) -> list[tuple[float, float]]:
-        # per set: (K_T(B) (C_N_alpha)_1, a_f A_f / S) at this Mach
+    def _set_slopes(self, mach: float) -> list[tuple[float, float, float]]:
+        # per set: (K_T(B) (C_N_alpha)_1, the roll strip slope a_f, S K_T(B) (C_N_alpha)_1)
+        # at this Mach
         out = []
-        for table, roll, (k_tb, _, _) in zip(
-            self._tables, self._roll_tables, self._set_consts, strict=True
-        ):
-            out.append((k_tb * table.value(mach), roll.value(mach)))
+        s_ref = self._s
+        for table, k_tb, roll, finite_span, ref_area, area in self._slope_sources:
+            value = table.value(mach)
+            kf = k_tb * value
+            a_f = value * ref_area / area if finite_span else roll.value(mach)
+            out.append((kf, a_f, s_ref * kf))
         return out
 
     def loads(
@@ -150,22 +172,21 @@ class AeroModel:
         if not self._fins:
             return fx, fy, fz, mx, my, mz
         slopes = self._set_slopes(mach)
-        for (kf, _), (_, _, dih) in zip(slopes, self._set_consts, strict=True):
+        for j, dih in self._dihedral_sets:
             # eq (61) per set: L = q S d C_l_beta beta, beta ~ v/V
-            if dih != 0.0:
-                mx += hr * vel * v * s_ref * kf * dih
+            mx += hr * vel * v * s_ref * slopes[j][0] * dih
         stall = self._stall
         inv_v = 1.0 / vel
-        for (j, c, s, x_t, y_t, resid, cant, tau), delta in zip(
+        for (j, c, s, x_t, y_t, resid, cant, tau, area), delta in zip(
             self._fins, deflections, strict=True
         ):
-            kf, a_f = slopes[j]
+            kf, a_f, skf = slopes[j]
             xb = x_cg - x_t  # body-x of the fin CP relative to the CG
             vn = w * c - v * s - xb * (q * c + r * s)
             sf = -vn * inv_v
             sf = 1.0 if sf > 1.0 else (-1.0 if sf < -1.0 else sf)
             # roll-induced incidence at the CP arm, scaled so the strip slope is a_f
-            ap = -p * inv_v * y_t * a_f * self._set_consts[j][1] / (s_ref * kf)
+            ap = -p * inv_v * y_t * a_f * area / skf
             a = tau * delta + cant + math.asin(sf) + ap
             # smooth stall: stall * tanh(a / stall), slope 1 at 0, never past the stall's force
             t = math.tanh(a / stall)
@@ -206,17 +227,17 @@ class AeroModel:
         slopes = self._set_slopes(mach)
         stall = self._stall
         out = []
-        for (j, c, s, x_t, y_t, _, cant, tau), delta, (kind, h1, cha, chd) in zip(
+        for (j, c, s, x_t, y_t, _, cant, tau, area), delta, (kind, h1, cha, chd) in zip(
             self._fins, deflections, self._hinge, strict=True
         ):
             if kind == 0:
                 out.append(0.0)
                 continue
-            kf, a_f = slopes[j]
+            kf, a_f, skf = slopes[j]
             xb = x_cg - x_t
             vn = w * c - v * s - xb * (q * c + r * s)
             sf = min(1.0, max(-1.0, -vn / vel))
-            ap = -p / vel * y_t * a_f * self._set_consts[j][1] / (self._s * kf)
+            ap = -p / vel * y_t * a_f * area / skf
             a_loc = cant + math.asin(sf) + ap
             if kind == 1:
                 a = tau * delta + a_loc

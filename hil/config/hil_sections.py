@@ -73,6 +73,7 @@ class HilOptions:
     peer_hold_s: float = 0.5  # realtime: hold the last command this long, then neutral
     lockstep_timeout_s: float = 3.0  # lockstep: say so after this long without an answer
     lockstep_resend_s: float = 0.2  # lockstep: resend the unanswered HIL_SENSOR this often
+    lockstep_spin_s: float = 0.002  # lockstep: poll for the answer without sleeping this long
     system_time_every: int = 1000  # SYSTEM_TIME every N sensor messages
 
 
@@ -145,6 +146,7 @@ HIL_RANGES = {
     "peer_hold_s": (0.0, 60.0),
     "lockstep_timeout_s": (0.01, 3600.0),
     "lockstep_resend_s": (0.01, 10.0),
+    "lockstep_spin_s": (0.0, 0.1),
     "system_time_every": (1, 1_000_000),
 }
 

@@ -8,6 +8,8 @@ loopback peer is just another MAVLink endpoint on a real 127.0.0.1 socket or a p
 from __future__ import annotations
 
 import abc
+import os
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -116,13 +118,25 @@ class LinkEvent:
     detail: dict
 
 
+_yield_cpu = getattr(os, "sched_yield", lambda: None)
+
+
 @dataclass(frozen=True, slots=True)
 class LockstepPolicy:
     """How long a lockstep exchange waits: resend the same HIL_SENSOR after ``resend_s``
-    without an answer (again every ``resend_s``); say so after ``notice_s``."""
+    without an answer (again every ``resend_s``); say so after ``notice_s``.
+
+    For the first ``spin_s`` the wait polls the socket without sleeping, yielding the core
+    to any other runnable task: a thread asleep in ``select`` wakes tens of µs after its
+    answer has arrived (on a virtual machine often more), and in lockstep that latency is
+    on the critical path of every exchange. Only where this process runs no other Python
+    thread: one that spins holds the interpreter lock another thread may need (a flight
+    computer stand-in in a thread of the same process answers later, not sooner).
+    """
 
     resend_s: float = RESEND_S
     notice_s: float = 3.0
+    spin_s: float = 0.0
 
 
 class FlightControllerLink(abc.ABC):
@@ -322,6 +336,7 @@ class MavlinkLink(FlightControllerLink):
         self._answering = False
         self._answer_epoch = self._epoch()
         self.lockstep_resends = 0
+        self.lockstep_spun = 0  # answers taken while spinning (LockstepPolicy.spin_s)
         self.duplicate_answers = 0
         self._last_controls_at: float | None = None
         self._quiet = False
@@ -457,6 +472,11 @@ class MavlinkLink(FlightControllerLink):
         if not self._answering or (fast and not self.fc_lockstep_seen) or got:
             return got + self.poll(0.0)
         t0 = time.monotonic()
+        if policy.spin_s > 0.0 and threading.active_count() == 1:
+            msgs = self._spin_for_answer(t0 + policy.spin_s)
+            if msgs:
+                self.lockstep_spun += 1
+                return msgs
         next_resend = t0 + policy.resend_s
         said = False
         while True:
@@ -486,6 +506,18 @@ class MavlinkLink(FlightControllerLink):
                     "flight controller owns the clock, waiting for it (Ctrl-C to end)",
                 )
             self.heartbeat_tick(self._clock())
+
+    def _spin_for_answer(self, until: float) -> list[ActuatorControls]:
+        """Poll without sleeping until monotonic time ``until``; the controls if they came."""
+        conn = self.conn
+        while True:
+            if conn.readable():
+                msgs = self.poll(0.0)
+                if msgs:
+                    return msgs
+            if time.monotonic() >= until:
+                return []
+            _yield_cpu()  # another runnable task on this core goes first
 
     def _resend_sensor(self, waited_s: float) -> None:
         """The same HIL_SENSOR bytes again: PX4 takes a repeated time_usec without
@@ -762,6 +794,7 @@ class MavlinkLink(FlightControllerLink):
             peer_armed=self.peer_armed,
             fc_lockstep_seen=self.fc_lockstep_seen,
             lockstep_resends=self.lockstep_resends,
+            lockstep_answers_spun=self.lockstep_spun,
             udp_foreign_frames=self.foreign_frames,
             lockstep_duplicate_answers=self.duplicate_answers,
             frames_decoded=self._framer.frames,
