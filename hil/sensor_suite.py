@@ -82,10 +82,13 @@ class SensorSuite:
         h = self.pad_alt - s[sv.D]
         baro = self.baro.poll(t, h, diag.qbar)
         mag = self.mag.poll(t, q)
-        v_ned = sim.velocity_ned()
-        an, ae, ad = body_to_ned(dcm(*q), *f)
-        accel = math.sqrt(an * an + ae * ae + (ad + diag.gravity) ** 2)
-        gps = self.gps.poll(t, (s[sv.N], s[sv.E], s[sv.D]), v_ned, accel)
+
+        def gps_inputs() -> tuple:  # a fix is due a few times a second, not every tick
+            an, ae, ad = body_to_ned(dcm(*q), *f)
+            accel = math.sqrt(an * an + ae * ae + (ad + diag.gravity) ** 2)
+            return (s[sv.N], s[sv.E], s[sv.D]), sim.velocity_ned(), accel
+
+        gps = self.gps.poll_with(t, gps_inputs)
         diff = self.pitot.poll(t, diag.pressure, diag.mach) if self.pitot else None
         return SensorFrame(imu, baro, mag, diff, gps)
 

@@ -4,6 +4,7 @@ for bit, and the same run flown again today logs the same states tick for tick.
 """
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,13 +34,19 @@ def _first_answer(run: Path) -> list[int]:
     return [e["tick"] for e in load_run(run).events if e["event"] == "peer_answering"]
 
 
-def test_the_same_run_flown_again_logs_the_same_states(tmp_path):
+def test_the_same_run_flown_again_logs_the_same_states(tmp_path, request):
     # until the loopback FC has answered once the session does not wait for it, so on a
     # loaded machine its first answer can land on a later tick: then the two runs start
     # from different commands and are not comparable (lockstep holds from that answer
-    # on); such a run is flown again, up to three times
+    # on); such a run is flown again, up to six times
     want = _first_answer(FIXTURE)
-    for attempt in range(3):
+    # the loopback FC is a thread of this process: given the interpreter only every 5 ms
+    # (the default switch interval) it answers first some ticks later than a process of
+    # its own would; every 0.1 ms, it mostly answers as early as the recorded one did
+    old_interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    request.addfinalizer(lambda: sys.setswitchinterval(old_interval))
+    for attempt in range(6):
         run = run_cli(
             tmp_path / str(attempt),
             ROCKET,
@@ -56,7 +63,7 @@ def test_the_same_run_flown_again_logs_the_same_states(tmp_path):
         if got == want:
             break
     else:
-        pytest.skip(f"the loopback FC first answered at tick {got}, not {want}, three times")
+        pytest.skip(f"the loopback FC first answered at tick {got}, not {want}, six times")
     cols, old = read_state(FIXTURE)
     new_cols, new = read_state(run)
     assert new_cols == cols

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 from dynamics.sensors.noise import NoiseStream
@@ -119,4 +120,11 @@ class TimedSensor:
         timing = self.timing
         if timing.clock.due(t):
             timing.delay.push(self.sample(t, *inputs, **options))
+        return timing.delay.pop(t)
+
+    def poll_with(self, t: float, inputs: Callable[[], tuple]):
+        """``poll`` with its inputs from ``inputs()``, called only when a sample is taken."""
+        timing = self.timing
+        if timing.clock.due(t):
+            timing.delay.push(self.sample(t, *inputs()))
         return timing.delay.pop(t)
