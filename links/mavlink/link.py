@@ -28,6 +28,7 @@ from links.mavlink import encode
 from links.mavlink.connection import Connection
 from links.mavlink.counters import LinkCounters
 from links.mavlink.fc_estimate import WATCHED, EstimateWatch
+from links.mavlink.frame_budget import FrameBudget
 from links.mavlink.framer import Framer
 from links.mavlink.gcs_forward import NOT_FORWARDED_FROM_FC, GcsForwarder
 from links.mavlink.hot import pack_hil_sensor
@@ -289,10 +290,7 @@ class MavlinkLink(FlightControllerLink):
         self._parser = new_codec(source_system, source_component)
         self._framer = Framer(self._parser, self.counters.count_malformed, self._unknown)
         self.on_event = on_event
-        self.frames_per_poll = frames_per_poll
-        self.frames_per_s = frames_per_s
-        self._tokens = float(frames_per_poll)
-        self._tokens_at = time.monotonic()
+        self._budget = FrameBudget(frames_per_poll, frames_per_s)
         self.conn = Connection(
             url, retry_interval_s=retry_interval_s, clock=clock, on_event=self._link_text
         )
@@ -346,17 +344,20 @@ class MavlinkLink(FlightControllerLink):
     # -- out ---------------------------------------------------------------------------------
 
     def _send(self, msg: mavlink.MAVLink_message) -> bytes:
-        buf = msg.pack(self._mav)
+        return self._send_frame(msg.pack(self._mav), msg.get_type())
+
+    def _send_frame(self, buf: bytes, msg_type: str) -> bytes:
+        """Send one frame packed with the current sequence number; count and log it."""
         self._mav.seq = (self._mav.seq + 1) & 0xFF
         if self.conn.write(buf):
-            self.counters.count_sent(msg.get_type(), len(buf))
+            self.counters.count_sent(msg_type, len(buf))
             if self.tlog is not None:
                 self.tlog.write(buf)
         return buf
 
     def send_sensors(self, time_usec, imu, baro, mag, diff, fields_updated) -> None:
-        # the hot path: packed by hand, the same bytes as pymavlink's (see links.mavlink.hot)
         """Send HIL_SENSOR (hand-packed; non-finite or out-of-range values clamped and counted)."""
+        # the hot path: packed by hand, the same bytes as pymavlink's (see links.mavlink.hot)
         mav = self._mav
         time_usec = int(time_usec)
         buf = pack_hil_sensor(
@@ -367,14 +368,9 @@ class MavlinkLink(FlightControllerLink):
             encode.hil_sensor_values(self.counters.clamps, imu, baro, mag, diff),
             int(fields_updated) & 0xFFFFFFFF,
         )
-        mav.seq = (mav.seq + 1) & 0xFF
-        if self.conn.write(buf):
-            self.counters.count_sent("HIL_SENSOR", len(buf))
-            if self.tlog is not None:
-                self.tlog.write(buf)
-        self._sensor_buf = buf
+        self._sensor_buf = self._send_frame(buf, "HIL_SENSOR")
         self._sensor_usec = time_usec
-        self._tokens = min(float(self.frames_per_poll), self._tokens + FRAMES_PER_SENSOR)
+        self._budget.credit(FRAMES_PER_SENSOR)
 
     def send_gps(self, time_usec: int, gps: GpsSample) -> None:
         """Send HIL_GPS."""
@@ -607,7 +603,7 @@ class MavlinkLink(FlightControllerLink):
         # waits are real durations, whatever time base ``clock`` stamps with
         deadline = time.monotonic() + timeout_s
         gcs = self.gcs
-        budget = start = self._budget()
+        budget = start = self._budget.available()
         conn = self.conn
         ready = False  # the last wait saw bytes: no need to ask again
         while True:
@@ -628,21 +624,13 @@ class MavlinkLink(FlightControllerLink):
             ready = conn.wait(remaining)
             if not ready:
                 conn.service()
-        self._tokens -= start - budget
+        self._budget.spend(start - budget)
         if out:
             self._last_controls_at = time.monotonic()
             if not self._answering:
                 self._answering = True
                 self._answer_epoch = self._epoch()
         return out
-
-    def _budget(self) -> int:
-        """Frames this poll may decode: the per-poll cap and the token bucket's level."""
-        now = time.monotonic()
-        cap = float(self.frames_per_poll)
-        self._tokens = min(cap, self._tokens + (now - self._tokens_at) * self.frames_per_s)
-        self._tokens_at = now
-        return max(0, int(self._tokens))
 
     def _from_gcs(self, gcs: GcsForwarder) -> None:
         for buf in gcs.take():

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from links.mavlink import encode
 from links.mavlink.connection import Connection
 from links.mavlink.counters import LinkCounters
+from links.mavlink.frame_budget import FrameBudget
 from links.mavlink.framer import Framer
 from links.mavlink.tlog import TlogWriter
 from links.mavlink.wire import MAV_AUTOPILOT_INVALID, mavlink, new_codec
@@ -66,10 +67,7 @@ class TelemetryTap:
         self.counters = LinkCounters()
         self._mav = new_codec(GCS_SYSTEM, GCS_COMPONENT)
         self._framer = Framer(new_codec(0, 0), self.counters.count_malformed, self._unknown)
-        self.frames_per_poll = frames_per_poll
-        self.frames_per_s = frames_per_s
-        self._tokens = float(frames_per_poll)
-        self._tokens_at = time.monotonic()
+        self._budget = FrameBudget(frames_per_poll, frames_per_s)
         self._next_heartbeat = -1e300
         self.recorded = 0
         self.not_recorded = 0  # HIL frames on the telemetry port
@@ -94,11 +92,7 @@ class TelemetryTap:
 
     def take(self) -> list[mavlink.MAVLink_message]:
         """Read what has arrived (bounded), record it, return the decoded messages."""
-        now = time.monotonic()
-        cap = float(self.frames_per_poll)
-        self._tokens = min(cap, self._tokens + (now - self._tokens_at) * self.frames_per_s)
-        self._tokens_at = now
-        budget = max(0, int(self._tokens))
+        budget = start = self._budget.available()
         out: list[mavlink.MAVLink_message] = []
         conn, framer, c = self.conn, self._framer, self.counters
         nread = 0
@@ -124,7 +118,7 @@ class TelemetryTap:
                 elif conn.is_datagram:
                     framer.reset()  # a frame never continues in the next datagram
             out.extend(msgs)
-        self._tokens -= max(0, int(self._tokens)) - budget
+        self._budget.spend(start - budget)
         for m in out:
             c.count_received(m.get_type())
             if m.get_msgId() in NOT_RECORDED:
