@@ -197,6 +197,16 @@ def median_time(f, runs: int):
     return statistics.median(walls), min(walls), max(walls), statistics.median(cpus), out
 
 
+def rocketpy_installed() -> bool:
+    """Whether RocketPy can be imported; if not, says how to install it (stderr)."""
+    try:
+        import rocketpy  # noqa: F401
+    except ImportError:
+        print("RocketPy is not installed: pip install -e '.[bench]'", file=sys.stderr)
+        return False
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("rocket", nargs="?", default=str(ROOT / "configs/highpower-transonic.toml"))
@@ -204,10 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt", type=float, default=0.2, help="our largest step (as bench)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
-    try:
-        import rocketpy  # noqa: F401
-    except ImportError:
-        print("RocketPy is not installed: pip install -e '.[bench]'", file=sys.stderr)
+    if not rocketpy_installed():
         return 2
     from importlib.metadata import version
 

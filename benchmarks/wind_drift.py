@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from rocketpy_compare import rocketpy_flight_factory  # noqa: E402
+from rocketpy_compare import rocketpy_flight_factory, rocketpy_installed  # noqa: E402
 
 from dynamics.offline import fly  # noqa: E402
 from hil.config import load_rocket  # noqa: E402
@@ -157,10 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", default="constant", help="wind profile (default constant)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
-    try:
-        import rocketpy  # noqa: F401
-    except ImportError:
-        print("RocketPy is not installed: pip install -e '.[bench]'", file=sys.stderr)
+    if not rocketpy_installed():
         return 2
     base = load_rocket(args.rocket)
 
