@@ -396,8 +396,8 @@ def _geometry(airframe: Airframe) -> _Geometry:
 # --------------------------------------------------------------------- buildup
 
 
-def _friction(geo: _Geometry, mach: float, re_per_m: float) -> tuple[float, float]:
-    """(friction C_D, of which fin-thickness share)."""
+def _friction(geo: _Geometry, mach: float, re_per_m: float) -> tuple[float, float, float]:
+    """(friction C_D, of which fin-thickness share, of which the lugs' outer surface)."""
     k = geo.roughness
     cf_body = skin_friction_coefficient(re_per_m * geo.length, mach, k / geo.length)
     total = cf_body * (geo.body_wet_ratio + geo.lug_wet_ratio)
@@ -406,7 +406,7 @@ def _friction(geo: _Geometry, mach: float, re_per_m: float) -> tuple[float, floa
         cf = skin_friction_coefficient(re_per_m * f.mac, mach, k / f.mac)
         total += cf * (1.0 + f.thick_factor) * f.wet_ratio
         thick += cf * f.thick_factor * f.wet_ratio
-    return total, thick
+    return total, thick, cf_body * geo.lug_wet_ratio
 
 
 def _lug_bores(geo: _Geometry, re_per_m: float) -> float:
@@ -459,7 +459,6 @@ def _pressure_wave(geo: _Geometry, mach: float) -> tuple[float, float]:
             cw = 16.0 / 3.0 * f.t_over_c**2 / math.sqrt(mw * mw - 1.0)
             fade = _smoothstep((mach - _M_AIRFOIL_ONSET) / (_M_AIRFOIL_WAVE - _M_AIRFOIL_ONSET))
             wave += cw * fade * f.planform_ratio
-    pressure += _lug_faces(geo, mach)
     return pressure, wave
 
 
@@ -494,16 +493,15 @@ def zero_lift_drag(
         cd = k * interpolate_cd_table(airframe.aero.cd_table, mach)
         return DragBreakdown(cd, 0.0, 0.0, 0.0, 0.0, 0.0, "table")
     geo = _geometry(airframe)
-    friction, thick = _friction(geo, mach, reynolds_per_m)
+    friction, thick, lug_friction = _friction(geo, mach, reynolds_per_m)
     bores = _lug_bores(geo, reynolds_per_m)
     buttons = _buttons(geo, mach, reynolds_per_m)
     friction += bores
     pressure, wave = _pressure_wave(geo, mach)
+    faces = _lug_faces(geo, mach)
+    pressure += faces
     pressure += buttons
-    cf_body = skin_friction_coefficient(
-        reynolds_per_m * geo.length, mach, geo.roughness / geo.length
-    )
-    protuberance = cf_body * geo.lug_wet_ratio + bores + _lug_faces(geo, mach) + buttons
+    protuberance = lug_friction + bores + faces + buttons
     base = _base(geo, mach, nozzle_exit_area)
     if k != 1.0:
         friction, thick, pressure, base, wave, protuberance = (
@@ -560,6 +558,7 @@ class _Grid:
         geo = self.geo
         m = i * mach_step
         pressure, wave = _pressure_wave(geo, m)
+        pressure += _lug_faces(geo, m)
         self.base_off[i] = _base(geo, m, 0.0)
         self.base_on[i] = _base(geo, m, self.nozzle_exit_area)
         m2 = m * m
