@@ -116,19 +116,21 @@ class FlightModel:
         self.neutral = (0.0,) * self.n_fins
         self._scratch = Evaluation()  # what a bare ``derivatives`` call finds: never read
         self.mean_wind = None  # callable h_agl -> (n, e, d), set by the simulation
-        self._mass_t = float("nan")
-        self._mass_val = None
-        self._thrust_t = float("nan")  # thrust cached for the last t, as the mass is
-        self._thrust_val = 0.0
+        self._at_t = float("nan")  # the time of ``_at_val``: (mass properties, thrust)
+        self._at_val = None
         g0 = options.uniform_gravity
         self._gravity_at = self.gravity.at if g0 is None else (lambda _h: g0)
         self._burnout = self.motor.burnout_time
         self._mass_burnt = None  # mass, CG and inertia after burnout: constant
 
+    def _time_dependent(self, t: float) -> None:
+        """``_at_val`` for time ``t``: ((mass, CG, inertia (6 unique entries), its
+        inverse), thrust); ``derivatives`` asks again only for another t (RK4's two middle
+        stages share one)."""
+        self._at_t, self._at_val = t, (self._mass_at(t), self.motor.thrust(t))
+
     def _mass_at(self, t: float):
-        """Mass, CG, inertia (6 unique entries) and its inverse, cached for the last t."""
-        if t == self._mass_t:
-            return self._mass_val
+        """Mass, CG, inertia (6 unique entries) and its inverse at ``t``."""
         if t >= self._burnout and self._mass_burnt is not None:
             return self._mass_burnt
         m, x_cg, ixx, iyy, izz, ixy, ixz, iyz = self.mass.state(t)
@@ -142,7 +144,6 @@ class FlightModel:
         det = ixx * c00 + ixy * c01 + ixz * c02
         inv = (c00 / det, c01 / det, c02 / det, c11 / det, c12 / det, c22 / det)
         val = (m, x_cg, (ixx, ixy, ixz, iyy, iyz, izz), inv)
-        self._mass_t, self._mass_val = t, val
         if t >= self._burnout:
             self._mass_burnt = val
         return val
@@ -168,16 +169,11 @@ class FlightModel:
         way is written to ``loads`` when given (``evaluate`` is the usual way to get it)."""
         n, e, d, u, v, w, q0, q1, q2, q3, p, q, r = s
         ev = self._scratch if loads is None else loads
-        # RK4's middle stages share a time: mass and thrust are looked up once for both
-        if t == self._mass_t:
-            mass, x_cg, inertia, inv = self._mass_val
-        else:
-            mass, x_cg, inertia, inv = self._mass_at(t)
+        if t != self._at_t:
+            self._time_dependent(t)
+        (mass, x_cg, inertia, inv), thrust = self._at_val
         ev.mass = mass
         ev.x_cg = x_cg
-        if t != self._thrust_t:
-            self._thrust_t, self._thrust_val = t, self.motor.thrust(t)
-        thrust = self._thrust_val
         ev.thrust = thrust
         rm = dcm(q0, q1, q2, q3)
         h = self.site.altitude - d
