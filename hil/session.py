@@ -182,9 +182,8 @@ class Session:
         )
         self.opt = options
         self.servos = servos
-        self.out = (
-            out if out is not None else sys.stderr
-        )  # the stream of the call, not of the import
+        # sys.stderr as it is at the call (a caller may have redirected it), not at import
+        self.out = sys.stderr if out is None else out
         self.launch_kind, self.launch_t = parse_launch(options.launch_on)
         self.dt_us = round(1e6 / options.rate_hz)
         self.dt = self.dt_us / 1e6

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from hil.lockstep_time import lockstep_session_time
+
 WIDTH = 120
 
 
@@ -76,7 +78,6 @@ def format_status(f: StatusFields, width: int = WIDTH) -> str:
 
 
 STALE_S = 1.0  # an estimate older than this is not compared with the truth now
-MS_WRAP = 2**32  # time_boot_ms is a uint32
 
 
 def fc_altitude_error(
@@ -100,10 +101,8 @@ def fc_altitude_error(
     if est is None:
         return None
     if lockstep:
-        if est.ms_clock:
-            lag = t_now - ((est.fc_time_us // 1000 - time_base_us / 1000.0) % MS_WRAP) / 1000.0
-        else:
-            lag = t_now - (est.fc_time_us - time_base_us) * 1e-6
+        stamp = est.fc_time_us // 1000 if est.ms_clock else est.fc_time_us
+        lag = t_now - lockstep_session_time(stamp, time_base_us, est.ms_clock)
     else:
         lag = age_s
     if not -0.01 <= lag <= STALE_S:

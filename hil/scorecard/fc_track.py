@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UserError
+from hil.lockstep_time import lockstep_session_time
 
 TELEMETRY_TYPES = [
     "ATTITUDE_QUATERNION",
@@ -39,7 +40,6 @@ TELEMETRY_TYPES = [
 # ESTIMATOR_STATUS flags that say the position is usable
 EST_POS_HORIZ_ABS = 16
 EST_POS_VERT_ABS = 32
-MS_WRAP = 2**32  # time_boot_ms is a uint32
 
 
 @dataclass
@@ -149,13 +149,12 @@ def read_tlog_track(
             "FC time is the HIL_SENSOR time_usec the run sent: session t = (time_usec - "
             f"time_base_us {time_base_us}) / 1e6; resolution 1 ms (time_boot_ms)",
         )
-        base_ms = time_base_us / 1000.0
 
         def t_ms(m, ms: int) -> float:
-            return ((ms - base_ms) % MS_WRAP) / 1000.0
+            return lockstep_session_time(ms, time_base_us, True)
 
         def t_us(m, us: int) -> float:
-            return (us - time_base_us) * 1e-6
+            return lockstep_session_time(us, time_base_us, False)
     elif (paired := _paired(raw, fc_times, round_trip, mono_s, t_s)) is not None:
         align, t_ms, t_us = paired
     else:
