@@ -110,6 +110,8 @@ class HotMessage:
 
 
 _SENSOR_FIELDS = tuple(_SENSOR_CLS.ordered_fieldnames)
+_HOT_SIZES = {HIL_SENSOR_ID: _SENSOR.size, HIL_ACTUATOR_CONTROLS_ID: _CONTROLS.size}
+_HOT_EXTRAS = {HIL_SENSOR_ID: _SENSOR_EXTRA, HIL_ACTUATOR_CONTROLS_ID: _CONTROLS_EXTRA}
 
 
 def decode_hot(frame: bytes) -> HotMessage | None:
@@ -118,30 +120,23 @@ def decode_hot(frame: bytes) -> HotMessage | None:
     if frame[0] != 0xFD or frame[2] != 0:
         return None
     msg_id = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+    size = _HOT_SIZES.get(msg_id)
+    if size is None:
+        return None
+    payload = frame[10:-2]
+    if len(payload) < size:
+        payload = payload + bytes(size - len(payload))  # MAVLink 2 cut trailing zeros
+    payload = payload[:size]
     if msg_id == HIL_ACTUATOR_CONTROLS_ID:
-        size = _CONTROLS.size
-        payload = frame[10:-2]
-        if len(payload) < size:
-            payload = payload + bytes(size - len(payload))  # MAVLink 2 cut trailing zeros
-        t = _CONTROLS.unpack(payload[:size])
+        t = _CONTROLS.unpack(payload)
         return HotMessage(
             msg_id,
             "HIL_ACTUATOR_CONTROLS",
             frame,
             {"time_usec": t[0], "flags": t[1], "controls": list(t[2:18]), "mode": t[18]},
         )
-    if msg_id == HIL_SENSOR_ID:
-        size = _SENSOR.size
-        payload = frame[10:-2]
-        if len(payload) < size:
-            payload = payload + bytes(size - len(payload))
-        t = _SENSOR.unpack(payload[:size])
-        return HotMessage(msg_id, "HIL_SENSOR", frame, dict(zip(_SENSOR_FIELDS, t, strict=True)))
-    return None
-
-
-_HOT_SIZES = {HIL_SENSOR_ID: _SENSOR.size, HIL_ACTUATOR_CONTROLS_ID: _CONTROLS.size}
-_HOT_EXTRAS = {HIL_SENSOR_ID: _SENSOR_EXTRA, HIL_ACTUATOR_CONTROLS_ID: _CONTROLS_EXTRA}
+    t = _SENSOR.unpack(payload)
+    return HotMessage(msg_id, "HIL_SENSOR", frame, dict(zip(_SENSOR_FIELDS, t, strict=True)))
 
 
 def split_hot(data: bytes | bytearray) -> tuple[HotMessage, int] | None:

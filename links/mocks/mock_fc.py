@@ -183,10 +183,15 @@ class MockFlightController:
     # -- out ---------------------------------------------------------------------------------
 
     def _send(self, msg: mavlink.MAVLink_message) -> None:
-        buf = self._wire(msg.pack(self._mav))
+        self._send_frame(msg.pack(self._mav), msg.get_type())
+
+    def _send_frame(self, buf: bytes, msg_type: str) -> None:
+        """One frame packed with the current sequence number onto the simulator link,
+        through the wire faults; counted."""
+        buf = self._wire(buf)
         self._mav.seq = (self._mav.seq + 1) & 0xFF
         if self.conn.write(buf):
-            self.counters.count_sent(msg.get_type(), len(buf))
+            self.counters.count_sent(msg_type, len(buf))
 
     def _send_gcs(self, msg: mavlink.MAVLink_message) -> bool:
         """Send on the ground-station port (False without one, or nobody there yet)."""
@@ -234,14 +239,10 @@ class MockFlightController:
         out = self.controls if self.armed else [0.0] * N_CONTROLS
         self.actuators_sent += 1
         mav = self._mav
-        buf = self._wire(
-            pack_hil_actuator_controls(
-                mav.seq, mav.srcSystem, mav.srcComponent, time_usec, out, mode, flags
-            )
+        buf = pack_hil_actuator_controls(
+            mav.seq, mav.srcSystem, mav.srcComponent, time_usec, out, mode, flags
         )
-        mav.seq = (mav.seq + 1) & 0xFF
-        if self.conn.write(buf):
-            self.counters.count_sent("HIL_ACTUATOR_CONTROLS", len(buf))
+        self._send_frame(buf, "HIL_ACTUATOR_CONTROLS")
 
     # -- state changes -------------------------------------------------------------------
 
