@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UserError
+from hil.lockstep_time import lockstep_session_time
 from hil.scorecard.clock_pairing import ClockPairing
 from hil.scorecard.fc_track import (
     EST_POS_HORIZ_ABS,
@@ -113,7 +114,7 @@ def read_ulog_track(
         base = int(time_base_us)
 
         def t_of_us(us: np.ndarray) -> np.ndarray:
-            return (np.asarray(us).astype(np.int64) - base) * 1e-6
+            return lockstep_session_time(np.asarray(us).astype(np.int64), base, False)
 
         align = Alignment(
             "lockstep_ulog_timestamp",
