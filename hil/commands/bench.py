@@ -459,6 +459,10 @@ def format_report(out: dict) -> str:
         tail = f"{aim['aim']} ({'met' if aim['met'] else 'NOT met'})" if aim else ""
         lines.append(f"{label:<44} {value:<38} {tail}".rstrip())
 
+    def load_row(run: dict) -> None:
+        if run.get("load_average"):
+            row("  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in run["load_average"]))
+
     row("RK4 step, full model", f"{out['rk4_step_median_us']:.0f} us median", "rk4_step_median_us")
     lo, hi = out["fly_apogee_wall_spread_s"]
     row(
@@ -502,8 +506,7 @@ def format_report(out: dict) -> str:
             took = (r.get("realtime") or {}).get("machine") or {}
             if took.get("steal_ms") is not None or took.get("run_delay_ms") is not None:
                 row("  the machine took", _describe_machine(took))
-            if r.get("load_average"):
-                row("  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in r["load_average"]))
+            load_row(r)
         ls = out["hil_lockstep_tcp"]
         if "error" in ls:
             row("HIL lockstep", ls["error"])
@@ -521,10 +524,7 @@ def format_report(out: dict) -> str:
                     f"simulator {cpu['simulator']:.0f} us, mock FC "
                     + ("?" if fc is None else f"{fc:.0f} us"),
                 )
-            if ls.get("load_average"):
-                row(
-                    "  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in ls["load_average"])
-                )
+            load_row(ls)
     if "can_command_to_status_us" in out:
         c = out["can_command_to_status_us"]
         if c.get("p50") is not None:
