@@ -193,7 +193,7 @@ def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[
 
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     chunk = max(1, min(16, len(indices) // (workers * 8)))
-    chunks = [indices[k : k + chunk] for k in range(0, len(indices), chunk)]
+    chunks = list(batches(indices, chunk))
     # a process pool that notices a worker dying (multiprocessing.Pool would wait forever
     # for the results that worker held)
     pool = ProcessPoolExecutor(
