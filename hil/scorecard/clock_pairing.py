@@ -51,6 +51,21 @@ class ClockPairing:
         fc_s = np.asarray(fc_us, dtype=np.float64) * 1e-6
         return self.offset_s + (1.0 + self.drift) * fc_s
 
+    def session_time(self, fc_us: np.ndarray, mono_s: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+        """Session time (s) of FC times ``fc_us`` (µs), through the state log's ``mono_s``
+        and ``t_s``; outside the run infinitely far, so never scored."""
+        return np.interp(self.mono_of(fc_us), mono_s, t_s, left=-np.inf, right=np.inf)
+
+    def figures(self) -> dict:
+        """The pairing's own figures, for an alignment's JSON."""
+        return {
+            "fc_clock_offset_s": self.offset_s,
+            "fc_clock_drift_ppm": self.drift * 1e6,
+            "pairing_answers": self.answers,
+            "pairing_scatter_s": self.scatter_s,
+            "latency_bound_s": self.latency_bound_s,
+        }
+
     def detail(self) -> str:
         """How the pairing was made, in words, for the report."""
         return (

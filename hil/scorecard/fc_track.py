@@ -240,8 +240,7 @@ def _paired(raw: dict, fc_times: list, round_trip: dict | None, mono_s, t_s):
     mono, ts = np.asarray(mono_s, float), np.asarray(t_s, float)
 
     def on_session(us: float) -> float:
-        # outside the run: infinitely far, so never scored
-        return float(np.interp(pair.mono_of(np.array([us]))[0], mono, ts, -np.inf, np.inf))
+        return float(pair.session_time(np.array([us]), mono, ts)[0])
 
     def t_ms(m, ms: int) -> float:
         return on_session(ms * 1000.0)
@@ -254,13 +253,6 @@ def _paired(raw: dict, fc_times: list, round_trip: dict | None, mono_s, t_s):
         pair.uncertainty_s + 1e-3,
         pair.detail() + "; every message's own FC time stamp mapped so (1 ms resolution "
         f"for time_boot_ms); its arrival {float(np.median(lag)) * 1e3:.3f} ms later (median)",
-        {
-            "fc_clock_offset_s": pair.offset_s,
-            "fc_clock_drift_ppm": pair.drift * 1e6,
-            "pairing_answers": pair.answers,
-            "pairing_scatter_s": pair.scatter_s,
-            "latency_bound_s": pair.latency_bound_s,
-            "median_arrival_lag_s": float(np.median(lag)),
-        },
+        {**pair.figures(), "median_arrival_lag_s": float(np.median(lag))},
     )
     return align, t_ms, t_us

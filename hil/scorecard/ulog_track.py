@@ -138,20 +138,13 @@ def read_ulog_track(
         mono, ts = np.asarray(mono_s, float), np.asarray(t_s, float)
 
         def t_of_us(us: np.ndarray) -> np.ndarray:
-            # outside the run: infinitely far, so never scored
-            return np.interp(pair.mono_of(us), mono, ts, left=-np.inf, right=np.inf)
+            return pair.session_time(us, mono, ts)
 
         align = Alignment(
             "ulog_paired_by_hil_actuator_controls",
             pair.uncertainty_s,
             pair.detail(),
-            {
-                "fc_clock_offset_s": pair.offset_s,
-                "fc_clock_drift_ppm": pair.drift * 1e6,
-                "pairing_answers": pair.answers,
-                "pairing_scatter_s": pair.scatter_s,
-                "latency_bound_s": pair.latency_bound_s,
-            },
+            pair.figures(),
         )
 
     def t_of(d: dict) -> np.ndarray:
