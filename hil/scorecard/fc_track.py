@@ -110,10 +110,10 @@ def read_tlog_track(
     lockstep: bool,
     mono_s: np.ndarray,
     t_s: np.ndarray,
-    round_trip_ms: float | None = None,
     round_trip: dict | None = None,
 ) -> FcTrack:
-    """The FC's estimate from a run's tlog (see the module docstring for the time base)."""
+    """The FC's estimate from a run's tlog (see the module docstring for the time base);
+    ``round_trip``: the run summary's ``round_trip_ms`` (its percentiles, ms)."""
     from pymavlink import mavutil
 
     try:
@@ -160,7 +160,8 @@ def read_tlog_track(
     else:
         if len(mono_s) < 2:
             raise UserError(f"{tlog.parent}: the state log has no mono_s to align the tlog")
-        rt = round_trip_ms if round_trip_ms is not None else float("nan")
+        p50 = (round_trip or {}).get("p50")
+        rt = float(p50) if isinstance(p50, (int, float)) else float("nan")
         align = Alignment(
             "tlog_receive_time",
             rt / 1000.0 if math.isfinite(rt) else float("nan"),

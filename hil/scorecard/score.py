@@ -129,7 +129,7 @@ def score_run(run_dir: str | Path, ulog: str | Path | None = None) -> Scorecard:
             raise UserError(f"{d}: no telemetry.tlog; " + NO_TELEMETRY.format(where="this run"))
         rtt = (rec.summary or {}).get("round_trip_ms") or {}
         mono = data[:, columns.index("mono_s")]
-        track = read_tlog_track(tlog, base, lockstep, mono, truth.t, rtt.get("p50"), round_trip=rtt)
+        track = read_tlog_track(tlog, base, lockstep, mono, truth.t, round_trip=rtt)
         where = str(tlog)
     if track.empty():
         raise UserError(NO_TELEMETRY.format(where=where))
