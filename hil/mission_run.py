@@ -61,6 +61,9 @@ def effective_rocket(mission: Mission, folder: Path) -> Path:
     return path
 
 
+MOCK_SWITCH_INTERVAL_S = 1e-4  # s: see MissionRunner.run
+
+
 def _merge(base: dict, over: dict) -> dict:
     """``over`` merged into ``base`` table by table; a None in ``over`` drops the key."""
     for k, v in over.items():
@@ -273,6 +276,7 @@ class MissionRunner:
         stop = threading.Event()
         thread = None
         link = None
+        switch_interval = sys.getswitchinterval()
         try:
             with sigterm_as_stop():
                 try:
@@ -290,6 +294,11 @@ class MissionRunner:
                     session.attach(m, self)
                     if m.fc.url == "mock":
                         mock, thread = self._start_mock(link, stop)
+                        # the loopback FC is a thread of this process: handed the
+                        # interpreter only every 5 ms (CPython's default) it answers a
+                        # reconnect or a fault later, in sim time, the faster the
+                        # simulator runs; every 0.1 ms, about as a process of its own would
+                        sys.setswitchinterval(MOCK_SWITCH_INTERVAL_S)
                     if not link.wait_for_peer(30.0):
                         raise NoPeer(f"mission {m.name}: no flight controller on {url}")
                 except BaseException as exc:
@@ -302,6 +311,7 @@ class MissionRunner:
                     raise
                 summary = session.run()
         finally:
+            sys.setswitchinterval(switch_interval)
             stop.set()
             if thread is not None:
                 thread.join(5.0)
