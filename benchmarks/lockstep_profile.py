@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hil.commands.bench import hil_loop  # noqa: E402
-from hil.configs_path import shipped_config  # noqa: E402
+from hil.config.configs_path import shipped_config  # noqa: E402
 
 
 def top_functions(prof_path: Path, exchanges: int, n: int) -> list[tuple[str, float, float]]:

@@ -35,7 +35,7 @@ from dynamics.atmosphere import Atmosphere  # noqa: E402
 from dynamics.offline import fly  # noqa: E402
 from dynamics.wind import WindField  # noqa: E402
 from hil.config import load_rocket  # noqa: E402
-from hil.flight_setup import build_simulation  # noqa: E402
+from hil.config.flight_setup import build_simulation  # noqa: E402
 
 # RocketPy's nose kinds for ours (a tangent ogive is RocketPy's "ogive")
 NOSE_KIND = {"ogive": "ogive", "cone": "conical", "conical": "conical", "vonkarman": "von karman"}

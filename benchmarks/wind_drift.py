@@ -36,7 +36,7 @@ from rocketpy_compare import rocketpy_flight_factory, rocketpy_installed  # noqa
 
 from dynamics.offline import fly  # noqa: E402
 from hil.config import load_rocket  # noqa: E402
-from hil.flight_setup import build_simulation  # noqa: E402
+from hil.config.flight_setup import build_simulation  # noqa: E402
 
 
 def fix_rocketpy_com(rp) -> None:
@@ -110,7 +110,7 @@ def terminal_descent_time(rocket, cd_area: float, h_top: float, h_bottom: float)
     """Closed form: the time to fall from h_top to h_bottom (m above the pad) at the
     terminal speed V_t(h) = sqrt(2 m g / (rho(h) CdA)) of the burnt-out rocket, by the
     trapezoid rule over 1 m slices."""
-    from hil.flight_setup import build_model
+    from hil.config.flight_setup import build_model
 
     model = build_model(rocket)
     m = model.mass.state(model.motor.burnout_time + 1.0)[0]
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"flying {name} ...", file=sys.stderr)
         result[name] = phases(run(calm), run(windy), unit)
     # closed forms of the descents: ours carries the body's zero-lift drag beside the chute
-    from hil.flight_setup import build_model
+    from hil.config.flight_setup import build_model
 
     model = build_model(base)
     body_cda = model.drag.cd0(0.1, 2e6, False) * model.sref

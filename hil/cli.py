@@ -12,8 +12,8 @@ import os
 import sys
 
 from hil.errors import UserError
-from hil.exit_codes import SIGPIPE, USER_ERROR, WRITE_FAILED
-from hil.stop_signals import Stop
+from hil.process.exit_codes import SIGPIPE, USER_ERROR, WRITE_FAILED
+from hil.process.stop_signals import Stop
 
 # subcommand -> (module with add_arguments(parser) and run(args) -> int, one-line help);
 # the order: design and fly; HIL runs, missions, replays; control design; bench tools.
@@ -94,6 +94,28 @@ COMMANDS = {
 }
 
 
+# subcommand -> its reference page, named at the end of its --help (tests/test_docs_links.py)
+DOCS = {
+    "analyze": "docs/commands/analyze-fly.md",
+    "fly": "docs/commands/analyze-fly.md",
+    "import": "docs/commands/openrocket.md",
+    "export": "docs/commands/openrocket.md",
+    "campaign": "docs/commands/campaign.md",
+    "run": "docs/commands/run.md",
+    "mission": "docs/commands/mission.md",
+    "demo": "docs/commands/mission.md",
+    "replay": "docs/commands/replay.md",
+    "scorecard": "docs/commands/scorecard.md",
+    "linearize": "docs/commands/linear.md",
+    "schedule": "docs/commands/linear.md",
+    "fc-check": "docs/flight-computer.md",
+    "mock-fc": "docs/commands/run.md",
+    "mock-servos": "docs/commands/can-servos.md",
+    "servo-check": "docs/commands/can-servos.md",
+    "bench": "docs/speed.md",
+}
+
+
 def _chosen(argv: list[str]) -> str | None:
     """The subcommand named on the command line (the top level takes no option values)."""
     for arg in argv:
@@ -114,7 +136,9 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     chosen = _chosen(argv) if argv is not None else None
     for name, (modname, help_text) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
+        p = sub.add_parser(
+            name, help=help_text, description=help_text, epilog=f"Reference: {DOCS[name]}"
+        )
         if argv is None or name == chosen:
             mod = importlib.import_module(modname)
             mod.add_arguments(p)
@@ -131,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     cannot be written (stdout on a full disk, closed, a terminal gone) is dropped, the
     command runs to its end, and one line on stderr says so: exit 74 (or the command's
     own code when it failed on its own)."""
-    from hil.std_streams import Guarded
+    from hil.process.std_streams import Guarded
 
     streams = Guarded()
     exit_exc: SystemExit | None = None
@@ -160,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
 def _output_lost(argv: list[str] | None, error: OSError, rc) -> int:
     """Say on stderr (where it can be) that stdout was lost; the exit code: 74, or the
     command's own when it was not 0."""
-    from hil.std_streams import describe
+    from hil.process.std_streams import describe
 
     name = _chosen(sys.argv[1:] if argv is None else list(argv))
     prefix = f"rocket-hil {name}" if name else "rocket-hil"

@@ -15,7 +15,7 @@ from pathlib import Path
 from dynamics.offline import fly
 from dynamics.summary import FlightStats
 from hil.config import load_rocket
-from hil.flight_setup import build_simulation
+from hil.config.flight_setup import build_simulation
 
 ROOT = Path(__file__).resolve().parent.parent
 BASES = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dynamics.flight import PhysicsOptions
 from dynamics.simulation import Simulation
 from hil.config import load_rocket
-from hil.flight_setup import build_model
+from hil.config.flight_setup import build_model
 from tests.rocket_text import VALID
 
 

@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 from hil.config import load_rocket
-from hil.run_log import read_state
-from hil.session import Session, SessionOptions, open_run_log
+from hil.runs import read_state
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
 from links.mavlink.wire import mavutil
 from links.mocks.mock_fc import MockFcConfig, MockFlightController

@@ -8,7 +8,7 @@ from pathlib import Path
 from dynamics.offline import fly
 from dynamics.simulation import Simulation
 from hil.config import load_rocket
-from hil.flight_setup import build_model
+from hil.config.flight_setup import build_model
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from hil.cli import main
-from hil.configs_path import configs_dir
+from hil.config.configs_path import configs_dir
 
 CANARD = str(configs_dir() / "canard-controlled.toml")
 

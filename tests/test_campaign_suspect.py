@@ -411,7 +411,7 @@ def test_a_campaign_flight_carries_its_own_energy_audit(tmp_path):
     from hil.campaign.runner import fly_flight
     from hil.campaign.sampling import SEED_KEY, flight_inputs, flight_rocket
     from hil.campaign.spec import load_campaign
-    from hil.flight_setup import build_simulation
+    from hil.config.flight_setup import build_simulation
 
     campaign = load_campaign(_campaign(tmp_path, SUBSONIC, 2, "apogee"))
     got = fly_flight(campaign, 0)

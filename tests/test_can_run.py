@@ -17,9 +17,9 @@ from dronecan.transport import Frame, Transfer
 
 from dynamics.aero.controls import fin_set_control_derivatives
 from dynamics.aero.derivatives import aero_derivatives
-from hil.can_servos import ServoAbort, open_can_servos
 from hil.config import load_rocket
-from hil.session import Session, SessionOptions, open_run_log
+from hil.session.can_servos import ServoAbort, open_can_servos
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.can import codec
 from links.mavlink.link import MavlinkLink
 from links.mocks.fc_mixer import FinChannel

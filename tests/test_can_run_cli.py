@@ -77,7 +77,7 @@ def test_ctrl_c_leaves_neutral_as_the_last_array_command_in_the_capture(interrup
     ]
     # stamped on the machine's monotonic clock (the tlog's base), after every tick's frame,
     # and inside the run as its state log's mono_s column saw it
-    from hil.run_log import read_state
+    from hil.runs import read_state
 
     stamps = [m.timestamp for m in can.LogReader(str(run_dir / "can.log"))]
     assert t_last >= max(stamps[:-3])

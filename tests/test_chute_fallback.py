@@ -5,8 +5,8 @@ summary says which one deployed it, and replays stay exact."""
 import pytest
 
 from hil.config import load_rocket
-from hil.flight_setup import fallback_holds
-from hil.replay import load_run, replay
+from hil.config.flight_setup import fallback_holds
+from hil.replays.replay import load_run, replay
 from links.mocks.mock_fc import MockFcConfig
 from tests.hil_helpers import events, fly_session, rocket_copy
 

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from hil.cli import main
-from hil.configs_path import configs_dir
+from hil.config.configs_path import configs_dir
 
 CONFIGS = sorted(p.name for p in configs_dir().glob("*.toml"))
 ANALYZE_KEYS = {
@@ -162,7 +162,7 @@ def test_fly_apogee_agrees_with_a_fixed_fine_step(capsys, name):
 
     from dynamics.offline import fly
     from hil.config import load_rocket
-    from hil.flight_setup import build_controller, build_simulation
+    from hil.config.flight_setup import build_controller, build_simulation
 
     path = configs_dir() / name
     own = run_json(capsys, "fly", str(path), "--json", "--until", "apogee", "--turbulence", "none")

@@ -19,9 +19,9 @@ from dynamics.atmosphere import H_MAX, Atmosphere
 from dynamics.offline import FlightDiverged, fly
 from dynamics.summary import FlightStats, summarize
 from hil.config import load_rocket
-from hil.configs_path import configs_dir
+from hil.config.configs_path import configs_dir
+from hil.config.flight_setup import build_simulation
 from hil.errors import ConfigError
-from hil.flight_setup import build_simulation
 from tests.hil_helpers import fly_session, free_port, rocket_copy
 from tests.rocket_text import VALID, replace
 

@@ -18,7 +18,7 @@ import pytest
 
 from dynamics.offline import fly
 from hil.config import load_rocket
-from hil.flight_setup import build_simulation
+from hil.config.flight_setup import build_simulation
 
 ROCKET = Path(__file__).resolve().parent.parent / "configs" / "highpower-transonic.toml"
 

@@ -27,7 +27,7 @@ import pytest
 
 from dynamics import state as sv
 from dynamics.offline import fixed_step_check, fly
-from hil.flight_setup import build_simulation
+from hil.config.flight_setup import build_simulation
 from tests.envelope import base, flight, variant
 
 
@@ -88,7 +88,7 @@ def test_the_audit_residual_stays_far_inside_its_tolerance():
 def _vacuum_tumble(rtol: float):
     from dynamics.flight import PhysicsOptions
     from dynamics.simulation import Simulation
-    from hil.flight_setup import build_model
+    from hil.config.flight_setup import build_model
 
     rocket = base("highpower")
     model = build_model(rocket, PhysicsOptions(aerodynamics=False, uniform_gravity=9.81))

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.event_log import BURST, RATE, REPORT_S
-from hil.session import MAX_FLOOR_US, TIME_FLOOR_FILE, time_base
+from hil.runs.event_log import BURST, RATE, REPORT_S
+from hil.session.session import MAX_FLOOR_US, TIME_FLOOR_FILE, time_base
 from links.mavlink.wire import mavlink, new_codec
 from links.mocks.hostile_fc import HostileFlightController
 from links.mocks.mock_fc import MockFcConfig

@@ -11,10 +11,10 @@ import unicodedata
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.actuator_map import ActuatorMap, EventWatch
 from hil.config import load_rocket
 from hil.config.hil_sections import FcEventMap
-from hil.event_log import BURST, RATE, EventLimiter, dumps_strict, json_safe
+from hil.runs.event_log import BURST, RATE, EventLimiter, dumps_strict, json_safe
+from hil.session.actuator_map import ActuatorMap, EventWatch
 from links.mavlink.inbound import MAX_TEXT, InboundCheck, printable_text
 from tests.hil_helpers import CONFIGS
 

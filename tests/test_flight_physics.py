@@ -418,7 +418,7 @@ def test_roll_damping_law_cuts_the_roll_by_the_closed_form_factor(tmp_path):
     # fin stall (fin_stall_deg 20, stall tanh(a / stall)) takes (a / stall)^2 / 3 =
     # (0.040 / 0.349)^2 / 3 = 0.4 % off their moment, left out (measured 0.35 %); the
     # servo's next delay term ((4 zeta^2 - 1) / omega_n^2) d2p/dt2 moves da by 1e-6 rad.
-    from hil.flight_setup import build_controller
+    from hil.config.flight_setup import build_controller
 
     replace = (
         (

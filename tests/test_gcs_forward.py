@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from hil.config import load_rocket
-from hil.session import Session, SessionOptions, open_run_log
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
 from links.mavlink.wire import mavlink, mavutil, new_codec
 from links.mocks.fc_mixer import cruciform

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from hil.config import load_rocket
-from hil.run_log import read_state
-from hil.session import Session, SessionOptions, open_run_log
+from hil.runs import read_state
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
 from links.mavlink.wire import mavlink, new_codec
 from tests.hil_helpers import cli, events, free_port, rocket_copy, tlog_messages

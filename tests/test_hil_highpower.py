@@ -12,7 +12,7 @@ from pygeomag import GeoMag
 
 from dynamics.offline import fly
 from hil.config import load_rocket
-from hil.flight_setup import build_simulation
+from hil.config.flight_setup import build_simulation
 from tests.hil_helpers import events, fly_session, rocket_copy, state, tlog_messages
 
 G0 = 9.80665

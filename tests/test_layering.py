@@ -70,7 +70,7 @@ def test_the_session_uses_only_the_links_declared_interface():
     from links.mavlink.link import FlightControllerLink
 
     declared = {n for n in dir(FlightControllerLink) if not n.startswith("_")}
-    for name in ("hil/session.py", "hil/tick.py"):
+    for name in ("hil/session/session.py", "hil/session/tick.py"):
         path = ROOT / name
         assert _link_uses(path) - declared == set(), name
         calls = [
@@ -82,10 +82,10 @@ def test_the_session_uses_only_the_links_declared_interface():
 
 
 def test_the_tick_is_its_list_of_stages_declared_in_one_place():
-    from hil.tick import session_stages
+    from hil.session.tick import session_stages
 
-    # the order a reader sees in hil/tick.py is the order that runs
-    src = (ROOT / "hil/tick.py").read_text()
+    # the order a reader sees in hil/session/tick.py is the order that runs
+    src = (ROOT / "hil/session/tick.py").read_text()
     tree = ast.parse(src)
     fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "session_stages")
     listed = [
@@ -103,7 +103,7 @@ def test_the_tick_is_its_list_of_stages_declared_in_one_place():
     ]
     assert [type(s).__name__ for s in session_stages(object())] == listed
     # Session.tick only runs the stages; nothing in hil overrides the tick
-    session = ast.parse((ROOT / "hil/session.py").read_text())
+    session = ast.parse((ROOT / "hil/session/session.py").read_text())
     cls = next(n for n in session.body if isinstance(n, ast.ClassDef) and n.name == "Session")
     tick = next(n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "tick")
     assert any(
@@ -116,3 +116,78 @@ def test_the_tick_is_its_list_of_stages_declared_in_one_place():
             ):
                 methods = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
                 assert not methods & {"tick", "_tick", "take_answers", "_take"}, path
+
+
+# The rooms of hil/ (shared/design.md) and the rooms each may import. Each room's
+# package docstring says the same; the graph is acyclic (no two rooms import each other).
+ROOMS_MAY_IMPORT = {
+    "process": set(),
+    "config": set(),
+    "openrocket": {"config"},
+    "runs": {"config"},
+    "session": {"config", "runs", "process"},
+    "replays": {"config", "runs", "session"},
+    "reports": {"config", "runs", "replays"},
+    "scorecard": {"runs", "reports"},
+    "missions": {"config", "openrocket", "runs", "session", "scorecard"},
+    "campaign": {"config", "openrocket", "process", "missions", "reports"},
+    "commands": {
+        "campaign", "config", "missions", "openrocket", "process", "replays", "reports",
+        "runs", "scorecard", "session",
+    },
+}  # fmt: skip
+SHARED = {"errors", "__version__"}  # hil/errors.py and the version: every room may use them
+TOP_LEVEL_MODULES = {"__init__.py", "__main__.py", "cli.py", "errors.py"}
+
+
+def _room_of(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[0] == "hil" else None
+
+
+def test_hil_is_rooms_and_four_modules():
+    top = {p.name for p in (ROOT / "hil").glob("*.py")}
+    assert top == TOP_LEVEL_MODULES
+    rooms = {p.name for p in (ROOT / "hil").iterdir() if (p / "__init__.py").is_file()}
+    assert rooms - {"configs"} <= set(ROOMS_MAY_IMPORT) | {"configs"}
+    assert set(ROOMS_MAY_IMPORT) <= rooms
+    for room in ROOMS_MAY_IMPORT:  # each room opens with a docstring saying what it holds
+        init = ast.parse((ROOT / "hil" / room / "__init__.py").read_text())
+        assert ast.get_docstring(init), room
+
+
+def test_each_room_imports_only_the_rooms_below_it():
+    bad = []
+    for f, m in _imports("hil"):
+        here, there = _room_of(f.replace("/", ".").removesuffix(".py")), _room_of(m)
+        if there is None or there in SHARED or here in (None, "cli", "__main__", there):
+            continue
+        if there not in ROOMS_MAY_IMPORT.get(here, set()):
+            bad.append((f, m))
+    assert bad == []
+
+
+def test_the_rooms_form_no_circle():
+    # depth-first over the declared graph: a room reachable from itself is a circle
+    def reach(room, seen):
+        for r in ROOMS_MAY_IMPORT[room]:
+            assert r not in seen, (room, r)
+            reach(r, seen | {r})
+
+    for room in ROOMS_MAY_IMPORT:
+        reach(room, {room})
+
+
+def test_no_module_of_hil_imports_another_that_imports_it_back():
+    # modules, not only rooms: the session and its tick once imported each other
+    graph: dict[str, set[str]] = {}
+    for f, m in _imports("hil"):
+        mod = f.replace("/", ".").removesuffix(".py").removesuffix(".__init__")
+        graph.setdefault(mod, set()).add(m)
+    circles = [
+        (a, b)
+        for a, deps in graph.items()
+        for b in deps
+        if a in graph.get(b, ()) and not (a.startswith(b + ".") or b.startswith(a + "."))
+    ]  # a package and its own modules are one room's business
+    assert circles == []

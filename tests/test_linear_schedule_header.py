@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hil.cli import main
-from hil.linear_output import c_float_literal
+from hil.reports.linear_output import c_float_literal
 from tests.linear_cases import CONFIGS
 
 CANARD = str(CONFIGS / "canard-controlled.toml")

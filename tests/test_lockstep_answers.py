@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from hil.config import load_rocket
-from hil.event_log import BURST, RATE
-from hil.session import Session, SessionOptions, open_run_log
+from hil.runs.event_log import BURST, RATE
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import STALE_WARN_AFTER, MavlinkLink
 from links.mavlink.wire import mavutil
 from links.mocks.fc_mixer import cruciform

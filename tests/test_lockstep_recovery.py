@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from hil.config import load_rocket
-from hil.session import Session, SessionOptions, open_run_log
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
 from links.mavlink.wire import mavlink, new_codec
 from links.mocks.fc_mixer import cruciform

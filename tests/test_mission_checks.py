@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
-from hil.mission_file import SCORECARD_KEYS, SUMMARY_KEYS
+from hil.missions.mission_file import SCORECARD_KEYS, SUMMARY_KEYS
 from links.mocks.mock_fc import MockFcConfig
 from tests.hil_helpers import CONFIGS, cli, free_port, wait_for_state_rows
 from tests.test_mission_run import write_mission
@@ -59,7 +59,7 @@ def test_a_continuous_key_typo_names_the_nearest_quantity(tmp_path, capsys):
 
 
 def test_realtime_held_is_a_key_missions_can_expect_on(tmp_path):
-    from hil.mission_file import load_mission
+    from hil.missions.mission_file import load_mission
 
     path = write_mission(tmp_path, '[[expect]]\nkey = "realtime_held"\nequals = true\n')
     (e,) = load_mission(path).expectations

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
-from hil.run_log import read_state
+from hil.runs import read_state
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 _bus = count()

@@ -13,8 +13,8 @@ import json
 from pathlib import Path
 
 from hil.cli import main
-from hil.mission_file import MAX_EVENTS
-from hil.run_log import read_state
+from hil.missions.mission_file import MAX_EVENTS
+from hil.runs import read_state
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 RATE_HZ = 500.0

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
-from hil.mission_file import ACTIONS, load_mission
+from hil.missions.mission_file import ACTIONS, load_mission
 
 MISSIONS = Path(__file__).resolve().parent.parent / "configs" / "missions"
 SHIPPED = sorted(p for p in MISSIONS.glob("*.toml"))

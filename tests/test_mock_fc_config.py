@@ -10,7 +10,7 @@ import pytest
 from hil.commands import mock_fc as cmd
 from hil.config import load_rocket
 from hil.errors import UserError
-from hil.session import Session, SessionOptions, open_run_log
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
 from links.mocks.fc_mixer import FinChannel
 from links.mocks.mock_fc import MockFcConfig

@@ -8,8 +8,8 @@ import pytest
 
 from dynamics.motor import Motor
 from dynamics.rocket import MotorSpec
+from hil.config.motor_file import load_eng, parse_eng, thrust_table
 from hil.errors import ConfigError
-from hil.motor_file import load_eng, parse_eng, thrust_table
 
 MOTORS = Path(__file__).resolve().parent.parent / "configs" / "motors"
 

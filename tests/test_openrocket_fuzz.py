@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 
 from hil.cli import main
 from hil.commands import import_ork
-from hil.config import load_rocket
 from hil.errors import UserError
+from hil.openrocket.rocket_source import load_rocket
 from tests.ork_writer import write
 from tests.test_openrocket_import import CONFIGS, model_subsonic
 

@@ -13,12 +13,12 @@ from pathlib import Path
 import pytest
 
 from dynamics.atmosphere import Atmosphere
-from hil.analysis_report import analysis
 from hil.cli import main
-from hil.config import load_rocket
-from hil.flight_setup import build_model
+from hil.config.flight_setup import build_model
 from hil.openrocket.archive import read_ork
 from hil.openrocket.motor import matches
+from hil.openrocket.rocket_source import load_rocket
+from hil.reports.analysis_report import analysis
 from tests.ork_writer import comp, document, motor_mount, simulation, write
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -524,7 +524,7 @@ def test_every_command_takes_the_ork_itself(tmp_path, capsys):
 def test_a_mission_rocket_may_be_an_ork_with_overrides(tmp_path):
     from types import SimpleNamespace
 
-    from hil.mission_run import effective_rocket
+    from hil.missions.mission_run import effective_rocket
 
     rc, _ = _import(tmp_path, model_subsonic())
     assert rc == 0

@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 from dynamics.aero.drag import zero_lift_drag
-from hil.analysis_report import analysis
 from hil.cli import main
-from hil.config import load_rocket
 from hil.openrocket.archive import read_ork
+from hil.openrocket.rocket_source import load_rocket
+from hil.reports.analysis_report import analysis
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SHIPPED = sorted(p.name for p in CONFIGS.glob("*.toml"))

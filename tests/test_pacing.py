@@ -5,7 +5,7 @@ import gc
 
 import pytest
 
-from hil.pacing import Pacer, QuietGc, not_held_warning, realtime_held, set_timer_slack
+from hil.session.pacing import Pacer, QuietGc, not_held_warning, realtime_held, set_timer_slack
 
 PERIOD = 0.001
 STEP = 1e-6  # the fake clock moves 1 µs per reading, as a real one does while spinning
@@ -203,7 +203,7 @@ def test_the_warning_gives_the_figures_and_the_advice():
 
 _RT_PROBE = """
 import json, os, sys
-from hil.pacing import acquire_realtime
+from hil.session.pacing import acquire_realtime
 before = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
 g = acquire_realtime(priority=int(sys.argv[1]))
 during = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
@@ -289,7 +289,7 @@ def test_rebase_moves_the_schedule_not_the_counts():
 
 
 def test_machine_time_reads_linux_counters_or_says_it_cannot():
-    from hil.pacing import MachineTime
+    from hil.session.pacing import MachineTime
 
     m = MachineTime()
     assert m.as_dict()["steal_ms"] is None  # nothing read yet
@@ -320,7 +320,7 @@ def test_a_realtime_session_that_fails_at_its_start_gives_the_thread_back(tmp_pa
     import os
 
     from hil.config import load_rocket
-    from hil.session import Session, SessionOptions, open_run_log
+    from hil.session.session import Session, SessionOptions, open_run_log
     from links.mavlink.link import MavlinkLink
     from links.mocks.mock_fc import MockFcConfig
     from tests.hil_helpers import CONFIGS, MockPeer
@@ -410,7 +410,7 @@ def test_a_realtime_session_logs_and_counts_a_rebased_clock(tmp_path):
     import io
 
     from hil.config import load_rocket
-    from hil.session import Session, SessionOptions, open_run_log
+    from hil.session.session import Session, SessionOptions, open_run_log
     from links.mavlink.link import MavlinkLink
     from links.mocks.mock_fc import MockFcConfig
     from tests.hil_helpers import CONFIGS, MockPeer, events

@@ -13,11 +13,11 @@ pytest.importorskip("matplotlib")
 
 from dynamics.offline import fly  # noqa: E402
 from hil.config import load_rocket  # noqa: E402
-from hil.flight_setup import build_simulation  # noqa: E402
-from hil.plots import flight_events, free_flight_span, plot_flight  # noqa: E402
-from hil.replay import RunRecord, Trace  # noqa: E402
-from hil.replay_plots import compare_labels, plot_two  # noqa: E402
-from hil.run_plots import fault_spans, fin_names, plot_run  # noqa: E402
+from hil.config.flight_setup import build_simulation  # noqa: E402
+from hil.replays.replay import RunRecord, Trace  # noqa: E402
+from hil.reports.plots import flight_events, free_flight_span, plot_flight  # noqa: E402
+from hil.reports.replay_plots import compare_labels, plot_two  # noqa: E402
+from hil.reports.run_plots import fault_spans, fin_names, plot_run  # noqa: E402
 from links.mocks.fc_mixer import FinChannel  # noqa: E402
 from links.mocks.mock_fc import MockFcConfig  # noqa: E402
 from tests.hil_helpers import CONFIGS, fly_session  # noqa: E402

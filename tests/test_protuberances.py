@@ -8,8 +8,8 @@ import pytest
 from dynamics.offline import fly
 from dynamics.summary import summarize
 from hil.config import load_rocket
+from hil.config.flight_setup import build_simulation
 from hil.errors import ConfigError
-from hil.flight_setup import build_simulation
 from tests.rocket_text import VALID
 
 LUG = """

@@ -1,4 +1,4 @@
-"""The bounded summaries of per-tick figures (hil.quantiles): percentiles within their
+"""The bounded summaries of per-tick figures (hil.session.quantiles): percentiles within their
 stated error of the exact sorted-list value, in memory that does not grow with the count;
 and the session's round trips and the pacer's lateness kept that way."""
 
@@ -12,9 +12,9 @@ import time
 import pytest
 
 from dynamics.samples import ActuatorControls
-from hil.pacing import Pacer
-from hil.quantiles import EXACT_KEPT, FLOOR, RATIO, LogHistogram
-from hil.tick import Tick
+from hil.session.pacing import Pacer
+from hil.session.quantiles import EXACT_KEPT, FLOOR, RATIO, LogHistogram
+from hil.session.tick import Tick
 from tests.test_pacing import PERIOD, FakeClock
 
 PCTS = (0, 1, 10, 50, 90, 99, 99.9, 100)
@@ -83,7 +83,7 @@ def test_a_sessions_round_trips_are_a_bounded_summary(tmp_path):
     # trips were a list, 32 bytes an answer (70 kB a second of lockstep against the
     # loopback FC, 250 MB an hour); now the same figures in fixed memory
     from hil.config import load_rocket
-    from hil.session import Session, SessionOptions
+    from hil.session.session import Session, SessionOptions
     from links.mavlink.link import MavlinkLink
     from tests.hil_helpers import CONFIGS
 

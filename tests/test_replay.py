@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
-from hil.replay import load_run
+from hil.replays.replay import load_run
 from links.mocks.fc_mixer import cruciform
 from links.mocks.mock_fc import MockFcConfig, MockFlightController
 from tests.hil_helpers import cli, free_port, rocket_copy

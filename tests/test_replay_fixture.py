@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.cli import main
-from hil.run_folder import load_run, read_state
+from hil.runs.run_folder import load_run, read_state
 from tests.test_replay import CANARD, run_cli
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "run-lockstep"

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from hil.cli import main
-from hil.replay import load_run
+from hil.replays.replay import load_run
 from links.mocks.mock_fc import MockFcConfig
 from tests.hil_helpers import rocket_copy
 from tests.test_replay import run_cli

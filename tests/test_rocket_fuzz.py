@@ -25,11 +25,11 @@ from hypothesis import strategies as st
 
 from dynamics.mass import MassModel
 from dynamics.stability import stability_check
-from hil.analysis_report import analysis
 from hil.config import load_rocket
-from hil.configs_path import configs_dir
+from hil.config.configs_path import configs_dir
+from hil.config.flight_setup import build_simulation
 from hil.errors import UserError
-from hil.flight_setup import build_simulation
+from hil.reports.analysis_report import analysis
 
 SHIPPED = {p.name: p.read_text() for p in sorted(configs_dir().glob("*.toml"))}
 MOTORS = {p.name: p.read_text() for p in sorted((configs_dir() / "motors").glob("*.eng"))}

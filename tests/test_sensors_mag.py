@@ -8,7 +8,7 @@ import statistics
 import pytest
 
 from dynamics.sensors import MagConfig, MagModel, NoiseStreams, ned_to_body
-from hil.magnetic_field import mag_at_site, wmm_field_ned
+from hil.session.magnetic_field import mag_at_site, wmm_field_ned
 
 # NOAA/NCEI WMM2025 test values (WMM2025_TEST_VALUES.txt), nT:
 # (year, height km, lat, lon, X, Y, Z)

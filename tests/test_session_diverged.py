@@ -5,8 +5,8 @@ import json
 import math
 
 from hil.config import load_rocket
-from hil.run_folder import read_state
-from hil.session import Session, SessionOptions, open_run_log
+from hil.runs.run_folder import read_state
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
 from links.mocks.mock_fc import MockFcConfig
 from tests.hil_helpers import MockPeer, rocket_copy

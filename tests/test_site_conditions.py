@@ -9,8 +9,8 @@ import pytest
 
 from dynamics.atmosphere import Atmosphere, site_offsets
 from hil.config import load_rocket
+from hil.config.flight_setup import build_model
 from hil.errors import ConfigError
-from hil.flight_setup import build_model
 from tests.rocket_text import VALID
 
 G0, R_AIR = 9.80665, 8.31432 / 28.9644e-3
@@ -102,9 +102,9 @@ def test_impossible_site_air_is_refused(tmp_path, env, altitude, key, fragment):
 def test_a_missions_air_replaces_the_rockets(tmp_path):
     # the high-power rocket sets temperature_offset = 5; a mission's measured ground
     # temperature and pressure replace it (and a mission's offset would replace those)
-    from hil.configs_path import configs_dir
-    from hil.mission_file import load_mission
-    from hil.mission_run import effective_rocket
+    from hil.config.configs_path import configs_dir
+    from hil.missions.mission_file import load_mission
+    from hil.missions.mission_run import effective_rocket
 
     path = tmp_path / "m.toml"
     path.write_text(

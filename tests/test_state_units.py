@@ -3,7 +3,7 @@
 import json
 
 from hil.config import load_rocket
-from hil.session import SessionOptions, open_run_log
+from hil.session.session import SessionOptions, open_run_log
 from tests.hil_helpers import CONFIGS
 
 

@@ -9,10 +9,10 @@ import math
 
 import pytest
 
-from hil.can_servos import open_can_servos
 from hil.config import load_rocket
-from hil.session import Session, SessionOptions, open_run_log
-from hil.status_line import WIDTH, StatusFields, fc_altitude_error, format_status
+from hil.session.can_servos import open_can_servos
+from hil.session.session import Session, SessionOptions, open_run_log
+from hil.session.status_line import WIDTH, StatusFields, fc_altitude_error, format_status
 from links.mavlink.fc_estimate import AltitudeEstimate
 from links.mavlink.link import MavlinkLink
 from links.mocks.fc_mixer import FinChannel

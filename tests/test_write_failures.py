@@ -24,8 +24,8 @@ import pytest
 from hil.cli import main
 from hil.config import load_rocket
 from hil.errors import WriteFailed
-from hil.run_log import read_state
-from hil.session import Session, SessionOptions, open_run_log
+from hil.runs import read_state
+from hil.session.session import Session, SessionOptions, open_run_log
 from links.mavlink.link import MavlinkLink
 from links.mavlink.tlog import TlogWriter
 from links.mocks.mock_fc import MockFcConfig

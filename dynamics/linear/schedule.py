@@ -4,7 +4,7 @@ Points are taken at a fixed time step through free flight, or where the flight c
 given Mach numbers (on the way up and, past the peak, on the way down). Each point
 carries the numerical linear model, the aerodynamic and control derivatives, the modes
 and the scheduled transfer functions; ``table_row`` flattens it to the scalar columns a
-flight computer interpolates (the writers live in ``hil.linear_output``).
+flight computer interpolates (the writers live in ``hil.reports.linear_output``).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Magnetometer: the Earth field at the pad (World Magnetic Model), in body axes, with errors.
 
-The Earth field in NED is given at construction (``hil.magnetic_field`` evaluates the
+The Earth field in NED is given at construction (``hil.session.magnetic_field`` evaluates the
 World Magnetic Model at the pad once; dynamics itself stays free of that dependency).
 Over a rocket flight the field is taken as constant in the NED frame.
 

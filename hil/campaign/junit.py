@@ -8,7 +8,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from hil.junit import write_suite
+from hil.missions.junit import write_suite
 
 
 def write_campaign_junit(path: str, campaign, rows: list[dict], summary: dict) -> None:

@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 from hil.errors import UserError
-from hil.plots import _pyplot, _save
+from hil.reports.plots import _pyplot, _save
 
 SUSPECT_COLOR = "tab:purple"
 

@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterable, Iterator
 from hil.campaign.sampling import SEED_KEY, flight_inputs, flight_rocket
 from hil.campaign.spec import Campaign
 from hil.errors import UserError
-from hil.stop_signals import Stop
+from hil.process.stop_signals import Stop
 
 # the numeric summary keys of `fly` kept per flight (and landing_distance_m, derived)
 OUTPUT_KEYS = (
@@ -86,7 +86,7 @@ def fly_flight(campaign: Campaign, i: int) -> Result:
     """Fly flight ``i``; a flight that cannot be flown or ends early is ``failed`` with why."""
     from dynamics.offline import fly
     from dynamics.summary import FlightStats
-    from hil.flight_setup import build_simulation
+    from hil.config.flight_setup import build_simulation
 
     out = _blank(i)
     inputs = flight_inputs(campaign, i)
@@ -125,9 +125,9 @@ def _mission_flight(campaign: Campaign, i: int, inputs: dict, out: Result) -> Re
     from pathlib import Path
 
     from hil.campaign.sampling import flight_data
-    from hil.mission_file import load_mission
-    from hil.mission_run import MissionRunner
-    from hil.toml_write import dumps
+    from hil.config.toml_write import dumps
+    from hil.missions.mission_file import load_mission
+    from hil.missions.mission_run import MissionRunner
 
     out["expectations"] = {}
     own = campaign.run_dir is None
@@ -229,7 +229,7 @@ def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[
     # the flight's modules imported once here: forked workers share them
     import dynamics.offline  # noqa: F401
     import dynamics.summary  # noqa: F401
-    import hil.flight_setup  # noqa: F401
+    import hil.config.flight_setup  # noqa: F401
 
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     chunk = max(1, min(16, len(indices) // (workers * 8)))

@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.config.reader import Table, load_toml
-from hil.config.rocket_file import rocket_data, rocket_from_data
+from hil.config.rocket_file import rocket_from_data
 from hil.errors import ConfigError
+from hil.openrocket.rocket_source import rocket_data
 
 DISTRIBUTIONS = ("sigma", "normal", "uniform", "choice")
 UNTIL = ("ground", "apogee")
@@ -178,8 +179,8 @@ def _mission_rocket(mission_file: Path) -> tuple[Path, dict]:
     motor file made absolute, so a flight's rocket can be written anywhere)."""
     import copy
 
-    from hil.mission_file import load_mission
-    from hil.mission_run import _merge
+    from hil.missions.mission_file import load_mission
+    from hil.missions.mission_run import _merge
 
     mission = load_mission(mission_file)
     data = _merge(copy.deepcopy(rocket_data(mission.rocket)), mission.overrides)

@@ -61,8 +61,8 @@ def parse_mach(text: str) -> list[float]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from hil.analysis_report import analysis, format_report
-    from hil.config import load_rocket
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.reports.analysis_report import analysis, format_report
 
     machs = parse_mach(args.mach)
     if not -90.0 <= args.alpha <= 90.0:
@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         seen += [w for w in r["warnings"] if w not in seen]
     warn(seen, "analyze")
     if args.plot:
-        from hil.plots import plot_mach_sweep
+        from hil.reports.plots import plot_mach_sweep
 
         plot_mach_sweep(results, args.plot, rocket.airframe.name)
     if args.json:

@@ -102,8 +102,8 @@ def hil_loop(
     import subprocess
     from pathlib import Path
 
-    from hil.config import load_rocket
-    from hil.session import Session, SessionOptions, open_run_log
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.session.session import Session, SessionOptions, open_run_log
     from links.mavlink.link import MavlinkLink
 
     rocket = load_rocket(path)
@@ -135,7 +135,7 @@ def hil_loop(
         # the mock FC stands in for a flight computer with a processor of its own: it gets
         # real-time scheduling too (below the simulator's), as the README advises for a
         # flight computer process (chrt), so the round trip measures the link, not the queue
-        from hil.pacing import RT_PRIORITY
+        from hil.session.pacing import RT_PRIORITY
 
         try:
             os.sched_setscheduler(fc.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY - 5))
@@ -358,9 +358,9 @@ def run(args: argparse.Namespace) -> int:
     from dynamics.flight import FREE
     from dynamics.offline import fly
     from hil.commands.bench_fly import REFERENCE_DT, examples, parse_names, reference
-    from hil.config import load_rocket
-    from hil.configs_path import shipped_config
-    from hil.flight_setup import build_simulation
+    from hil.config.configs_path import shipped_config
+    from hil.config.flight_setup import build_simulation
+    from hil.openrocket.rocket_source import load_rocket
 
     path = args.config or shipped_config("highpower-transonic.toml")
     rocket = load_rocket(path)

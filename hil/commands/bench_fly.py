@@ -36,7 +36,7 @@ def canted(rocket, cant_deg: float):
 def fly_to_apogee(rocket, **kw) -> tuple[float, float, float, int]:
     """(wall s, apogee m, time to apogee s, steps) of one flight, setup included."""
     from dynamics.offline import fly
-    from hil.flight_setup import build_simulation
+    from hil.config.flight_setup import build_simulation
 
     steps = [0]
 
@@ -59,8 +59,8 @@ def examples(names: list[str], progress) -> list[dict]:
     """Each example's default flight (the median of 3) against its reference."""
     import statistics
 
-    from hil.config import load_rocket
-    from hil.configs_path import shipped_config
+    from hil.config.configs_path import shipped_config
+    from hil.openrocket.rocket_source import load_rocket
 
     out = []
     for name, file, cant in EXAMPLES:

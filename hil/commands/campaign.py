@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from hil.errors import UserError
-from hil.stop_signals import stop_on_signals
+from hil.process.stop_signals import stop_on_signals
 
 CI_BATCH = 50  # --until-ci checks after every 50 flights (fixed: any worker count stops alike)
 CI_MIN_FLIGHTS = 20

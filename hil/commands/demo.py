@@ -22,10 +22,10 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from hil.commands.mission import report
-    from hil.configs_path import shipped_config
+    from hil.config.configs_path import shipped_config
     from hil.errors import UserError
-    from hil.mission_file import load_mission
-    from hil.mission_run import MissionRunner
+    from hil.missions.mission_file import load_mission
+    from hil.missions.mission_run import MissionRunner
 
     mission = load_mission(shipped_config("missions/demo.toml"))
     print(
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     runner = MissionRunner(mission, args.out)
     outcomes, summary = runner.run()
     try:
-        from hil.run_plots import plot_run
+        from hil.reports.run_plots import plot_run
 
         png = plot_run(
             summary["run_dir"],

@@ -21,8 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from hil.commands.fly import warn
-    from hil.config import load_rocket
     from hil.openrocket.export import export_design
+    from hil.openrocket.rocket_source import load_rocket
 
     rocket = load_rocket(args.config)
     warnings: list[str] = []

@@ -32,12 +32,18 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from hil import fc_rules
-    from hil.config import load_rocket
+    from hil.config.configs_path import shipped_config
     from hil.config.hil_sections import FcEventMap
-    from hil.configs_path import shipped_config
     from hil.errors import UserError
-    from hil.session import Session, SessionOptions, check_options, open_run_log, unflown_summary
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.scorecard import fc_rules
+    from hil.session.session import (
+        Session,
+        SessionOptions,
+        check_options,
+        open_run_log,
+        unflown_summary,
+    )
     from links.mavlink.link import MavlinkLink
     from links.mavlink.urls import parse_url
 

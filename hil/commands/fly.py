@@ -76,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
     from dynamics.offline import RTOL, FlightDiverged, fly
     from dynamics.summary import FlightStats
     from dynamics.wind import TURBULENCE_W20
-    from hil.config import load_rocket
-    from hil.flight_setup import build_controller, build_simulation
-    from hil.trajectory_csv import write_csv
+    from hil.config.flight_setup import build_controller, build_simulation
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.reports.trajectory_csv import write_csv
 
     if not 1e-4 <= args.dt <= 0.2:
         raise UserError(f"--dt {args.dt}: expected a step in 0.0001..0.2 s")
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if args.csv:
         write_csv(args.csv, rows, sim)
     if args.plot:
-        from hil.plots import plot_flight
+        from hil.reports.plots import plot_flight
 
         plot_flight(rows, sim, args.plot)
     if args.json:

@@ -66,8 +66,8 @@ def fly_to_apogee(path: Path) -> dict:
     """Fly the imported rocket file to apogee: the figures --compare sets beside OpenRocket's."""
     from dynamics.offline import fly
     from dynamics.summary import FlightStats
-    from hil.config import load_rocket
-    from hil.flight_setup import build_simulation
+    from hil.config.flight_setup import build_simulation
+    from hil.openrocket.rocket_source import load_rocket
 
     sim = build_simulation(load_rocket(path))
     stats = FlightStats(sim)
@@ -77,7 +77,7 @@ def fly_to_apogee(path: Path) -> dict:
 
 def render(imported, source: str) -> str:
     """The TOML text: a header naming the source, the warnings as comments, the tables."""
-    from hil.toml_write import dumps
+    from hil.config.toml_write import dumps
 
     lines = [
         f"# Imported from {source} (OpenRocket format {imported.version}, "
@@ -92,8 +92,8 @@ def render(imported, source: str) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from hil.commands.fly import warn
-    from hil.config import load_rocket
     from hil.openrocket.design import import_design
+    from hil.openrocket.rocket_source import load_rocket
 
     out = Path(args.output)
     if args.simulation < 1:

@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
     from dynamics.linear.modes import modes
     from dynamics.linear.transfer import channel_transfer_functions
     from dynamics.linear.trim import ConditionError, reference_at_time, user_reference
-    from hil.config import load_rocket
-    from hil.linear_output import format_report, loop_gains, model_report
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.reports.linear_output import format_report, loop_gains, model_report
 
     if args.mach is not None and args.altitude is None:
         raise UserError("--mach needs --altitude H (m above the pad)")
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     tfs = channel_transfer_functions(lin)
     rep = model_report(lin, found, tfs, other, args.loop_gain, user_condition=args.t is None)
     if args.plot:
-        from hil.linear_plots import plot_all
+        from hil.reports.linear_plots import plot_all
 
         gains = loop_gains(tfs, found, args.loop_gain)
         plot_all(found, tfs, args.plot, rocket.airframe.name, gains)
@@ -124,6 +124,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _model(rocket):
-    from hil.flight_setup import build_model
+    from hil.config.flight_setup import build_model
 
     return build_model(rocket)

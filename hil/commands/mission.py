@@ -18,9 +18,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from hil.mission_file import load_mission
-    from hil.mission_run import MissionRunner
-    from hil.stop_signals import Stop
+    from hil.missions.mission_file import load_mission
+    from hil.missions.mission_run import MissionRunner
+    from hil.process.stop_signals import Stop
 
     mission = load_mission(args.mission)
     try:
@@ -32,19 +32,19 @@ def run(args: argparse.Namespace) -> int:
     return report(mission, outcomes, summary, args.json, args.junit)
 
 
-EXIT_CODES = {"interrupted": 130, "terminated": 143}  # SIGHUP: 129 (hil.exit_codes)
+EXIT_CODES = {"interrupted": 130, "terminated": 143}  # SIGHUP: 129 (hil.process.exit_codes)
 
 
 def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -> int:
     """Print (or as JSON, and JUnit XML if asked) a mission's outcomes; the exit code."""
     if junit:
-        from hil.junit import write_junit
+        from hil.missions.junit import write_junit
 
         write_junit(
             junit, mission.name, outcomes, summary.get("wall_time_s") or 0.0, summary.get("run_dir")
         )
     from hil.commands.run import write_failure_line
-    from hil.exit_codes import ended_exit_code
+    from hil.process.exit_codes import ended_exit_code
 
     cut = summary.get("ended") if summary.get("ended") in EXIT_CODES else None
     signal_name = summary.get("signal") or "SIGTERM"

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 
 from hil.errors import UserError
-from hil.stop_signals import stop_on_signals
+from hil.process.stop_signals import stop_on_signals
 
 DEFAULT_FINS = "0:0,1:90,2:180,3:270"
 QUIET_END_S = 5.0  # well above any pause of a live simulator (lockstep resends within 1 s)
@@ -40,7 +40,7 @@ def fc_map_from_rocket(rocket) -> RocketFcMap:
     """The fin map and event channels of a loaded rocket file ([[actuators.surface]],
     [events.drogue], [events.main]), as the mock FC needs them."""
     from dynamics.mass import MassModel
-    from hil.actuator_map import ActuatorMap
+    from hil.session.actuator_map import ActuatorMap
     from links.mocks.fc_mixer import FinChannel
     from links.mocks.mock_fc import MomentChannels
 
@@ -235,7 +235,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from hil.mock_fc_setup import mock_fc_config
+    from hil.config.mock_fc_setup import mock_fc_config
     from links.mavlink.urls import exposure_warning, parse_url
     from links.mocks.fc_telemetry import TelemetryConfig
 
@@ -339,7 +339,7 @@ def _mapping(args: argparse.Namespace) -> dict:
         "main_alt_m": None,
     }
     if getattr(args, "config", None):
-        from hil.config import load_rocket
+        from hil.openrocket.rocket_source import load_rocket
 
         m = fc_map_from_rocket(load_rocket(args.config))
         if m.surfaces:

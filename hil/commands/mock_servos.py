@@ -6,7 +6,7 @@ import argparse
 
 from hil.commands.can_options import add_can_servo_arguments
 from hil.errors import UserError
-from hil.stop_signals import Stop, stop_on_signals
+from hil.process.stop_signals import Stop, stop_on_signals
 from links.can.bus import open_bus_url
 from links.can.config import parse_servo_list
 
@@ -50,7 +50,7 @@ def servo_set(args: argparse.Namespace):
     from dynamics.actuators import ServoParams
 
     if args.config:
-        from hil.config import load_rocket
+        from hil.openrocket.rocket_source import load_rocket
 
         rocket = load_rocket(args.config)
         cfg = rocket.can

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--with-mock-fc goes with --against CONFIG2")
     if args.against and args.compare:
         raise UserError("--against and --compare: one at a time")
-    from hil.replay import load_run
+    from hil.replays.replay import load_run
 
     rec = load_run(src)
     if args.compare:
@@ -96,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _exact(args, rec) -> int:
     from hil import __version__
-    from hil.replay import recorded_rocket, replay
+    from hil.replays.replay import replay
+    from hil.runs.run_rocket import recorded_rocket
 
     rocket = recorded_rocket(rec)
     res = replay(rec)
@@ -150,8 +151,8 @@ def _exact(args, rec) -> int:
 
 
 def _against(args, rec) -> int:
-    from hil.config import load_rocket
-    from hil.replay import recorded_figures, replay
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.replays.replay import recorded_figures, replay
 
     rocket2 = load_rocket(args.against)
     if args.with_mock_fc:
@@ -173,7 +174,7 @@ def _against(args, rec) -> int:
         "difference": diff,
     }
     if args.plot:
-        from hil.replay_plots import open_loop_labels, plot_two, run_trace
+        from hil.reports.replay_plots import open_loop_labels, plot_two, run_trace
 
         la, lb, title = open_loop_labels(rec, rocket2, Path(args.against).name)
         plot_two(run_trace(rec), res.trace, (la, lb), args.plot, title)
@@ -196,7 +197,7 @@ def _against(args, rec) -> int:
 
 
 def _refly(args, rec, rocket2) -> int:
-    from hil.replay import load_run, refly
+    from hil.replays.replay import load_run, refly
 
     summary = refly(rec, rocket2, args.log)
     other = load_run(summary["run_dir"])
@@ -209,7 +210,7 @@ def _refly(args, rec, rocket2) -> int:
 
 
 def _compare(args, a, b, closed_loop: bool | None = None) -> int:
-    from hil.replay import max_separation, recorded_figures, recorded_positions
+    from hil.replays.replay import max_separation, recorded_figures, recorded_positions
 
     fa, fb = recorded_figures(a), recorded_figures(b)
     diff = _differences(fa, fb)
@@ -227,7 +228,7 @@ def _compare(args, a, b, closed_loop: bool | None = None) -> int:
     if closed_loop is not None:
         out["closed_loop"] = closed_loop
     if args.plot:
-        from hil.replay_plots import compare_labels, plot_two, run_trace
+        from hil.reports.replay_plots import compare_labels, plot_two, run_trace
 
         la, lb, title = compare_labels(a, b, closed_loop=bool(closed_loop))
         plot_two(run_trace(a), run_trace(b), (la, lb), args.plot, title)
@@ -284,8 +285,8 @@ def _table(a: dict, b: dict, diff: dict, labels: tuple[str, str]) -> None:
 
 
 def _tlog(args, path: Path) -> int:
-    from hil.config import load_rocket
-    from hil.tlog_replay import fly_tlog, read_controls
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.replays.tlog_replay import fly_tlog, read_controls
 
     if args.config is None:
         raise UserError(f"{path}: a .tlog replay needs the rocket: --config ROCKET")

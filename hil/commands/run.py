@@ -8,9 +8,9 @@ import sys
 from contextlib import suppress
 
 from hil.errors import UserError, WriteFailed
-from hil.exit_codes import ended_exit_code
-from hil.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
-from hil.stop_signals import Stop
+from hil.process.exit_codes import ended_exit_code
+from hil.process.stop_signals import Stop
+from hil.session.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -103,9 +103,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from dataclasses import replace
 
-    from hil.can_servos import can_config, open_can_servos
-    from hil.config import load_rocket
-    from hil.session import Session, SessionOptions, check_options, open_run_log
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.session.can_servos import can_config, open_can_servos
+    from hil.session.session import Session, SessionOptions, check_options, open_run_log
     from links.mavlink.link import MavlinkLink
     from links.mavlink.telemetry_tap import ROLE as TELEMETRY_ROLE
     from links.mavlink.urls import parse_url
@@ -179,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
         if servos is not None:
             servos.close()
         ended, why = unflown_reason(exc, waiting if fc is not None else "before the flight")
-        from hil.session import unflown_summary
+        from hil.session.session import unflown_summary
 
         unflown = unflown_summary(ended, why, log.dir)
         if isinstance(exc, Stop) and exc.signal_name:

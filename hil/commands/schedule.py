@@ -29,8 +29,8 @@ def run(args: argparse.Namespace) -> int:
     from dynamics.linear.schedule import build_schedule, times_at_mach, times_every
     from dynamics.linear.trim import ConditionError
     from hil.commands.linearize import controls_for, plant
-    from hil.config import load_rocket
-    from hil.linear_output import write_schedule
+    from hil.openrocket.rocket_source import load_rocket
+    from hil.reports.linear_output import write_schedule
 
     rocket = load_rocket(args.config)
     controls = controls_for(rocket, args.fins, args.tvc)

@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
         sc.report["plots"] = write_plots(sc, Path(args.plot))
     if args.json:
-        from hil.event_log import json_safe
+        from hil.runs.event_log import json_safe
 
         # a non-finite number (an unknown uncertainty) is written as null
         print(json.dumps(json_safe(sc.report, []), indent=2, allow_nan=False))

@@ -52,7 +52,7 @@ def check_config(args: argparse.Namespace):
     if not args.dwell > 0.0 or not args.rate > 0.0:
         raise UserError("--dwell and --rate must be positive")
     if args.config:
-        from hil.config import load_rocket
+        from hil.openrocket.rocket_source import load_rocket
 
         if args.servo:
             raise UserError("--servo and --config: give one of them")

@@ -63,10 +63,8 @@ class RocketFile:
 
 
 def load_rocket(path: str | Path) -> RocketFile:
-    """Load and validate a rocket file; every problem is a ConfigError naming key and value.
-
-    An OpenRocket design (``.ork``) is imported first, its motor's ``.eng`` file found
-    beside it (as ``rocket-hil import`` does without ``--motor``)."""
+    """Load and validate a TOML rocket file; every problem is a ConfigError naming key and
+    value. (A rocket that may be an OpenRocket design: ``hil.openrocket.rocket_source``.)"""
     return rocket_from_data(rocket_data(path), path)
 
 
@@ -133,26 +131,15 @@ def rocket_from_data(
     )
 
 
-_ORK_WARNED: set[str] = set()
-
-
 def rocket_data(path: str | Path) -> dict:
-    """The plain data of a rocket file: its TOML, or an OpenRocket design imported."""
+    """The plain data of a TOML rocket file (an OpenRocket design is read by
+    ``hil.openrocket.rocket_source``, which calls this for TOML)."""
     path = Path(path)
-    return _ork_data(path) if path.suffix.lower() == ".ork" else load_toml(path)
-
-
-def _ork_data(path: Path) -> dict:
-    import sys
-
-    from hil.openrocket.design import import_design
-
-    imported = import_design(path, path)
-    if str(path) not in _ORK_WARNED:  # once per design, however often it is loaded
-        _ORK_WARNED.add(str(path))
-        for w in imported.warnings:
-            print(f"rocket-hil: WARNING: {path.name}: {w}", file=sys.stderr, flush=True)
-    return imported.data
+    if path.suffix.lower() == ".ork":
+        raise ConfigError(
+            f"{path}: an OpenRocket design; hil.openrocket.rocket_source.load_rocket reads it"
+        )
+    return load_toml(path)
 
 
 def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection, ...]:
@@ -532,7 +519,7 @@ def _check_impulse(t: Table, points, where: str) -> None:
 
 
 def _motor(t: Table, rocket_path: Path, length: float) -> MotorSpec:
-    from hil.motor_file import load_eng, thrust_table
+    from hil.config.motor_file import load_eng, thrust_table
 
     if t.has("thrust_curve") and t.has("thrust"):
         raise t.error("thrust", "give thrust_curve or thrust, not both")

@@ -94,8 +94,8 @@ def matches(designation: str, header_name: str) -> int:
 
 
 def _candidates(path: Path):
+    from hil.config.motor_file import parse_eng
     from hil.config.reader import read_text_file
-    from hil.motor_file import parse_eng
 
     try:
         return parse_eng(read_text_file(path, "a RASP .eng motor file"), str(path))
@@ -115,7 +115,7 @@ def _pick(designation: str, files: list[Path]):
 
 def find_motor(choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: list[str]) -> dict:
     """The ``[motor]`` table: curve file, motor name, position and nozzle."""
-    from hil.motor_file import load_eng
+    from hil.config.motor_file import load_eng
 
     des = choice.designation
     if given is not None:

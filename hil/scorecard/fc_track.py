@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UserError
-from hil.lockstep_time import lockstep_session_time
+from hil.runs.lockstep_time import lockstep_session_time
 
 TELEMETRY_TYPES = [
     "ATTITUDE_QUATERNION",

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UserError
-from hil.plots import _pyplot
+from hil.reports.plots import _pyplot
 from hil.scorecard.truth import PHASES
 
 PHASE_COLOURS = ("0.85", "#fde0c5", "#d5e8f7", "#dcefd8", "0.92")

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UserError
-from hil.plain_file import regular_file
+from hil.runs.plain_file import regular_file
+from hil.runs.tlog_check import check_tlog
 from hil.scorecard.fc_track import EST_POS_HORIZ_ABS, EST_POS_VERT_ABS, FcTrack, read_tlog_track
 from hil.scorecard.truth import LANDED, PHASES, Truth, truth_from_state
 from hil.scorecard.ulog_track import clipping_time
-from hil.tlog_check import check_tlog
 
 WARNING_SEVERITY = 4  # MAV_SEVERITY_WARNING and worse
 NO_TELEMETRY = (
@@ -98,8 +98,8 @@ def invalid_time(track: FcTrack, t0: float, t1: float) -> tuple[float | None, li
 
 def score_run(run_dir: str | Path, ulog: str | Path | None = None) -> Scorecard:
     """Score a run folder (its tlog, or ``ulog``) against its state log."""
-    from hil.replay import load_run
-    from hil.run_log import read_state
+    from hil.runs import read_state
+    from hil.runs.run_folder import load_run
 
     d = Path(run_dir)
     rec = load_run(d)
@@ -147,7 +147,7 @@ def score_run(run_dir: str | Path, ulog: str | Path | None = None) -> Scorecard:
 def _deployment_events(rec) -> tuple:
     """The rocket file's flight-computer events (channels, commands), from the run's
     snapshot; none if it cannot be read (the ULog's commands are then named by MAV_CMD)."""
-    from hil.replay import recorded_rocket
+    from hil.runs.run_rocket import recorded_rocket
 
     try:
         return tuple(recorded_rocket(rec).hil.events)

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hil.errors import UserError
-from hil.plain_file import regular_file
+from hil.runs.plain_file import regular_file
 
 if TYPE_CHECKING:
     from pyulog import ULog

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UserError
-from hil.lockstep_time import lockstep_session_time
+from hil.runs.lockstep_time import lockstep_session_time
 from hil.scorecard.clock_pairing import ClockPairing
 from hil.scorecard.fc_track import (
     EST_POS_HORIZ_ABS,

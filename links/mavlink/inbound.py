@@ -12,7 +12,7 @@ run summary). Nothing here raises on any value of any field.
   cut at the first NUL and at ``MAX_TEXT`` characters; bytes are decoded as UTF-8 with
   replacement; a severity above 7 (MAV_SEVERITY_DEBUG) is counted and shown as 7.
 
-HIL_ACTUATOR_CONTROLS values are checked where they are used (``hil.actuator_map``).
+HIL_ACTUATOR_CONTROLS values are checked where they are used (``hil.session.actuator_map``).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The HIL session: one tick after another, the flight controller in the loop.
 
 A tick is the ordered list of stages in ``Session.stages`` (declared once, in
-``hil.tick.session_stages``): read the flight computer; map channels to fin/TVC commands;
+``hil.session.tick.session_stages``): read the flight computer; map channels to fin/TVC commands;
 the launch trigger; the servos (real ones report measured positions); the 6DOF; the
 sensors out (lockstep: await the answer); the state log; the clock's chores. Lockstep
 blocks where a real-time run would wait for the clock, nowhere else.
@@ -23,8 +23,13 @@ from dynamics.quaternion import to_euler
 from dynamics.samples import GroundTruth
 from dynamics.simulation import Observation, Simulation
 from dynamics.summary import FlightStats
-from hil.actuator_map import ActuatorMap, EventWatch
-from hil.clock_chores import (  # noqa: F401 (time_base and the floor names: re-exported)
+from hil.config import RocketFile
+from hil.config.flight_setup import build_simulation, fallback_holds
+from hil.errors import UserError, WriteFailed
+from hil.process.stop_signals import Stop, stop_on_signals
+from hil.runs.run_folder import STATE_NAMES, RunLog, state_columns  # noqa: F401 (re-exported)
+from hil.session.actuator_map import ActuatorMap, EventWatch
+from hil.session.clock_chores import (  # noqa: F401 (time_base and the floor names: re-exported)
     FLOOR_S,
     FLUSH_S,
     MAX_FLOOR_US,
@@ -34,10 +39,7 @@ from hil.clock_chores import (  # noqa: F401 (time_base and the floor names: re-
     time_base,
     time_base_us,
 )
-from hil.config import RocketFile
-from hil.errors import UserError, WriteFailed
-from hil.flight_setup import build_simulation, fallback_holds
-from hil.pacing import (
+from hil.session.pacing import (
     MachineTime,
     Pacer,
     QuietGc,
@@ -46,12 +48,10 @@ from hil.pacing import (
     not_held_warning,
     set_timer_slack,
 )
-from hil.quantiles import LogHistogram
-from hil.run_folder import STATE_NAMES, RunLog, state_columns  # noqa: F401 (re-exported)
-from hil.sensor_suite import SensorSuite
-from hil.status_line import StatusFields, fc_altitude_error, format_status
-from hil.stop_signals import Stop, stop_on_signals
-from hil.tick import Tick, session_stages
+from hil.session.quantiles import LogHistogram
+from hil.session.sensor_suite import SensorSuite
+from hil.session.status_line import StatusFields, fc_altitude_error, format_status
+from hil.session.tick import Tick, session_stages
 from links.mavlink.inbound import InboundCheck
 
 if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not by replay
@@ -650,7 +650,7 @@ class Session:
         rtt = self.rtt
 
         def pct(p):
-            # exact up to 4096 round trips, then within 0.5 % (hil.quantiles)
+            # exact up to 4096 round trips, then within 0.5 % (hil.session.quantiles)
             return rtt.quantile(p) * 1e3 if rtt.n else None
 
         s = self.sim.s

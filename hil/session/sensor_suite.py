@@ -13,7 +13,7 @@ from dynamics.samples import BaroSample, DiffPressureSample, GpsSample, ImuSampl
 from dynamics.sensors import BaroModel, GpsModel, ImuModel, NoiseStreams, PitotModel
 from dynamics.simulation import Observation, Simulation
 from hil.config import RocketFile
-from hil.magnetic_field import mag_at_site
+from hil.session.magnetic_field import mag_at_site
 from links.mavlink.encode import fields_updated
 
 _NOT_READ = Observation((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), Evaluation(mass=1.0))

@@ -10,7 +10,7 @@ import mmap
 from pathlib import Path
 
 from hil.errors import UserError
-from hil.plain_file import regular_file
+from hil.runs.plain_file import regular_file
 
 RECORD_MAX_BYTES = 8 + 280  # the stamp and the longest MAVLink 2 frame (signed)
 MAX_JUNK_BYTES = 1 << 20  # bytes that are no record, in all (pymavlink: about 1 s a MiB)

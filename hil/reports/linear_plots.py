@@ -19,7 +19,7 @@ from dynamics.linear.margins import (
 )
 from dynamics.linear.modes import Mode
 from dynamics.linear.transfer import TransferFunction, negligible_channels
-from hil.plots import _pyplot, _save
+from hil.reports.plots import _pyplot, _save
 
 _MARKERS = ("x", "+", "o", "s", "D", "^", "v", "<", ">", "P", "*", "h")
 
@@ -226,7 +226,7 @@ def plot_all(
 ) -> list[str]:
     """Pole map, and a Bode plot and root locus for every live channel, as PNGs.
 
-    ``gains``: (k, rule) of the loops with margins (``hil.linear_output.loop_gains``);
+    ``gains``: (k, rule) of the loops with margins (``hil.reports.linear_output.loop_gains``);
     the other channels are drawn open loop.
     """
     from hil.errors import UserError

@@ -17,15 +17,16 @@ from pathlib import Path
 from dynamics import state as sv
 from dynamics.summary import ALPHA_MIN_AIRSPEED
 from dynamics.wind_overlay import OverlaidWind, Overlay
-from hil.can_servos import open_can_servos
-from hil.config import load_rocket
+from hil.config.toml_write import dumps
 from hil.errors import UserError, WriteFailed
-from hil.faults import FaultyLink, FaultySensors
-from hil.mission_file import MAV_CMDS, Mission, MissionEvent, check_against_rocket
-from hil.mission_queue import EventQueue
-from hil.run_folder import read_json, write_json
-from hil.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
-from hil.session import (
+from hil.missions.mission_file import MAV_CMDS, Mission, MissionEvent, check_against_rocket
+from hil.missions.mission_queue import EventQueue
+from hil.openrocket.rocket_source import load_rocket
+from hil.runs.run_folder import read_json, write_json
+from hil.session.can_servos import open_can_servos
+from hil.session.faults import FaultyLink, FaultySensors
+from hil.session.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_reason
+from hil.session.session import (
     Session,
     SessionOptions,
     Stop,
@@ -33,8 +34,7 @@ from hil.session import (
     open_run_log,
     unflown_summary,
 )
-from hil.tick import SessionStage, Tick
-from hil.toml_write import dumps
+from hil.session.tick import SessionStage, Tick
 from links.mavlink.wire import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
 
@@ -50,7 +50,7 @@ class Outcome:
 
 def effective_rocket(mission: Mission, folder: Path) -> Path:
     """The rocket file with the mission's overrides merged in, written to ``folder``."""
-    from hil.config.rocket_file import rocket_data
+    from hil.openrocket.rocket_source import rocket_data
 
     data = rocket_data(mission.rocket)
     merged = _merge(copy.deepcopy(data), mission.overrides)
@@ -389,7 +389,7 @@ class MissionRunner:
         return open_can_servos(rocket, args, log, m.seed)
 
     def _start_mock(self, link, stop: threading.Event):
-        from hil.mock_fc_setup import mock_fc_config
+        from hil.config.mock_fc_setup import mock_fc_config
         from links.mocks.fc_mixer import FinChannel
         from links.mocks.fc_telemetry import TelemetryConfig
         from links.mocks.mock_fc import MockFlightController
@@ -572,7 +572,7 @@ def _scorecard(mission: Mission, run_dir: Path):
     """The scorecard's figures when an expectation names one (none without the flight
     computer's telemetry: those expectations then fail, the reason in ``scorecard_error``),
     and the whole scorecard (``hil.scorecard.score.Scorecard``, or None)."""
-    from hil.mission_file import SCORECARD_KEYS
+    from hil.missions.mission_file import SCORECARD_KEYS
 
     if not any(e.key.split(".")[0] in SCORECARD_KEYS for e in mission.expectations):
         return {}, None

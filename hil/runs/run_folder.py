@@ -9,7 +9,7 @@ Everything is written as the run goes and flushed at least once a second, so a r
 killed with SIGKILL leaves logs readable to within a second of the kill. The state log
 ``state.f64`` is raw little-endian float64 rows of the columns in ``state.json``; a
 reader drops a torn last row (``read_state``). ``events.jsonl`` is strict JSON, one
-record a line, rate-limited per kind (see ``hil.event_log``); the summary's
+record a line, rate-limited per kind (see ``hil.runs.event_log``); the summary's
 ``events_log`` says how many records were written and how many suppressed.
 
 A folder that cannot be written (read-only, full, not a folder) is refused when the run
@@ -36,8 +36,8 @@ from pathlib import Path
 from dynamics import state as sv
 from hil import __version__
 from hil.errors import UserError, WriteFailed
-from hil.event_log import EventLimiter, json_safe, strict_record
-from hil.plain_file import bounded_bytes, regular_file
+from hil.runs.event_log import EventLimiter, json_safe, strict_record
+from hil.runs.plain_file import bounded_bytes, regular_file
 from links.log_file import LogFile
 
 STATE_BUFFER = 1 << 20  # bytes: 0.5 s of rows of ~40 columns, 160 KiB at 1 kHz, 800 at 5

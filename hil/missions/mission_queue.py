@@ -13,7 +13,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Callable
 
-from hil.mission_file import MissionEvent
+from hil.missions.mission_file import MissionEvent
 
 # the flight events an "after <ref> + x" waits for before its time is known
 FLIGHT_REFS = ("burnout", "apogee", "rail_exit")

@@ -16,11 +16,11 @@ from pathlib import Path
 from dynamics import state as sv
 from dynamics.flight import LANDED
 from dynamics.summary import FlightStats
-from hil.actuator_map import ActuatorMap, EventWatch
 from hil.config import RocketFile
 from hil.errors import UserError
-from hil.replay import new_simulation
-from hil.tlog_check import check_tlog
+from hil.replays.replay import new_simulation
+from hil.runs.tlog_check import check_tlog
+from hil.session.actuator_map import ActuatorMap, EventWatch
 
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 
@@ -110,7 +110,7 @@ def fly_tlog(
         raise UserError(f"--launch-at {launch_at:g}: outside the log (0..{log.times[-1]:g} s)")
     dt_us = round(1e6 / rate_hz)
     dt = dt_us / 1e6
-    from hil.flight_setup import fallback_holds
+    from hil.config.flight_setup import fallback_holds
 
     seed = rocket.environment.seed if seed is None else seed
     sim = new_simulation(rocket, seed, fallback_holds(rocket))  # the FC fired, as in a run

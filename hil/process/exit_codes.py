@@ -10,7 +10,7 @@ the pipe (``| head``).
 
 from __future__ import annotations
 
-from hil.stop_signals import signal_exit_code
+from hil.process.stop_signals import signal_exit_code
 from links.errors import WRITE_FAILED_EXIT
 
 OK = 0

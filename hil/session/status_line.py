@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from hil.lockstep_time import lockstep_session_time
+from hil.runs.lockstep_time import lockstep_session_time
 
 WIDTH = 120
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 
 from dynamics.summary import ALPHA_MIN_AIRSPEED
-from hil.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
-from hil.replay import RunRecord, Trace
+from hil.replays.replay import RunRecord, Trace
+from hil.reports.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
 
 # run settings that tell two runs apart, in the order they are named (run.json keys)
 SETTINGS = (

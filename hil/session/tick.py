@@ -13,12 +13,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 from dynamics.offline import FlightDiverged, check_state
-
-if TYPE_CHECKING:
-    from hil.session import Session
 
 
 @dataclass
@@ -64,16 +61,59 @@ class StageList(list):
         self.insert(self.index_of(name) + 1, stage)
 
 
+class SessionLike(Protocol):
+    """What a stage needs of the session that runs it (``hil.session.session.Session``
+    is one); declared here so that the tick does not import the session's module."""
+
+    fc: Any  # the flight-computer link (links.mavlink.link.FlightControllerLink)
+    opt: Any
+    rocket: Any
+    sim: Any
+    dt: float
+    map: Any
+    events: Any
+    servos: Any
+    sensors: Any
+    stats: Any
+    chores: Any
+    quiet_gc: Any
+    log: Any
+    lockstep: Any
+    messages: dict[str, int]
+    controls: tuple[float, ...]
+    launched: bool
+    launch_kind: str
+    t_launch: float | None
+    t_fc_armed: float | None
+    fc_armed: bool
+    sensor_every: int
+    sensor_phase: int
+    sensor_sent_wall: float | None
+
+    def take_answers(self, msgs: Any, tick: Tick) -> None: ...
+    def take_fc_commands(self, t: float) -> None: ...
+    def fc_event(self, name: str, how: str) -> None: ...
+    def fc_is_armed(self) -> bool: ...
+    def event(self, kind: str, **fields: Any) -> bool: ...
+    def launch_due(self, t: float) -> bool: ...
+    def log_sim_events(self) -> None: ...
+    def state_moved(self) -> None: ...
+    def observed(self) -> Any: ...
+    def time_usec(self) -> int: ...
+    def send_truth(self) -> None: ...
+    def log_row(self, commands: Any, measured: bool) -> None: ...
+
+
 class SessionStage:
     """Base of the stages that act on one session: it holds the session."""
 
     name = ""
 
-    def __init__(self, session: Session) -> None:
+    def __init__(self, session: SessionLike) -> None:
         self.session = session
 
 
-def session_stages(session: Session) -> StageList:
+def session_stages(session: SessionLike) -> StageList:
     """The tick of a session, in the order it runs."""
     return StageList(
         [
@@ -183,7 +223,7 @@ class SensorsOut(SessionStage):
 
     name = "sensors out"
 
-    def __init__(self, session: Session) -> None:
+    def __init__(self, session: SessionLike) -> None:
         super().__init__(session)
         self.imu = self.baro = self.mag = self.diff = None  # the latest sample of each
         self.fresh = 0  # fields_updated bits of samples that arrived since the last send

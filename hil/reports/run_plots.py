@@ -9,8 +9,8 @@ import tomllib
 from pathlib import Path
 
 from dynamics.summary import ALPHA_MIN_AIRSPEED
-from hil.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
-from hil.run_folder import read_state
+from hil.reports.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
+from hil.runs.run_folder import read_state
 
 MAX_FIN_PANELS = 8
 _QUIET_KINDS = ("policy", "recovered")  # servo_health kinds that are not a fault starting

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 from dynamics.sensors import pressure_altitude
 from dynamics.simulation import Observation
-from hil.sensor_suite import SensorFrame
+from hil.session.sensor_suite import SensorFrame
 from links.mavlink.link import MavlinkLink
 
 # mission sensor name -> SensorFrame field

@@ -32,7 +32,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from hil.quantiles import LogHistogram
+from hil.session.quantiles import LogHistogram
 
 # real time counts as held when at most this share of ticks overran and the 99th
 # percentile of lateness stays under this: a flight computer then sees its sensor data
@@ -325,7 +325,7 @@ class Pacer:
     is told; ``clock_rebased``, ``rebased_s`` and ``missed_deadlines`` count them, and the
     missed deadlines count as overrun in ``overrun_pct``. None: always catch up.
 
-    Lateness is kept in fixed memory (``hil.quantiles.LogHistogram``: percentiles within
+    Lateness is kept in fixed memory (``hil.session.quantiles.LogHistogram``: percentiles within
     0.5 %); ``lateness`` holds only the last ``LATENESS_KEPT`` values, for a look.
     """
 
@@ -423,7 +423,7 @@ class Pacer:
 
     def stats(self) -> dict:
         """Ticks, overruns (count and %; deadlines a re-based stall swallowed count as
-        overrun), lateness percentiles in µs (within 0.5 %, see ``hil.quantiles``), and
+        overrun), lateness percentiles in µs (within 0.5 %, see ``hil.session.quantiles``), and
         the clock's re-bases."""
         lat = self.late
         n = lat.n

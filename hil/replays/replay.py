@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
-import tempfile
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,10 +18,11 @@ from dynamics.flight import FREE, LANDED, Evaluation
 from dynamics.simulation import Simulation
 from dynamics.summary import FlightStats
 from dynamics.wind_overlay import OverlaidWind, Overlay
-from hil.config import RocketFile, load_rocket
+from hil.config import RocketFile
+from hil.config.flight_setup import build_simulation
 from hil.errors import UserError
-from hil.flight_setup import build_simulation
-from hil.run_folder import RunRecord, load_run  # noqa: F401 (the reader, re-exported)
+from hil.runs.run_folder import RunRecord, load_run  # noqa: F401 (the reader, re-exported)
+from hil.runs.run_rocket import recorded_rocket
 
 MAX_EXTRA_FLIGHT_S = 600.0  # open-loop flights past the record end stop here at the latest
 
@@ -82,49 +80,6 @@ class ReplayResult:
             "chute_fires": self.chute_fires,
             "wind_overlays": self.wind_overlays,
         }
-
-
-def recorded_rocket(rec: RunRecord) -> RocketFile:
-    """The rocket the run flew, from its snapshot (the effective rocket of a mission)."""
-    eff = rec.meta.get("effective_rocket")
-    if eff is not None and not isinstance(eff, str):
-        raise UserError(f"{rec.dir}/run.json: effective_rocket = {eff!r}; expected a path")
-    if eff:
-        return load_snapshot(rec.dir / eff, rec.dir / "config")
-    name = rec.meta.get("rocket_file")
-    configs = rec.meta.get("configs", [])
-    configs = configs if isinstance(configs, list) else []
-    copies = [str(c.get("copy", "")) for c in configs if isinstance(c, dict)]
-    copy = next((c for c in copies if Path(c).name == name), copies[0] if copies else None)
-    if not copy or not (rec.dir / copy).is_file():
-        raise UserError(f"{rec.dir}: the rocket file snapshot ({name}) is missing from config/")
-    return load_snapshot(rec.dir / copy, rec.dir / "config")
-
-
-def load_snapshot(path: Path, config_dir: Path) -> RocketFile:
-    """Load a rocket-file copy whose motor file was copied beside it (not at its path)."""
-    if not path.is_file():
-        raise UserError(f"{path}: the rocket file snapshot is missing")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not a valid rocket file: {exc}") from None
-    rel = raw.get("motor", {}).get("thrust_curve")
-    if not rel or (path.parent / rel).is_file():
-        return load_rocket(path)
-    motor = config_dir / Path(rel).name
-    if not motor.is_file():
-        raise UserError(f"{path}: its motor file {rel} was not copied into {config_dir}")
-    text = path.read_text()
-    for literal in (json.dumps(rel), f"'{rel}'"):
-        text = text.replace(literal, json.dumps(str(motor.resolve())))
-    tmp = Path(tempfile.mkdtemp(prefix="rocket-hil-replay-"))
-    try:
-        fixed = tmp / path.name
-        fixed.write_text(text)
-        return load_rocket(fixed)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def new_simulation(
@@ -326,8 +281,8 @@ def refly(rec: RunRecord, rocket: RocketFile, log_dir: str | Path) -> dict:
     import io
     import threading
 
-    from hil.mock_fc_setup import mock_fc_for_rocket
-    from hil.session import Session, SessionOptions, open_run_log, unflown_summary
+    from hil.config.mock_fc_setup import mock_fc_for_rocket
+    from hil.session.session import Session, SessionOptions, open_run_log, unflown_summary
     from links.mavlink.link import MavlinkLink
     from links.mocks.mock_fc import MockFlightController
 

@@ -4,7 +4,7 @@ unflown run folder says about why it never flew. Shared by ``rocket-hil run`` an
 from __future__ import annotations
 
 from hil.errors import UserError, WriteFailed
-from hil.stop_signals import Stop, stop_on_signals
+from hil.process.stop_signals import Stop, stop_on_signals
 
 FC_EXPOSES = "connect as the flight computer (send actuator commands, read the sensor stream)"
 
@@ -29,5 +29,5 @@ def unflown_reason(exc: BaseException, stage: str) -> tuple[str, str]:
 
 
 class sigterm_as_stop(stop_on_signals):  # noqa: N801 (used as a statement)
-    """SIGTERM and SIGHUP raise ``hil.stop_signals.Stop`` inside the block (main thread
+    """SIGTERM and SIGHUP raise ``hil.process.stop_signals.Stop`` inside the block (main thread
     only), so a run terminated while it waits still closes its folder with a summary."""

@@ -1,0 +1,3 @@
+"""Missions: the mission file (``mission_file``), its event queue, its runner (a session
+with the mission's stages inserted) and JUnit output. Imports ``hil.session``,
+``hil.runs``, ``hil.scorecard``, ``hil.config``, ``hil.openrocket``."""
