@@ -61,15 +61,22 @@ def test_px4_sitl_answers_each_hil_sensor_with_its_time_usec(tmp_path):
     stale = lk["lockstep_stale_answers"]
     assert lk["fc_lockstep_seen"] and stale["zero"] == stale["newer"] == 0
     assert stale["duplicate"] <= lk["lockstep_resends"]  # a resend's second answer only
-    # older: only answers to HIL_SENSORs of the free-wheel before its first answer
-    n = summary["messages"]["hil_sensor"]
-    assert lk["lockstep_answers_taken"] >= n - stale["older"] - 1
     (run_dir,) = [d for d in log.iterdir() if d.is_dir()]
     assert not [
         e for e in events(run_dir) if e["event"] == "message" and "time_usec equals" in e["text"]
     ]
     # what the issue measured from outside: every answer's time_usec is a HIL_SENSOR's
     tlog = run_dir / "telemetry.tlog"
-    sensors = {m.time_usec for m in tlog_messages(tlog, ["HIL_SENSOR"])}
+    sensors = [m.time_usec for m in tlog_messages(tlog, ["HIL_SENSOR"])]
     answers = [m.time_usec for m in tlog_messages(tlog, ["HIL_ACTUATOR_CONTROLS"])]
-    assert answers and set(answers) <= sensors
+    assert answers and set(answers) <= set(sensors)
+    # While PX4 boots it answers nothing (v1.15.4: the first 40 to 80 HIL_SENSORs, 0.2-0.3 s, sent
+    # as the run free-wheels); from the first HIL_SENSOR it answers on, each one is answered
+    # and taken: as the answer (taken) or, late through a backlog, counted ``older``; the
+    # last may end the run unanswered.
+    n = summary["messages"]["hil_sensor"]
+    assert n == len(sensors)
+    index = {t: i for i, t in enumerate(sensors)}
+    first = min(index[t] for t in answers)
+    assert first < n // 2  # most of the run in lockstep, or it tests little
+    assert lk["lockstep_answers_taken"] + stale["older"] >= n - first - 1
