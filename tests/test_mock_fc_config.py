@@ -84,11 +84,30 @@ def test_cli_mapping_from_config_and_explicit_flags_override(tmp_path):
     assert _same_fins(over["fins"], [FinChannel(2, 0.0, -1.0)])
     assert over["placement"] == "tail" and over["extra_surfaces"] == ()
     assert over["drogue_channel"] == 11 and over["main_channel"] == 9
-    # without --config: the old defaults, and main channel still needs its height
+    # without --config: a tail, the drogue on channel 8 (canard-controlled.toml's and
+    # fc-check's built-in flight's), and main channel still needs its height
     plain = cmd._mapping(_args())
-    assert plain["placement"] == "tail" and plain["drogue_channel"] is None
+    assert plain["placement"] == "tail" and plain["drogue_channel"] == 8
+    assert cmd._mapping(_args("--no-drogue"))["drogue_channel"] is None
+    assert cmd._mapping(_args("--config", path, "--no-drogue"))["drogue_channel"] is None
     with pytest.raises(UserError, match="--main-alt"):
         cmd._mapping(_args("--main-channel", "9"))
+
+
+def test_a_rocket_file_without_a_drogue_channel_gets_none():
+    # model-subsonic.toml has no [events]: --config takes its map, default channel 8 or not
+    got = cmd._mapping(_args("--config", str(CONFIGS / "model-subsonic.toml")))
+    assert got["drogue_channel"] is None and got["main_channel"] is None
+
+
+def test_bare_defaults_arm_at_once_and_stream_telemetry_each_with_its_off_switch():
+    a = _args()
+    assert a.arm_after == 0.0 and not a.no_arm and not a.no_drogue
+    assert a.telemetry_hz == 20.0
+    assert _args("--no-arm").no_arm and _args("--telemetry-hz", "0").telemetry_hz == 0.0
+    for clash in (("--no-arm", "--arm-after", "1"), ("--no-drogue", "--drogue-channel", "3")):
+        with pytest.raises(SystemExit):  # argparse: not allowed with each other
+            _args(*clash)
 
 
 def test_default_gains_roll_only():

@@ -45,7 +45,8 @@ def test_a_long_lockstep_run_holds_its_memory_flat(tmp_path):
         "--clock", "lockstep", "--launch-on", "arm", "--duration", "1e9", "--rate", "250",
         "--sensor-rate", "250", "--quiet", "--json", "--log", str(tmp_path), "--wait-peer", "20",
     )  # fmt: skip
-    mock = cli("mock-fc", f"tcp:127.0.0.1:{port}")  # never arms: the pad, every exchange
+    # never arms: the pad, every exchange (and no telemetry, as the soak has always run)
+    mock = cli("mock-fc", f"tcp:127.0.0.1:{port}", "--no-arm", "--telemetry-hz", "0")
     samples: list[tuple[float, int]] = []
     t0 = time.monotonic()
     try:

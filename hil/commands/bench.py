@@ -126,7 +126,7 @@ def hil_loop(
     fc = subprocess.Popen(
         [sys.executable, *prof_args, "-m", "hil", "mock-fc",
          f"tcp:127.0.0.1:{link.conn.local_port}",
-         "--arm-after", "0", "--duration", str(duration_s * 20 + 30)],
+         "--arm-after", "0", "--telemetry-hz", "0", "--duration", str(duration_s * 20 + 30)],
         cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     fc_cpu = None

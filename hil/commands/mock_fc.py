@@ -4,6 +4,11 @@ It ends with its session: when the simulator disconnects, or sends nothing for
 ``--quiet-end`` seconds once it has sent sensor data (UDP has no disconnect).
 ``--persist`` serves one session after another instead, each from a fresh flight
 computer (disarmed, no estimate, no apogee, no events).
+
+Bare, it is a complete reference flight computer for ``fc-check``: it arms on its first
+HIL_SENSOR (as one armed on the pad), drives the drogue channel (8, the shipped rockets'
+and fc-check's) at its barometric apogee, and sends its estimate as telemetry at 20 Hz.
+``--no-arm``, ``--no-drogue`` and ``--telemetry-hz 0`` turn each off.
 """
 
 from __future__ import annotations
@@ -19,6 +24,9 @@ from hil.stop_signals import stop_on_signals
 
 DEFAULT_FINS = "0:0,1:90,2:180,3:270"
 QUIET_END_S = 5.0  # well above any pause of a live simulator (lockstep resends within 1 s)
+DEFAULT_ARM_AFTER_S = 0.0  # armed from its first HIL_SENSOR on, as a flight computer on the pad
+DEFAULT_DROGUE_CHANNEL = 8  # canard-controlled.toml's [events.drogue] and fc-check's flight
+DEFAULT_TELEMETRY_HZ = 20.0  # enough for the scorecard's phases; ESTIMATOR_STATUS at 1 Hz
 
 
 @dataclass(frozen=True)
@@ -128,12 +136,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "tlog replay and the scorecard's clock pairing would take it for one)",
     )
     parser.add_argument("--rate", type=float, default=200.0, help="output rate without lockstep")
-    parser.add_argument(
+    arming = parser.add_mutually_exclusive_group()
+    arming.add_argument(
         "--arm-after",
         type=float,
-        default=None,
+        default=DEFAULT_ARM_AFTER_S,
         metavar="S",
-        help="arm after S seconds of sensor time",
+        help="arm after S seconds of sensor time (default "
+        f"{DEFAULT_ARM_AFTER_S:g}: on its first HIL_SENSOR)",
+    )
+    arming.add_argument(
+        "--no-arm",
+        action="store_true",
+        help="never arm by itself (only on a COMMAND_LONG ARM_DISARM): outputs stay zero",
     )
     parser.add_argument(
         "--config",
@@ -170,7 +185,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "gravity turn)",
     )
     parser.add_argument("--kr", type=float, default=0.0, help="yaw-rate gain per rad/s (0)")
-    parser.add_argument("--drogue-channel", type=int, default=None, metavar="N")
+    drogue = parser.add_mutually_exclusive_group()
+    drogue.add_argument(
+        "--drogue-channel",
+        type=int,
+        default=None,
+        metavar="N",
+        help="drive channel N to 1 at its barometric apogee (default: --config's "
+        f"[events.drogue] channel, else {DEFAULT_DROGUE_CHANNEL})",
+    )
+    drogue.add_argument(
+        "--no-drogue", action="store_true", help="fire no drogue (apogee is still announced)"
+    )
     parser.add_argument("--main-channel", type=int, default=None, metavar="N")
     parser.add_argument(
         "--main-alt",
@@ -182,11 +208,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--telemetry-hz",
         type=float,
-        default=0.0,
+        default=DEFAULT_TELEMETRY_HZ,
         metavar="HZ",
         help="send its estimate as telemetry, as a PX4 on a HITL link does: "
         "ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ALTITUDE, GLOBAL_POSITION_INT at HZ and "
-        "ESTIMATOR_STATUS at 1 Hz, for `rocket-hil scorecard` (default 0: none)",
+        "ESTIMATOR_STATUS at 1 Hz, for `rocket-hil scorecard` (default "
+        f"{DEFAULT_TELEMETRY_HZ:g}; 0: none)",
     )
     parser.add_argument(
         "--telemetry-port",
@@ -265,6 +292,8 @@ def run(args: argparse.Namespace) -> int:
         hold_for_gcs=hold,
         announce_lockstep=getattr(args, "announce_lockstep", False),
     )
+    if getattr(args, "no_arm", False):
+        cfg.arm_after_s = None
     if args.quiet_end < 0:
         raise UserError(f"--quiet-end: {args.quiet_end}; expected seconds >= 0")
     warning = exposure_warning(
@@ -334,7 +363,7 @@ def _mapping(args: argparse.Namespace) -> dict:
     out: dict = {
         "fins": cruciform(),
         "placement": "tail",
-        "drogue_channel": None,
+        "drogue_channel": DEFAULT_DROGUE_CHANNEL,
         "main_channel": None,
         "main_alt_m": None,
     }
@@ -360,6 +389,8 @@ def _mapping(args: argparse.Namespace) -> dict:
         out["placement"] = "canard" if args.canard else "tail"
     if args.drogue_channel is not None:
         out["drogue_channel"] = args.drogue_channel
+    if getattr(args, "no_drogue", False):
+        out["drogue_channel"] = None
     if args.main_channel is not None:
         out["main_channel"] = args.main_channel
     if args.main_alt is not None:
@@ -391,4 +422,12 @@ def describe(cfg) -> str:
     if cfg.main_channel is not None:
         parts.append(f"main channel {cfg.main_channel} at {cfg.main_alt_m:g} m")
     parts.append(f"kp {cfg.kp:g} kq {cfg.kq:g} kr {cfg.kr:g}")
+    if cfg.arm_after_s is None:
+        parts.append("arms on command only")
+    elif cfg.arm_after_s == 0.0:
+        parts.append("arms on its first HIL_SENSOR")
+    else:
+        parts.append(f"arms after {cfg.arm_after_s:g} s")
+    hz = cfg.telemetry.rate_hz
+    parts.append(f"telemetry {hz:g} Hz" if hz > 0 else "no telemetry")
     return "; ".join(parts)
