@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 PASS, WARN, FAIL = "PASS", "WARN", "FAIL"
-SHARE_PASS = 0.98  # lockstep answers taken per HIL_SENSOR sent (the start free-wheels)
+SHARE_PASS = 0.98  # lockstep answers (taken or stale) per HIL_SENSOR sent
 SHARE_WARN = 0.90
 STALE_SHARE_MAX = 0.01  # stale answers per HIL_SENSOR before it is a FAIL
 # the HIL_SENSORs sent while the run free-wheels before the first answer, answered late
@@ -128,12 +128,16 @@ def evaluate(
     elif p50 is None:
         add("timing.latency", FAIL, "no answers", "answer each HIL_SENSOR")
     else:
-        ok = p99 <= period_ms
+        # in real time a late answer is flown late: the tail counts. In lockstep the
+        # simulator waits for it (lockstep.resend judges the wait), so the typical answer
+        # is judged; its tail on a busy host is the host's scheduling, not the FC's
+        name, judged = ("p99", p99) if clock == "realtime" else ("p50", p50)
+        ok = judged <= period_ms
         add(
             "timing.latency",
             PASS if ok else WARN,
             f"p50 {p50:.2f} ms, p99 {p99:.2f} ms",
-            "" if ok else f"p99 above one sensor period ({period_ms:g} ms)",
+            "" if ok else f"{name} above one sensor period ({period_ms:g} ms)",
         )
 
     amap = summary.get("actuator_map", {})
@@ -202,19 +206,23 @@ def _lockstep_rules(add, link: dict, sent: int, answers: int) -> None:
         add("lockstep.flag", PASS, "set")
     else:
         add("lockstep.flag", FAIL, "never set", "set HIL_ACTUATOR_CONTROLS flags bit 0")
+    stale = link.get("lockstep_stale_answers", {})
     taken = link.get("lockstep_answers_taken", 0)
-    share = taken / sent if sent else 0.0
-    if share >= SHARE_PASS or sent - taken <= BACKLOG_MAX:
+    # every answer to a HIL_SENSOR, taken or dropped as stale: whether its time_usec is
+    # right is lockstep.stale_answers' to judge. A duplicate is a second answer to one
+    # already answered (and an answer before the first HIL_SENSOR answers none)
+    answered = taken + sum(stale.values()) - stale.get("duplicate", 0)
+    share = min(answered, sent) / sent if sent else 0.0
+    if share >= SHARE_PASS or sent - answered <= BACKLOG_MAX:
         status = PASS
     else:
         status = WARN if share >= SHARE_WARN else FAIL
     add(
         "lockstep.answer_per_sensor",
         status,
-        f"{taken} of {sent} HIL_SENSOR answered ({share:.1%})",
-        "" if status == PASS else "answer every HIL_SENSOR with its own time_usec",
+        f"{answered} answers to {sent} HIL_SENSOR ({share:.1%}; {taken} taken)",
+        "" if status == PASS else "answer every HIL_SENSOR once, as soon as it arrives",
     )
-    stale = link.get("lockstep_stale_answers", {})
     n = sum(stale.values())
     backlog_only = n == stale.get("older", 0)
     if n == 0:

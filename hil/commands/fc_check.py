@@ -7,7 +7,7 @@ import json
 import sys
 from contextlib import suppress
 
-BUILTIN = "model-subsonic.toml"  # a short flight: apogee about 230 m at 5.5 s
+BUILTIN = "model-subsonic.toml"  # a short flight: apogee about 245 m at 6.6 s
 BUILTIN_DROGUE_CHANNEL = 8  # the built-in flight takes the drogue on channel 8 or a command
 
 
