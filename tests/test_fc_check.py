@@ -10,7 +10,7 @@ import json
 import subprocess
 import sys
 
-from hil import fc_rules
+from hil.scorecard import fc_rules
 from tests.hil_helpers import ROOT, cli, free_port, rocket_copy
 
 EXAMPLE = ROOT / "examples" / "minimal_fc.py"
@@ -142,6 +142,26 @@ def test_no_lockstep_flag_fails_the_flag_rule_only(tmp_path):
     assert "flags bit 0" in flag["detail"]
 
 
+def test_a_flight_computer_that_boots_first_is_judged_from_its_first_answer(tmp_path):
+    # PX4 SITL answers nothing for its first 41 to 77 HIL_SENSORs (it boots while the run
+    # free-wheels), then every one. A stand-in silent for its first 150 (0.6 s at 250 Hz):
+    # 150 of the built-in flight's 2,000 are 7.5 % (a WARN, counted from the first
+    # HIL_SENSOR), and none of them was its to answer
+    fc = stand_in(
+        tmp_path,
+        "        # the answer: this HIL_SENSOR's own time_usec, the lockstep flag, armed, neutral\n",
+        "        if BOOTING[0] > 0:\n            BOOTING[0] -= 1\n            continue\n",
+        ("    conn.close()", "    conn.close()\n\n\nBOOTING = [150]"),
+    )
+    rc, rep = check(tmp_path, fc)
+    rules = {r["id"]: r for r in rep["rules"]}
+    per = rules["lockstep.answer_per_sensor"]
+    assert per["status"] == "PASS", per
+    booted = int(per["figure"].split("the first ")[1].split()[0])
+    assert 150 <= booted <= 200, per  # its 150, and those sent while its answer travelled
+    assert rc == 0, rep
+
+
 def test_stale_timestamps_fail_the_stale_answer_rule_only(tmp_path):
     # every answer carries time_usec + 1: a time no HIL_SENSOR has carried ("newer")
     fc = stand_in(
@@ -155,7 +175,7 @@ def test_stale_timestamps_fail_the_stale_answer_rule_only(tmp_path):
     assert_fails_only(rep, "lockstep.stale_answers")
     rules = {r["id"]: r for r in rep["rules"]}
     assert rules["lockstep.answer_per_sensor"]["status"] == "PASS"
-    assert rules["lockstep.answer_per_sensor"]["figure"].endswith("0 taken)")
+    assert "; 0 taken" in rules["lockstep.answer_per_sensor"]["figure"]
     stale = rules["lockstep.stale_answers"]
     assert "newer" in stale["figure"]
     assert "time_usec must equal" in stale["detail"]

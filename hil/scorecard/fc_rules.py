@@ -17,6 +17,7 @@ STALE_SHARE_MAX = 0.01  # stale answers per HIL_SENSOR before it is a FAIL
 # the HIL_SENSORs sent while the run free-wheels before the first answer, answered late
 # ("older"): how many depends on how soon the FC gets the CPU, not on the flight's length
 BACKLOG_MAX = 25  # 0.1 s at 250 Hz
+BOOT_MAX = 2500  # HIL_SENSORs unanswered at the start (10 s at 250 Hz) before it is a WARN
 HEARTBEAT_MIN_HZ = 0.5  # wall-clock rate; the contract asks for about 1 Hz
 NOT_CHECKED = "not checked: the flight did not run"
 
@@ -212,16 +213,28 @@ def _lockstep_rules(add, link: dict, sent: int, answers: int) -> None:
     # right is lockstep.stale_answers' to judge. A duplicate is a second answer to one
     # already answered (and an answer before the first HIL_SENSOR answers none)
     answered = taken + sum(stale.values()) - stale.get("duplicate", 0)
-    share = min(answered, sent) / sent if sent else 0.0
-    if share >= SHARE_PASS or sent - answered <= BACKLOG_MAX:
+    # the HIL_SENSORs sent while the FC booted (before its first answer of any kind) are
+    # not its to answer: PX4 SITL answers from its first on, after 41 to 77 of them
+    boot = link.get("sensors_before_first_answer") or 0
+    due = max(sent - boot, 0)
+    share = min(answered, due) / due if due else 0.0
+    if due and (share >= SHARE_PASS or due - answered <= BACKLOG_MAX):
         status = PASS
     else:
-        status = WARN if share >= SHARE_WARN else FAIL
+        status = WARN if due and share >= SHARE_WARN else FAIL
+    booted = f", the first {boot} sent while it booted" if boot else ""
+    detail = "" if status == PASS else "answer every HIL_SENSOR once, as soon as it arrives"
+    if status == PASS and boot > BOOT_MAX:
+        status = WARN
+        detail = (
+            f"more than {BOOT_MAX} HIL_SENSOR went unanswered at the start: answer from the "
+            "first one on (start the flight computer before the run)"
+        )
     add(
         "lockstep.answer_per_sensor",
         status,
-        f"{answered} answers to {sent} HIL_SENSOR ({share:.1%}; {taken} taken)",
-        "" if status == PASS else "answer every HIL_SENSOR once, as soon as it arrives",
+        f"{answered} answers to {due} HIL_SENSOR ({share:.1%}; {taken} taken{booted})",
+        detail,
     )
     n = sum(stale.values())
     backlog_only = n == stale.get("older", 0)

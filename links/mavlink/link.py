@@ -349,6 +349,10 @@ class MavlinkLink(FlightControllerLink):
         self._never_matches = False  # a lockstep peer whose answers never match: no wait
         self._stale_warned = False
         self.lockstep_resends = 0
+        self.sensors_sent = 0  # HIL_SENSORs sent (resends not counted)
+        # HIL_SENSORs sent before the first HIL_ACTUATOR_CONTROLS of any kind came: the
+        # flight computer's boot, which the simulator free-wheels through
+        self.sensors_before_first_answer: int | None = None
         self.lockstep_spun = 0  # answers taken while spinning (LockstepPolicy.spin_s)
         self._last_controls_at: float | None = None
         self._quiet = False
@@ -374,6 +378,7 @@ class MavlinkLink(FlightControllerLink):
         # the hot path: packed by hand, the same bytes as pymavlink's (see links.mavlink.hot)
         mav = self._mav
         time_usec = int(time_usec)
+        self.sensors_sent += 1
         buf = pack_hil_sensor(
             mav.seq,
             mav.srcSystem,
@@ -825,6 +830,8 @@ class MavlinkLink(FlightControllerLink):
         if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
             t_us = m.time_usec
             self.last_fc_time_usec = t_us
+            if self.sensors_before_first_answer is None:
+                self.sensors_before_first_answer = self.sensors_sent
             lockstep_flag = bool(m.flags & HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
             if lockstep_flag:
                 self.fc_lockstep_seen = True
@@ -882,6 +889,7 @@ class MavlinkLink(FlightControllerLink):
             lockstep_stale_answers=dict(self.answers.stale),
             lockstep_answers_taken=self.answers.taken,
             lockstep_early_answers=self.answers.early,
+            sensors_before_first_answer=self.sensors_before_first_answer,
             realtime_suspect_answers=dict(self.answers.suspect),
             frames_decoded=self._framer.frames,
             bytes_discarded=self._framer.discarded_bytes,
