@@ -149,7 +149,8 @@ def test_a_flight_computer_that_boots_first_is_judged_from_its_first_answer(tmp_
     # HIL_SENSOR), and none of them was its to answer
     fc = stand_in(
         tmp_path,
-        "        # the answer: this HIL_SENSOR's own time_usec, the lockstep flag, armed, neutral\n",
+        "        # the answer: this HIL_SENSOR's own time_usec, the lockstep flag, armed, "
+        "neutral\n",
         "        if BOOTING[0] > 0:\n            BOOTING[0] -= 1\n            continue\n",
         ("    conn.close()", "    conn.close()\n\n\nBOOTING = [150]"),
     )

@@ -830,8 +830,8 @@ class MavlinkLink(FlightControllerLink):
         if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
             t_us = m.time_usec
             self.last_fc_time_usec = t_us
-            if self.sensors_before_first_answer is None:
-                self.sensors_before_first_answer = self.sensors_sent
+            if self.sensors_before_first_answer is None:  # it answers the last one sent
+                self.sensors_before_first_answer = max(self.sensors_sent - 1, 0)
             lockstep_flag = bool(m.flags & HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
             if lockstep_flag:
                 self.fc_lockstep_seen = True
