@@ -128,6 +128,17 @@ MISSION_KEYS = (
     "wind_overlays",
     "drift_m",
     "can_error_frames",
+    # the flight computer's own fate (a command-started FC): fc_fate is "ok", "crashed",
+    # "hung" or "refused"; each as a flag too, and what it last wrote
+    "fc_fate",
+    "fc_crashed",
+    "fc_hung",
+    "fc_refused",
+    "fc_exit_code",
+    "fc_stderr_tail",
+    # per chute (name -> value): the true altitude above the pad and airspeed at deployment
+    "deployment_altitude_m",
+    "deployment_speed_mps",
 )
 # the scorecard's figures (hil.scorecard), added when an [[expect]] names one
 SCORECARD_KEYS = (
@@ -137,6 +148,7 @@ SCORECARD_KEYS = (
     "fc_nose_direction_error_deg",
     "fc_position_error_m",
     "fc_estimator_invalid_s",
+    "fc_apogee_detect_delay_s",
 )
 SCORE_ENTRIES = ("max", "rms", "mean", "n", "t_max_s", "by_phase")
 SUMMARY_KEYS = FLIGHT_KEYS + SESSION_KEYS + MISSION_KEYS + SCORECARD_KEYS + ("scorecard_error",)
@@ -185,7 +197,11 @@ TABLE_ENTRIES = {
     "sensor_dropped": SENSORS,
     "sensor_biased": SENSORS,
     "servo_health_counts": HEALTH_KINDS,
-    **{k: SCORE_ENTRIES for k in SCORECARD_KEYS if k != "fc_estimator_invalid_s"},
+    **{
+        k: SCORE_ENTRIES
+        for k in SCORECARD_KEYS
+        if k not in ("fc_estimator_invalid_s", "fc_apogee_detect_delay_s")
+    },
 }
 # MAVLink commands a mission's "command" event may name (or give the number)
 MAV_CMDS = {
@@ -286,6 +302,15 @@ class FcSpec:
     lockstep: bool = True
     telemetry_hz: float = 0.0  # the mock's estimate sent as telemetry (for the scorecard)
     telemetry_url: str = ""  # the FC's ground-station port, recorded (run --fc-telemetry)
+    # the mock answers once before its HEARTBEAT, so the session waits for every answer
+    # from the first HIL_SENSOR on: the flight does not depend on when its thread runs
+    announce_lockstep: bool = False
+    # url = "command": this program is the flight computer, started for the mission with
+    # {port} (where the mission listens), {instance}, {workdir} and {seed} filled in
+    command: str = ""
+    instance: int = 0
+    startup_timeout_s: float = 30.0  # it must connect within this long (else "refused")
+    answer_timeout_s: float = 10.0  # no answer for this long in flight: "hung"
 
 
 @dataclass(frozen=True)
@@ -317,6 +342,7 @@ class Mission:
     expectations: tuple[Expectation, ...]
     ground_truth: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+    scorecard: bool = False  # the scorecard's figures in the summary whatever is expected
 
 
 def parse_condition(t: Table, key: str) -> Condition:
@@ -495,6 +521,7 @@ def load_mission(path: str | Path) -> Mission:
     rate = m.get("rate_hz", float, None, positive=True)
     srate = m.get("sensor_rate_hz", float, None, positive=True)
     truth = m.get("ground_truth", bool, False)
+    scorecard = m.get("scorecard", bool, False)
     m.finish()
     ft = top.table("fc")
     d = FcSpec()
@@ -513,7 +540,19 @@ def load_mission(path: str | Path) -> Mission:
         lockstep=ft.get("lockstep", bool, True),
         telemetry_hz=ft.get("telemetry_hz", float, 0.0, nonneg=True),
         telemetry_url=ft.get("telemetry_url", str, ""),
+        announce_lockstep=ft.get("announce_lockstep", bool, False),
+        command=ft.get("command", str, ""),
+        instance=ft.get("instance", int, 0, lo=0, hi=1000),
+        startup_timeout_s=ft.get("startup_timeout_s", float, d.startup_timeout_s, positive=True),
+        answer_timeout_s=ft.get("answer_timeout_s", float, d.answer_timeout_s, positive=True),
     )
+    if (fc.url == "command") != bool(fc.command):
+        raise ft.error(
+            "command",
+            'url = "command" and command = "..." go together',
+            fc.command or None,
+            'url = "command" with command = "PROGRAM --port {port}"',
+        )
     ft.finish()
     can = None
     if top.has("can"):
@@ -572,6 +611,7 @@ def load_mission(path: str | Path) -> Mission:
         events=events,
         expectations=expectations,
         ground_truth=truth,
+        scorecard=scorecard,
     )
 
 

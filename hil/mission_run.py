@@ -100,6 +100,8 @@ class MissionSession(Session):
         self._answers = 0
         self._last_answer_t: float | None = None
         self.max_answer_lag_s = 0.0
+        self.deployment_altitude_m: dict[str, float] = {}  # chute -> true altitude AGL
+        self.deployment_speed_mps: dict[str, float] = {}  # chute -> airspeed
         # the mission's stages: its events and faults before the flight computer is read,
         # the answer lag once the tick's answers are in, its expectations at the end
         self.stages.insert_before("flight computer in", MissionEvents(self))
@@ -173,9 +175,17 @@ class MissionSession(Session):
         raise UserError(f"mission {self.mission.path}: unknown quantity {name!r}")
 
     def watch(self, t: float) -> None:
-        """Update the continuous expectations, the roll rate and the link-loss time."""
+        """Update the continuous expectations, the roll rate, the link-loss time and the
+        chutes' deployment altitude and speed."""
         if not self.launched:
             return
+        fired = self.sim.record.chute_fired
+        if len(fired) != len(self.deployment_altitude_m):
+            last = self.sim.last
+            for name in fired:
+                if name not in self.deployment_altitude_m:
+                    self.deployment_altitude_m[name] = self.sim.altitude() - self._alt0
+                    self.deployment_speed_mps[name] = 0.0 if last is None else last.airspeed
         p = abs(math.degrees(self.sim.s[sv.P]))
         if p > self.max_roll_rate:
             self.max_roll_rate = p
@@ -274,6 +284,8 @@ class MissionRunner:
         stop = threading.Event()
         thread = None
         link = None
+        fc_proc = None
+        refused = False
         switch_interval = sys.getswitchinterval()
         try:
             with sigterm_as_stop():
@@ -297,9 +309,33 @@ class MissionRunner:
                         # reconnect or a fault later, in sim time, the faster the
                         # simulator runs; every 0.1 ms, about as a process of its own would
                         sys.setswitchinterval(MOCK_SWITCH_INTERVAL_S)
-                    if not link.wait_for_peer(30.0):
+                    if m.fc.url == "command":
+                        fc_proc = self._start_command(link, log.dir)
+                        if not _wait_for_program(link, fc_proc, m.fc.startup_timeout_s):
+                            refused = True
+                            raise NoPeer(_refused_why(m, url, fc_proc))
+                    elif not link.wait_for_peer(30.0):
                         raise NoPeer(f"mission {m.name}: no flight controller on {url}")
                 except BaseException as exc:
+                    if refused:  # the flight computer's fate, not the tool's error
+                        with suppress(WriteFailed):
+                            link.close()
+                        if servos is not None:
+                            servos.close()
+                        fc_proc.stop()
+                        summary = unflown_summary("fc refused", str(exc), log.dir)
+                        summary.update(_fc_fate(fc_proc, "refused"))
+                        log.close(summary)
+                        outcomes = [
+                            Outcome(e.name, False, None, "not flown: the flight computer refused")
+                            if e.continuous
+                            else self._check(e, summary, None)
+                            for e in m.expectations
+                        ]
+                        summary["passed"] = False
+                        summary["expectations"] = [o.__dict__ for o in outcomes]
+                        write_json(log.dir / "summary.json", summary)
+                        return outcomes, summary
                     if link is not None:
                         with suppress(WriteFailed):  # the tlog's: nothing has flown
                             link.close()
@@ -308,8 +344,26 @@ class MissionRunner:
                     stage = f"waiting for the flight computer on {url}" if link else "at start"
                     log.close(unflown_summary(*unflown_reason(exc, stage), log.dir))
                     raise
-                summary = session.run()
+                if fc_proc is None:
+                    summary = session.run()
+                else:
+                    from hil.fc_process import Watchdog
+
+                    answers = session.messages.__getitem__
+                    with Watchdog(
+                        fc_proc, lambda: answers("hil_actuator_controls"), m.fc.answer_timeout_s
+                    ) as dog:
+                        summary = session.run()
+                    fate = dog.fate or (
+                        "hung" if session.messages["hil_actuator_controls"] == 0 else "ok"
+                    )
+                    fc_proc.stop()
+                    summary.update(_fc_fate(fc_proc, fate))
+                    if fate != "ok":
+                        summary["ended"] = f"fc {fate}"
         finally:
+            if fc_proc is not None:
+                fc_proc.stop()
             sys.setswitchinterval(switch_interval)
             stop.set()
             if thread is not None:
@@ -329,6 +383,8 @@ class MissionRunner:
         summary["landing_distance_m"] = math.hypot(ln, le) if ln is not None else None
         rt = summary.get("realtime") or {}
         summary["overruns"] = rt.get("overruns", 0)
+        summary["deployment_altitude_m"] = dict(session.deployment_altitude_m)
+        summary["deployment_speed_mps"] = dict(session.deployment_speed_mps)
         summary.update(_fault_effects(session, summary))
         figures, self.scorecard = _scorecard(m, log.dir)
         summary.update(figures)
@@ -358,8 +414,9 @@ class MissionRunner:
                 and (can.url.partition(":")[0] if can.url else rocket.can.interface) != "virtual"
             )
             check_options(options, real_time_servos=real_bus)
-            url = m.fc.listen if m.fc.url == "mock" else m.fc.url
-            key = "[fc] listen" if m.fc.url == "mock" else "[fc] url"
+            listens = m.fc.url in ("mock", "command")  # the FC is started for the mission
+            url = m.fc.listen if listens else m.fc.url
+            key = "[fc] listen" if listens else "[fc] url"
             u = parse_url(url, f"mission {m.path}: {key}")
             if m.fc.telemetry_url:
                 parse_url(m.fc.telemetry_url, f"mission {m.path}: [fc] telemetry_url")
@@ -388,6 +445,19 @@ class MissionRunner:
         args = Namespace(can=m.can.url or None, can_mode=m.can.mode, mock_servos=m.can.mock_servos)
         return open_can_servos(rocket, args, log, m.seed)
 
+    def _start_command(self, link, run_dir: Path):
+        """Start the [fc] command for this run (its workdir ``fc-workdir`` in the run
+        folder, its output in ``fc.log``)."""
+        from hil.fc_process import FcProcess, fill
+
+        f = self.mission.fc
+        workdir = run_dir / "fc-workdir"
+        command = fill(f.command, link.conn.local_port, f.instance, str(workdir), self.mission.seed)
+        try:
+            return FcProcess(command, workdir, run_dir / "fc.log")
+        except OSError as exc:
+            raise NoPeer(f"mission {self.mission.name}: cannot start {command!r}: {exc}") from None
+
     def _start_mock(self, link, stop: threading.Event):
         from hil.mock_fc_setup import mock_fc_config
         from links.mocks.fc_mixer import FinChannel
@@ -405,6 +475,7 @@ class MissionRunner:
             main_channel=f.main_channel,
             main_alt_m=f.main_alt,
             telemetry=TelemetryConfig(rate_hz=f.telemetry_hz),
+            announce_lockstep=f.announce_lockstep,
         )
         mock = MockFlightController(f"tcp:127.0.0.1:{port}", cfg)
         thread = threading.Thread(
@@ -574,7 +645,8 @@ def _scorecard(mission: Mission, run_dir: Path):
     and the whole scorecard (``hil.scorecard.score.Scorecard``, or None)."""
     from hil.mission_file import SCORECARD_KEYS
 
-    if not any(e.key.split(".")[0] in SCORECARD_KEYS for e in mission.expectations):
+    named = any(e.key.split(".")[0] in SCORECARD_KEYS for e in mission.expectations)
+    if not (named or mission.scorecard):
         return {}, None
     from hil.scorecard.score import score_run
 
@@ -583,6 +655,42 @@ def _scorecard(mission: Mission, run_dir: Path):
     except UserError as exc:
         return {"scorecard_error": str(exc)}, None
     return {k: sc.report[k] for k in SCORECARD_KEYS}, sc
+
+
+def _wait_for_program(link, fc_proc, timeout_s: float) -> bool:
+    """Wait for the started program's HEARTBEAT; False when it exits first or the time
+    is up."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if link.wait_for_peer(0.1):
+            return True
+        if fc_proc.exited():
+            return link.wait_for_peer(0.05)
+    return False
+
+
+def _refused_why(mission: Mission, url: str, fc_proc) -> str:
+    code = fc_proc.exit_code
+    how = (
+        f"it exited with status {code} before connecting"
+        if code is not None
+        else f"it did not connect within startup_timeout_s = {mission.fc.startup_timeout_s:g} s"
+    )
+    return f"mission {mission.name}: the flight computer {fc_proc.command!r} on {url}: {how}"
+
+
+def _fc_fate(fc_proc, fate: str) -> dict:
+    """The summary keys of a command-started flight computer's fate."""
+    return {
+        "fc_fate": fate,
+        "fc_crashed": fate == "crashed",
+        "fc_hung": fate == "hung",
+        "fc_refused": fate == "refused",
+        "fc_exit_code": fc_proc.exit_code,
+        "fc_stderr_tail": fc_proc.tail(),
+    }
 
 
 def _move_effective(path: Path, log) -> None:

@@ -29,11 +29,17 @@ OUTPUT_COLUMNS = (
     "energy_audit",
     *AUDIT_KEYS,
     "suspect",  # the reasons, " | "-joined (outlier reasons once the campaign is judged)
+    "outcomes",  # a flight-computer flight's outcomes (JSON: key -> value)
 )
 # the columns earlier versions wrote, read too (finish rewrites them as OUTPUT_COLUMNS):
 # before the energy audit and suspect columns, and before "expectations" as well
 _AUDIT_AT = OUTPUT_COLUMNS.index("energy_audit")
-READABLE_COLUMNS = (OUTPUT_COLUMNS, OUTPUT_COLUMNS[:_AUDIT_AT], OUTPUT_COLUMNS[: _AUDIT_AT - 1])
+READABLE_COLUMNS = (
+    OUTPUT_COLUMNS,
+    OUTPUT_COLUMNS[:-1],  # before flight-computer campaigns
+    OUTPUT_COLUMNS[:_AUDIT_AT],
+    OUTPUT_COLUMNS[: _AUDIT_AT - 1],
+)
 FORMAT = 1
 # what a campaign writes into its folder (and flights/: a mission campaign's run folders)
 WRITTEN = ("inputs.csv", "outputs.csv", "outputs.csv.tmp", "summary.json", "flights")
@@ -48,14 +54,29 @@ def fingerprint(campaign: Campaign) -> str:
         "seed": campaign.seed,
         "until": campaign.until,
         **({"mission": campaign.mission_path} if campaign.mission_path else {}),
+        **(_fc_print(campaign) if campaign.fc is not None else {}),
     }
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _fc_print(campaign: Campaign) -> dict:
+    """The flight computer, faults and expectations of a flight-computer campaign (not
+    its slots, which change no flight)."""
+    from dataclasses import asdict
+
+    fc = asdict(campaign.fc)
+    fc.pop("slots")
+    return {
+        "fc": fc,
+        "faults": [repr(f) for f in campaign.faults],
+        "expect": [repr(e) for e in campaign.expect],
+    }
 
 
 def _cell(v: object) -> str:
     if v is None:
         return ""
-    if isinstance(v, dict):  # a mission flight's expectations: name -> passed
+    if isinstance(v, dict):  # a mission flight's expectations (name -> passed), outcomes
         return json.dumps(v, sort_keys=True) if v else ""
     if isinstance(v, list):  # a flight's suspect reasons
         return " | ".join(v)
@@ -162,6 +183,9 @@ class Folder:
                     row["energy_audit"] = rec.get("energy_audit") or ""
                     for key in AUDIT_KEYS:
                         row[key] = _number(rec.get(key, ""))
+                    text = rec.get("outcomes") or ""
+                    if text:
+                        row["outcomes"] = json.loads(text)
                 except (TypeError, ValueError):
                     continue
                 if row["status"] in ("ok", "failed"):

@@ -13,6 +13,8 @@ from hil.junit import write_suite
 
 def write_campaign_junit(path: str, campaign, rows: list[dict], summary: dict) -> None:
     """Write ``rows`` (the flights in flight order) as one testsuite to ``path``."""
+    if getattr(campaign, "fc", None) is not None:
+        return _fc_junit(path, campaign, rows, summary)
     name = Path(campaign.mission_path or campaign.path).stem
     suite = ET.Element("testsuite", name=f"campaign {Path(campaign.path).stem}")
     props = ET.SubElement(suite, "properties")
@@ -69,3 +71,59 @@ def _suspect(case: ET.Element, flight: int, reasons: list[str]) -> None:
         type="suspect",
     )
     fail.text = "\n".join(reasons) + "\n(left out of the campaign's statistics)"
+
+
+def _fc_junit(path: str, campaign, rows: list[dict], summary: dict) -> None:
+    """A flight-computer campaign: a case per expectation over the distribution (its
+    figure), and one per failing flight (failed, or breaking an expectation) with its
+    repro command."""
+    from hil.campaign.fc_expect import failing_flights, repro
+
+    name = Path(campaign.path).stem
+    suite = ET.Element("testsuite", name=f"campaign {name}")
+    props = ET.SubElement(suite, "properties")
+    ET.SubElement(props, "property", name="seed", value=str(campaign.seed))
+    ET.SubElement(props, "property", name="flights", value=str(len(rows)))
+    tests = failures = 0
+    for label, e in summary.get("expectations", {}).items():
+        tests += 1
+        case = ET.SubElement(
+            suite, "testcase", classname=f"campaign.{name}.expect", name=label, time="0"
+        )
+        if e["verdict"] != "PASS":
+            failures += 1
+            fail = ET.SubElement(
+                case,
+                "failure",
+                message=f"{label}: figure {e['figure']!r}, {e['breaking']} of {e['flights']} "
+                "flights break it",
+                type="expectation",
+            )
+            fail.text = "\n".join(
+                f"flight {w['flight']}: {w['value']!r}  {w['repro'] or ''}"
+                for w in summary.get("worst_flights", [])
+                if w["expectation"] == label
+            )
+    broken = failing_flights(campaign.expect, rows)
+    for r in rows:
+        if r["flight"] not in broken:
+            continue
+        tests += 1
+        failures += 1
+        i = r["flight"]
+        case = ET.SubElement(
+            suite, "testcase", classname=f"campaign.{name}.flight-{i:05d}", name="flight", time="0"
+        )
+        o = r.get("outcomes") or {}
+        why = (
+            r["error"]
+            if r["status"] != "ok"
+            else "; ".join(e.name for e in campaign.expect if e.breaks(o.get(e.key)))
+        )
+        fail = ET.SubElement(case, "failure", message=f"flight {i}: {why}", type="flight")
+        fail.text = repro(campaign.run_dir, i)["repro"] or ""
+    suite.set("tests", str(tests))
+    suite.set("failures", str(failures))
+    suite.set("errors", "0")
+    suite.set("time", f"{summary.get('wall_s') or 0.0:.3f}")
+    write_suite(suite, path)

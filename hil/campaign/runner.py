@@ -90,6 +90,10 @@ def fly_flight(campaign: Campaign, i: int) -> Result:
 
     out = _blank(i)
     inputs = flight_inputs(campaign, i)
+    if campaign.fc is not None:
+        from hil.campaign.fc_flight import fly_fc_flight
+
+        return fly_fc_flight(campaign, i, inputs, out, _SLOT)
     if campaign.mission_path is not None:
         return _mission_flight(campaign, i, inputs, out)
     try:
@@ -188,11 +192,16 @@ def _failure(summary: dict, until: str) -> str:
 # ------------------------------------------------------------------------ local pool
 
 _CAMPAIGN: Campaign | None = None
+# this process's slot: a flight computer's {instance} (and port_base + slot), one per
+# worker, so the flight computers of parallel flights never share a port or a folder
+_SLOT = 0
 
 
-def _init(campaign: Campaign) -> None:
-    global _CAMPAIGN
+def _init(campaign: Campaign, slots=None) -> None:
+    global _CAMPAIGN, _SLOT
     _CAMPAIGN = campaign
+    if slots is not None:
+        _SLOT = slots.get()
     import signal
 
     # Ctrl-C and a terminal's hangup reach the whole process group: the parent stops the
@@ -232,13 +241,18 @@ def run_local(campaign: Campaign, indices: list[int], workers: int) -> Iterator[
     import hil.flight_setup  # noqa: F401
 
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-    chunk = max(1, min(16, len(indices) // (workers * 8)))
+    # a flight-computer flight lasts seconds: one at a time, so a slot never idles
+    # while another works through a chunk
+    top = 1 if campaign.fc is not None else 16
+    chunk = max(1, min(top, len(indices) // (workers * 8)))
     chunks = list(batches(indices, chunk))
     # a process pool that notices a worker dying (multiprocessing.Pool would wait forever
     # for the results that worker held)
-    pool = ProcessPoolExecutor(
-        min(workers, len(chunks)), mp_context=ctx, initializer=_init, initargs=(campaign,)
-    )
+    n = min(workers, len(chunks))
+    slots = ctx.Queue()
+    for k in range(n):
+        slots.put(k)
+    pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init, initargs=(campaign, slots))
     try:
         pending = {pool.submit(_fly_chunk, c) for c in chunks}
         while pending:

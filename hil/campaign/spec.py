@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hil.campaign.fc_spec import DistExpect, FaultSpec, FcCampaign
 from hil.config.reader import Table, load_toml
 from hil.config.rocket_file import rocket_data, rocket_from_data
 from hil.errors import ConfigError
@@ -69,6 +70,13 @@ class Campaign:
     suspect_alpha_deg: float = SUSPECT_ALPHA_DEG
     # a flight this many robust sigmas from the median is suspect (an outlier)
     suspect_sigma: float = SUSPECT_SIGMA
+    # a flight-computer campaign: each flight a lockstep session against this FC
+    # (hil/campaign/fc_spec.py), with faults drawn per flight and distribution bounds
+    fc: FcCampaign | None = None
+    faults: tuple[FaultSpec, ...] = ()
+    expect: tuple[DistExpect, ...] = ()
+    until_after_s: float = 0.0  # until = "apogee + 5": 5.0
+    keep_runs: bool = False  # every flight's run folder kept (else the failing ones)
 
     def with_overrides(self, flights: int | None = None, seed: int | None = None) -> Campaign:
         """The campaign with the command line's --flights / --seed in place of the file's."""
@@ -85,11 +93,29 @@ def _is_number(v: object) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
-def load_campaign(path: str | Path) -> Campaign:
-    """Read and check a campaign file and its rocket file (nothing is flown)."""
+def load_campaign(
+    path: str | Path, fc_kind: str | None = None, fc_command: str | None = None
+) -> Campaign:
+    """Read and check a campaign file and its rocket file (nothing is flown); ``fc_kind``
+    / ``fc_command`` (--fc, --fc-command) make it a flight-computer campaign."""
+    from hil.campaign.fc_spec import parse_expect, parse_faults, parse_fc, parse_until
+
     path = Path(path)
     top = Table(load_toml(path), path)
     c = top.table("campaign", required=True)
+    fc = None
+    if c.has("fc") or fc_kind is not None or fc_command is not None:
+        fc = parse_fc(c.table("fc"), fc_kind, fc_command)
+    faults = parse_faults(c.table("faults"))
+    expect = parse_expect(c.table("expect"))
+    if fc is None and (faults or expect):
+        raise c.error(
+            "faults" if faults else "expect",
+            "faults and distribution expectations need the flight computer in the loop",
+            None,
+            '[campaign.fc] kind = "mock", or --fc mock / --fc-command CMD',
+        )
+    until_after = 0.0
     has_rocket, has_mission = c.has("rocket"), c.has("mission")
     if has_rocket == has_mission:
         raise c.error(
@@ -128,7 +154,13 @@ def load_campaign(path: str | Path) -> Campaign:
         until = None
     flights = c.get("flights", int, 100, lo=1, hi=MAX_FLIGHTS)
     seed = c.get("seed", int, 0, lo=0, hi=2**63 - 1)
-    if until is None:
+    if until is None and fc is not None:
+        until, until_after = parse_until(c, c.raw("until", "ground"))
+        if until == "time":
+            until = f"{until_after:g} s"
+        elif until_after:
+            until = f"apogee + {until_after:g}"
+    elif until is None:
         until = c.get("until", str, "ground", choices=UNTIL)
     alpha_limit = c.get("suspect_alpha_deg", float, SUSPECT_ALPHA_DEG, positive=True, hi=180.0)
     sigma_limit = c.get("suspect_sigma", float, SUSPECT_SIGMA, lo=2.0)
@@ -157,6 +189,10 @@ def load_campaign(path: str | Path) -> Campaign:
         mission_data=mission_data,
         suspect_alpha_deg=alpha_limit,
         suspect_sigma=sigma_limit,
+        fc=fc,
+        faults=faults,
+        expect=expect,
+        until_after_s=until_after,
     )
 
 

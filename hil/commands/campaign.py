@@ -54,6 +54,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="FILE.xml",
         help="write a JUnit XML report: one case per flight and expectation",
     )
+    fc = p.add_mutually_exclusive_group()
+    fc.add_argument(
+        "--fc",
+        choices=("mock",),
+        help="fly every flight in lockstep against the loopback flight computer",
+    )
+    fc.add_argument(
+        "--fc-command",
+        metavar="CMD",
+        help="fly every flight against this program, started per flight ({port}, "
+        "{instance}, {workdir}, {seed} filled in)",
+    )
+    p.add_argument(
+        "--keep-runs",
+        action="store_true",
+        help="keep every flight's run folder (default: the failing flights' only)",
+    )
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -75,9 +92,16 @@ def run(args: argparse.Namespace) -> int:
     from hil.campaign.spec import load_campaign
 
     _check_args(args)
-    campaign = load_campaign(args.file).with_overrides(args.flights, args.seed)
+    campaign = load_campaign(args.file, args.fc, args.fc_command).with_overrides(
+        args.flights, args.seed
+    )
     indices = list(range(campaign.flights))
     inputs = {i: flight_inputs(campaign, i) for i in indices}
+    fc_mode = campaign.fc is not None
+    if fc_mode and args.until_ci:
+        raise UserError(
+            "--until-ci: for offline campaigns; a flight-computer campaign flies them all"
+        )
     for i in indices:  # every flight's rocket is valid before anything flies
         flight_rocket(campaign, i, inputs[i])
     if args.scheduler:  # a peer that is no scheduler is refused before anything is written
@@ -94,12 +118,22 @@ def run(args: argparse.Namespace) -> int:
         previous = folder.done()  # a smaller --flights keeps the folder's other flights
         done = {i: r for i, r in previous.items() if i < campaign.flights}
         extra = {i: flight_inputs(campaign, i) for i in previous if i >= campaign.flights}
-        folder.write_inputs({**inputs, **extra})
-    if campaign.mission_path is not None:
+        written = {**inputs, **extra}
+        if fc_mode:  # each flight's drawn faults beside its other inputs
+            from hil.campaign.fc_flight import fault_draws
+
+            written = {i: {**x, **fault_draws(campaign, i)[0]} for i, x in written.items()}
+        folder.write_inputs(written)
+    if campaign.mission_path is not None or fc_mode:
         from dataclasses import replace
 
-        # each mission flight keeps its run folder (logs, telemetry, its rocket.toml)
+        # each mission flight keeps its run folder (logs, telemetry, its rocket.toml); a
+        # flight-computer flight its mission file too, to re-fly it alone
         run_dir = Path(args.out, "flights").resolve() if args.out else None
+        if run_dir is None and fc_mode:
+            import tempfile
+
+            run_dir = Path(tempfile.mkdtemp(prefix="rocket-hil-fc-campaign-"))
         campaign = replace(campaign, run_dir=None if run_dir is None else str(run_dir))
     runner = _runner(args)
     wall0 = time.perf_counter()
@@ -143,9 +177,14 @@ def run(args: argparse.Namespace) -> int:
         flown_now=flown,
         resumed=len([i for i in done if i < end]),
         stopped_by_ci=stopped_by_ci,
-        workers=None if args.scheduler else _workers(args),
+        workers=None if args.scheduler else _workers(args, campaign),
         scheduler=args.scheduler,
     )
+    failed_expectations = False
+    if fc_mode:
+        failed_expectations = _fc_summary(campaign, rows, summary, args.keep_runs)
+        if folder is not None:
+            _write_outcomes(Path(args.out) / "outcomes.csv", rows)
     if folder is not None:
         everything = {**previous, **results}
         judged = suspects(everything.values(), campaign.suspect_alpha_deg, campaign.suspect_sigma)
@@ -163,11 +202,84 @@ def run(args: argparse.Namespace) -> int:
         print()
     else:
         print(format_summary(summary))
-    return 0
+    return 1 if failed_expectations else 0
 
 
-def _workers(args: argparse.Namespace) -> int:
-    return args.workers if args.workers else (os.cpu_count() or 1)
+def _workers(args: argparse.Namespace, campaign=None) -> int:
+    if args.workers:
+        return args.workers
+    fc = getattr(campaign, "fc", None)
+    if fc is not None and fc.slots:
+        return fc.slots
+    return os.cpu_count() or 1
+
+
+def _fc_summary(campaign, rows: list[dict], summary: dict, keep_runs: bool) -> bool:
+    """A flight-computer campaign's keys in ``summary`` (expectations, fc statistics,
+    worst flights with their repros, the FC's fates); the run folders of the flights that
+    pass every expectation removed unless ``keep_runs``. True if an expectation failed."""
+    import shutil
+
+    from hil.campaign.fc_expect import failing_flights, judge, outcome_stats
+
+    fc = campaign.fc
+    flight_rates = expectation_rates(rows)
+    expectations, worst = judge(campaign.expect, rows, campaign.run_dir)
+    fates: dict[str, int] = {}
+    for r in rows:
+        fate = (r.get("outcomes") or {}).get("fc_fate") or "not flown"
+        fates[fate] = fates.get(fate, 0) + 1
+    summary.update(
+        fc={
+            "kind": fc.kind,
+            "command": fc.command or None,
+            "slots": summary.get("workers"),
+            "fates": fates,
+            "stats": outcome_stats(rows),
+        },
+        expectations=expectations,
+        flight_expectations=flight_rates,
+        worst_flights=worst,
+        runs_dir=campaign.run_dir,
+        faults=[
+            {"target": f.target, "kind": f.kind, "probability": f.probability}
+            for f in campaign.faults
+        ],
+    )
+    keep = failing_flights(campaign.expect, rows)
+    summary["kept_runs"] = sorted(keep) if not keep_runs else [r["flight"] for r in rows]
+    if not keep_runs and campaign.run_dir:
+        for r in rows:
+            if r["flight"] in keep:
+                continue
+            folder = Path(campaign.run_dir) / f"flight-{r['flight']:05d}"
+            for run in (p for p in folder.glob("*") if p.is_dir()):
+                shutil.rmtree(run, ignore_errors=True)  # its mission and rocket files stay
+    return any(e["verdict"] == "FAIL" for e in expectations.values())
+
+
+def _write_outcomes(path: Path, rows: list[dict]) -> None:
+    """outcomes.csv: one row per flight, one column per outcome key."""
+    import csv
+
+    keys: dict[str, None] = {}
+    for r in rows:
+        for k in r.get("outcomes") or {}:
+            keys.setdefault(k)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["flight", "status", *keys])
+        for r in rows:
+            o = r.get("outcomes") or {}
+            w.writerow(
+                [r["flight"], r["status"]]
+                + [
+                    repr(o[k])
+                    if isinstance(o.get(k), float)
+                    else ("" if o.get(k) is None else o[k])
+                    for k in keys
+                ]
+            )
 
 
 def _runner(args: argparse.Namespace):
@@ -241,7 +353,7 @@ def summarize(campaign, inputs: dict[int, dict], rows: dict[int, dict], wall_s: 
         "sensitivity": sensitivity(kept_inputs, kept, keys),
         **(
             {"mission": campaign.mission_path, "expectations": expectation_rates(ok)}
-            if campaign.mission_path
+            if campaign.mission_path and campaign.fc is None
             else {}
         ),
     }
@@ -312,7 +424,9 @@ def format_summary(s: dict) -> str:
                 f"({_pct(d['variance_share_landing_distance'])}, "
                 f"S {_s(d['first_order_index_landing_distance'])})"
             )
-    if s.get("expectations"):
+    if "worst_flights" in s:
+        lines.extend(_format_fc(s))
+    elif s.get("expectations"):
         lines.append("  expectations (pass rate over the flights flown):")
         for name, e in s["expectations"].items():
             lines.append(
@@ -327,6 +441,28 @@ def format_summary(s: dict) -> str:
     if n_suspect > LISTED:
         lines.append(f"  ... and {n_suspect - LISTED} more suspect flights (see --json)")
     return "\n".join(lines)
+
+
+def _format_fc(s: dict) -> list[str]:
+    """A flight-computer campaign's expectations, fates and worst flights as text."""
+    fc = s["fc"]
+    fates = ", ".join(f"{n} {fate}" for fate, n in sorted(fc["fates"].items()))
+    lines = [f"  flight computer: {fc['command'] or fc['kind']} ({fates})"]
+    if s["expectations"]:
+        lines.append("  expectations over the flights:")
+    for name, e in s["expectations"].items():
+        fig = "n/a" if e["figure"] is None else f"{e['figure']:.6g}"
+        lines.append(
+            f"    {e['verdict']}  {name:48s} {fig} "
+            f"({e['breaking']} of {e['flights']} flights break it)"
+        )
+    if s["worst_flights"]:
+        lines.append("  worst flights (re-fly one alone with its command):")
+    for w in s["worst_flights"]:
+        lines.append(f"    flight {w['flight']} ({w['expectation']}: {w['value']!r})")
+        if w["repro"]:
+            lines.append(f"      {w['repro']}")
+    return lines
 
 
 def _f(v) -> str:
