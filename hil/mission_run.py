@@ -346,6 +346,15 @@ class MissionRunner:
                     raise
                 if fc_proc is None:
                     summary = session.run()
+                    # the loopback FC in this process: its fate is the session's
+                    summary.update(
+                        fc_fate="ok",
+                        fc_crashed=False,
+                        fc_hung=False,
+                        fc_refused=False,
+                        fc_exit_code=None,
+                        fc_stderr_tail="",
+                    )
                 else:
                     from hil.fc_process import Watchdog
 
