@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.campaign.runner import energy_fields
+from hil.campaign.result import energy_fields
 from hil.campaign.suspect import (
     MAD_SCALE,
     OUTLIER_MIN_FLIGHTS,
@@ -303,7 +303,7 @@ def test_the_summary_of_constructed_flights(tmp_path):
     # summarize() on results built here (nothing flown): 30 flights, flight 4 failed the
     # energy audit, flights 10..34 tumbled (25 of them: the text lists 20 and says how
     # many more), the rest clean; the landing centre is that of the clean ones.
-    from hil.campaign.runner import OUTPUT_KEYS
+    from hil.campaign.result import OUTPUT_KEYS
     from hil.campaign.spec import load_campaign
     from hil.commands.campaign import format_summary, summarize
 

@@ -129,7 +129,7 @@ ROOMS_MAY_IMPORT = {
     "replays": {"config", "runs", "session"},
     "reports": {"config", "runs", "replays"},
     "scorecard": {"runs", "reports"},
-    "missions": {"config", "openrocket", "runs", "session", "scorecard"},
+    "missions": {"config", "openrocket", "process", "runs", "session", "scorecard"},
     "campaign": {"config", "openrocket", "process", "missions", "reports"},
     "commands": {
         "campaign", "config", "missions", "openrocket", "process", "replays", "reports",

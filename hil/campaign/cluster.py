@@ -21,7 +21,8 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Iterator
 
-from hil.campaign.runner import Result, fly_flight
+from hil.campaign.result import Result
+from hil.campaign.runner import fly_flight
 from hil.campaign.spec import Campaign
 from hil.errors import UserError
 

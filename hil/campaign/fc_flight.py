@@ -19,7 +19,7 @@ import numpy as np
 from hil.campaign.fc_spec import DistExpect, FaultSpec
 from hil.campaign.sampling import SEED_KEY, flight_data, flight_rocket
 from hil.campaign.spec import Campaign
-from hil.stop_signals import Stop
+from hil.process.stop_signals import Stop
 
 _FAULT_STREAM = 0x6661_756C  # "faul": the faults' stream of (seed, i), apart from the inputs'
 MAX_DURATION_S = 900.0  # no flight of a campaign runs longer (a rocket that never lands)
@@ -151,7 +151,7 @@ def mission_data(campaign: Campaign, i: int, inputs: dict, slot: int = 0) -> dic
 
 def write_flight(campaign: Campaign, i: int, inputs: dict, folder: Path, slot: int = 0) -> Path:
     """Write flight ``i``'s rocket.toml and mission.toml into ``folder``; the mission file."""
-    from hil.toml_write import dumps
+    from hil.config.toml_write import dumps
 
     folder.mkdir(parents=True, exist_ok=True)
     head = f"# flight {i} of campaign {Path(campaign.path).name}\n"
@@ -207,9 +207,9 @@ def fly_fc_flight(campaign: Campaign, i: int, inputs: dict, out: dict, slot: int
     A flight computer that crashes, hangs or never connects is that flight's outcome."""
     import shutil
 
-    from hil.campaign.runner import _take
-    from hil.mission_file import load_mission
-    from hil.mission_run import MissionRunner
+    from hil.campaign.result import _take
+    from hil.missions.mission_file import load_mission
+    from hil.missions.mission_run import MissionRunner
 
     assert campaign.run_dir is not None
     folder = Path(campaign.run_dir) / f"flight-{i:05d}"

@@ -150,7 +150,7 @@ def parse_until(t: Table, text: object) -> tuple[str, float]:
 
 def parse_fc(t: Table, kind: str | None, command: str | None) -> FcCampaign:
     """``[campaign.fc]`` (``t``), with --fc / --fc-command in place of kind and command."""
-    from hil.mission_file import FcSpec
+    from hil.missions.mission_file import FcSpec
 
     d = FcCampaign()
     if command is not None:
@@ -241,7 +241,7 @@ def parse_draw(t: Table, key: str) -> Draw:
 
 def parse_faults(t: Table) -> tuple[FaultSpec, ...]:
     """Every ``[campaign.faults."TARGET"]`` table, in file order."""
-    from hil.mission_file import ACTIONS, SENSORS
+    from hil.missions.mission_file import ACTIONS, SENSORS
 
     out = []
     for target, value in t.data.items():
@@ -286,7 +286,7 @@ def parse_faults(t: Table) -> tuple[FaultSpec, ...]:
 
 def parse_expect(t: Table) -> tuple[DistExpect, ...]:
     """Every ``[campaign.expect]`` entry (a key with several rules gives one per rule)."""
-    from hil.mission_file import check_summary_key
+    from hil.missions.mission_file import check_summary_key
 
     out = []
     for key, value in t.data.items():

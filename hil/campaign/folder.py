@@ -15,7 +15,7 @@ import hashlib
 import json
 from pathlib import Path
 
-from hil.campaign.runner import AUDIT_KEYS, OUTPUT_KEYS, Result
+from hil.campaign.result import AUDIT_KEYS, OUTPUT_KEYS, Result
 from hil.campaign.spec import Campaign
 from hil.errors import UserError
 

@@ -314,7 +314,7 @@ def summarize(campaign, inputs: dict[int, dict], rows: dict[int, dict], wall_s: 
     """The campaign summary (the --json object and summary.json). The statistics are of
     the flights that are ``ok`` and not suspect (``stats_exclude``); ``ok`` counts the
     suspect flights too, and ``suspect`` lists them."""
-    from hil.campaign.runner import OUTPUT_KEYS
+    from hil.campaign.result import OUTPUT_KEYS
     from hil.campaign.stats import bootstrap_ci, column_stats, landing_ellipses, sensitivity
     from hil.campaign.suspect import OUTLIER_KEYS, OUTLIER_MIN_FLIGHTS, suspects
 

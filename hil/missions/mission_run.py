@@ -356,7 +356,7 @@ class MissionRunner:
                         fc_stderr_tail="",
                     )
                 else:
-                    from hil.fc_process import Watchdog
+                    from hil.missions.fc_process import Watchdog
 
                     answers = session.messages.__getitem__
                     with Watchdog(
@@ -457,7 +457,7 @@ class MissionRunner:
     def _start_command(self, link, run_dir: Path):
         """Start the [fc] command for this run (its workdir ``fc-workdir`` in the run
         folder, its output in ``fc.log``)."""
-        from hil.fc_process import FcProcess, fill
+        from hil.missions.fc_process import FcProcess, fill
 
         f = self.mission.fc
         workdir = run_dir / "fc-workdir"

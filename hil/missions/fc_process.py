@@ -22,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-from hil.stop_signals import Stop
+from hil.process.stop_signals import Stop
 
 TAIL_CHARS = 2000  # of fc.log kept in the summary
 STOP_GRACE_S = 2.0  # SIGTERM, then SIGKILL after this long
