@@ -81,6 +81,8 @@ class CanServos:
                 self.mock_bus.shutdown()
             raise
         self._events_seen = 0
+        # the last exchange's time (s): CAN out, loopback servos, CAN in, servo health
+        self.parts_s = [0.0, 0.0, 0.0, 0.0]
         self.last = [0.0] * self.n_fins
         self._readings: tuple = ()
         self._closed = False
@@ -119,17 +121,28 @@ class CanServos:
 
     def exchange(self, t: float, commands: tuple[float, ...]) -> tuple[float, ...]:
         """One tick: commands out (sim-drives), Status in; the deflection of every fin."""
+        clock = time.perf_counter
+        c0 = clock()
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
         self._wall_prev = self._wall()
+        link = self.link
         if self.config.mode == "sim-drives":
-            self.link.command(t, [commands[i] for i in self.slots])
+            link.command(t, [commands[i] for i in self.slots])
+        c1 = clock()
         if self.mock is not None:
             self.mock.step(t)
+        c2 = clock()
+        link.receive(t)
+        c3 = clock()
         try:
-            readings = self.link.poll(t)
+            readings = link.readings(t)
         except ServoFaultAbort as exc:
             raise ServoAbort(f'servo fault with can.on_fault = "abort": {exc}') from None
+        parts = self.parts_s
+        parts[0] = c1 - c0
+        parts[1] = c2 - c1
+        parts[2] = c3 - c2
         self._readings = readings
         out = list(self.last)
         for i, model in self.models.items():  # fins without a CAN servo: the model
@@ -147,6 +160,7 @@ class CanServos:
         if self.on_event is not None and len(self.link.events) > self._events_seen:
             for e in self.health_events():
                 self.on_event(e)
+        parts[3] = clock() - c3
         return tuple(out)
 
     def health_events(self) -> list:

@@ -52,6 +52,7 @@ from hil.sensor_suite import SensorSuite
 from hil.status_line import StatusFields, fc_altitude_error, format_status
 from hil.stop_signals import Stop, stop_on_signals
 from hil.tick import Tick, session_stages
+from hil.tick_times import TickTimes
 from links.mavlink.inbound import InboundCheck
 
 if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not by replay
@@ -249,6 +250,8 @@ class Session:
         fc.set_event_handler(self._link_event)
         self.inbound = InboundCheck()  # what the flight computer sent that was refused
         self.stages = session_stages(self)  # the tick, in running order
+        self.tick_times = TickTimes(slow_s=self.dt)  # each stage's own work
+        self._durations: list[float] = []
 
     # -- helpers ---------------------------------------------------------------------------
     def session_time(self) -> float:
@@ -426,10 +429,21 @@ class Session:
         self.fc.flush()
 
     def tick(self) -> None:
-        """One tick: every stage of ``self.stages``, in order."""
+        """One tick: every stage of ``self.stages``, in order, each one timed
+        (``hil.tick_times``)."""
         tick = Tick(self.ticks, self.session_time())
+        times = self.tick_times
+        rows = times.layout(self.stages)
+        durations = self._durations
+        del durations[:]
+        clock = time.perf_counter
+        t0 = clock()
         for stage in self.stages:
             stage.run(tick)
+            t1 = clock()
+            durations.append(t1 - t0)
+            t0 = t1
+        times.add(rows, durations)
 
     def take_answers(self, msgs, tick: Tick) -> None:
         """Take the flight computer's actuator controls (the last one counts)."""
@@ -684,6 +698,7 @@ class Session:
             "fc_events": dict(self.events.fired),
             "fc_drogue_minus_apogee_s": self._drogue_vs_apogee(),
             "final_attitude_deg": [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)],
+            "tick_work": self.tick_times.as_dict(),
         }
         if self.servos is not None:
             out["can"] = self.servos.summary()

@@ -20,6 +20,8 @@ from dynamics.offline import FlightDiverged, check_state
 if TYPE_CHECKING:
     from hil.session import Session
 
+_SERVO_PARTS = ("CAN out", "loopback servos", "CAN in", "servo health")  # CanServos.parts_s
+
 
 @dataclass
 class Tick:
@@ -148,6 +150,15 @@ class Servos(SessionStage):
         if servos is not None:
             tick.measured = servos.exchange(tick.t, tick.commands)
 
+    def parts(self) -> list[tuple[str, float]]:
+        """This stage's last run split (``hil.tick_times``): CAN out, the loopback servos
+        (when this process hosts them), CAN in, servo health."""
+        servos = self.session.servos
+        split = getattr(servos, "parts_s", None)
+        if split is None:
+            return []
+        return list(zip(_SERVO_PARTS, split, strict=True))
+
 
 class Physics(SessionStage):
     """Advance the 6DOF one step once launched (on the pad: hold the commands only). The
@@ -187,13 +198,21 @@ class SensorsOut(SessionStage):
         super().__init__(session)
         self.imu = self.baro = self.mag = self.diff = None  # the latest sample of each
         self.fresh = 0  # fields_updated bits of samples that arrived since the last send
+        self._sample_s = 0.0
+
+    def parts(self) -> list[tuple[str, float]]:
+        """This stage's last run split: the sensor models (and the physics evaluation they
+        ask for), the rest under the stage's name (the MAVLink sends; lockstep: the wait)."""
+        return [("sensors", self._sample_s)]
 
     def run(self, tick: Tick) -> None:
         """Sample the sensors and send what is due to the flight computer."""
         s = self.session
         fc = s.fc
         hil_opt = s.rocket.hil.options
+        c0 = time.perf_counter()
         frame = tick.frame = s.sensors.poll(tick.t, s.observed)
+        self._sample_s = time.perf_counter() - c0
         if frame.imu is not None:
             self.imu = frame.imu
         if frame.baro is not None:

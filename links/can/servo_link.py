@@ -284,12 +284,21 @@ class CanServoLink:
 
         Raises ServoFaultAbort when a servo becomes faulted and ``on_fault`` is ``abort``.
         """
+        self.receive(t)
+        return self.readings(t)
+
+    def receive(self, t: float) -> None:
+        """Take everything waiting on the bus (the first half of ``poll``)."""
         bus = self.bus
         for _ in range(_MAX_RX_PER_POLL):
             msg = bus.recv(timeout=0.0)
             if msg is None:
                 break
             self._on_message(t, msg)
+
+    def readings(self, t: float) -> tuple[ServoReading, ...]:
+        """The bus state, our NodeStatus when due, and one reading per servo after the
+        health checks (the second half of ``poll``; raises as ``poll`` does)."""
         self._check_bus_state(t)
         self._maybe_node_status(t)
         return self._readings(t)
