@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import logging
+import queue
 import re
 import subprocess
 import sys
@@ -12,6 +13,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import can
+from can.interfaces.virtual import VirtualBus
 
 from links.can.config import CanConfig
 from links.errors import UserError
@@ -143,3 +145,31 @@ def open_bus_url(
 def open_config_bus(config: CanConfig, warn: Callable[[str], None] = _stderr) -> can.BusABC:
     """``open_bus`` with a ``CanConfig``'s interface, channel, bitrate and options."""
     return open_bus(config.interface, config.channel, config.bitrate, warn, **dict(config.options))
+
+
+def drain(bus: can.BusABC, limit: int) -> list[can.Message]:
+    """Every frame waiting on ``bus`` (at most ``limit``), without waiting: in one batch.
+
+    A ``virtual`` bus with no filters hands over its queue directly (python-can's
+    ``recv`` reads the clock twice and checks the filters for every frame); any other
+    bus is read with ``recv(timeout=0)`` until it has nothing more.
+    """
+    q = getattr(bus, "queue", None)
+    out: list[can.Message] = []
+    if isinstance(q, queue.Queue) and not bus.filters and isinstance(bus, VirtualBus):
+        if not bus._open:  # what python-can's own recv refuses
+            raise can.CanOperationError("Cannot operate on a closed bus")
+        get = q.get_nowait
+        try:
+            while len(out) < limit:
+                out.append(get())
+        except queue.Empty:
+            pass
+        return out
+    recv = bus.recv
+    while len(out) < limit:
+        msg = recv(timeout=0.0)
+        if msg is None:
+            break
+        out.append(msg)
+    return out

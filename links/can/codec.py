@@ -1,8 +1,10 @@
 """DroneCAN encode/decode for the fin servos: dronecan DSDL and framing, python-can messages.
 
-Only the framing of the ``dronecan`` package is used (``Transfer.to_frames``,
-``TransferManager``, ``Transfer.from_frames``); frames travel as python-can messages.
-Values are float16 on the wire: 0.4 comes back as 0.39990234375.
+ArrayCommand, Status and NodeStatus, the transfers of every tick, are packed and
+unpacked by hand (``links.can.hot``: dronecan's bytes exactly, held by a test against
+dronecan's own encoder and decoder); every other transfer goes through the ``dronecan``
+package's framing (``TransferManager``, ``Transfer.from_frames``). Frames travel as
+python-can messages. Values are float16 on the wire: 0.4 comes back as 0.39990234375.
 """
 
 from __future__ import annotations
@@ -12,12 +14,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import can
-from dronecan import uavcan
 from dronecan.transport import Frame, Transfer, TransferError, TransferManager
 
-ARRAY_COMMAND_DTID = 1010
-STATUS_DTID = 1011
-NODE_STATUS_DTID = 341
+from links.can import hot
+
+ARRAY_COMMAND_DTID = hot.ARRAY_COMMAND_DTID
+STATUS_DTID = hot.STATUS_DTID
+NODE_STATUS_DTID = hot.NODE_STATUS_DTID
 
 COMMAND_TYPE_UNITLESS = 0
 COMMAND_TYPE_POSITION = 1
@@ -126,6 +129,8 @@ def message_to_frame(msg: can.Message) -> Frame:
 
 
 def _to_messages(payload: object, source_node: int, transfer_id: int, priority: int) -> list:
+    """A transfer of any DSDL value through dronecan's own framing (the types that are not
+    on the hot path)."""
     tr = Transfer(
         transfer_id=transfer_id & 0x1F,
         source_node_id=source_node,
@@ -135,23 +140,49 @@ def _to_messages(payload: object, source_node: int, transfer_id: int, priority: 
     return [frame_to_message(f) for f in tr.to_frames()]
 
 
+class FramePool:
+    """python-can messages reused from one transfer to the next (the hot senders': the
+    bus copies or packs a frame when it is sent, so nothing keeps the object)."""
+
+    __slots__ = ("_msgs",)
+
+    def __init__(self) -> None:
+        self._msgs: list[can.Message] = []
+
+    def messages(self, can_id: int, datas: Sequence[bytes]) -> list[can.Message]:
+        """The frames of one transfer, in this pool's objects (valid until the next call)."""
+        msgs = self._msgs
+        while len(msgs) < len(datas):
+            msgs.append(can.Message(is_extended_id=True, check=False))
+        out = msgs[: len(datas)]
+        for m, d in zip(out, datas, strict=False):
+            m.arbitration_id = can_id
+            m.data = bytearray(d)
+            m.dlc = len(d)
+            m.timestamp = 0.0
+        return out
+
+
+def _fresh(can_id: int, datas: Sequence[bytes]) -> list[can.Message]:
+    return [can.Message(arbitration_id=can_id, is_extended_id=True, data=d) for d in datas]
+
+
 def encode_array_command(
     commands: Sequence[ActuatorCommand],
     source_node: int,
     transfer_id: int,
     priority: int = DEFAULT_PRIORITY,
+    pool: FramePool | None = None,
 ) -> list[can.Message]:
-    """CAN frames of one ArrayCommand (at most 15 commands; 4 commands make 3 frames)."""
-    if not 1 <= len(commands) <= MAX_COMMANDS_PER_MESSAGE:
-        raise ValueError(f"an ArrayCommand holds 1..15 commands, got {len(commands)}")
-    msg = uavcan.equipment.actuator.ArrayCommand()
-    for c in commands:
-        msg.commands.append(
-            uavcan.equipment.actuator.Command(
-                actuator_id=c.actuator_id, command_type=c.command_type, command_value=c.value
-            )
-        )
-    return _to_messages(msg, source_node, transfer_id, priority)
+    """CAN frames of one ArrayCommand (at most 15 commands; 4 commands make 3 frames).
+    Packed by hand (``links.can.hot``), dronecan's bytes exactly; ``pool``: reuse its
+    message objects."""
+    payload = hot.array_command_payload(
+        [(c.actuator_id, c.command_type, c.value) for c in commands]
+    )
+    datas = hot.frame_datas(payload, ARRAY_COMMAND_DTID, transfer_id)
+    can_id = hot.message_id(ARRAY_COMMAND_DTID, source_node, priority)
+    return pool.messages(can_id, datas) if pool is not None else _fresh(can_id, datas)
 
 
 def encode_status(
@@ -163,16 +194,13 @@ def encode_status(
     speed: float = _NAN,
     power_rating_pct: int = POWER_UNKNOWN,
     priority: int = DEFAULT_PRIORITY,
+    pool: FramePool | None = None,
 ) -> list[can.Message]:
-    """CAN frames of one actuator Status (two frames)."""
-    msg = uavcan.equipment.actuator.Status(
-        actuator_id=actuator_id,
-        position=position,
-        force=force,
-        speed=speed,
-        power_rating_pct=power_rating_pct,
-    )
-    return _to_messages(msg, source_node, transfer_id, priority)
+    """CAN frames of one actuator Status (two frames), packed by hand as dronecan packs it."""
+    payload = hot.status_payload(actuator_id, position, force, speed, power_rating_pct)
+    datas = hot.frame_datas(payload, STATUS_DTID, transfer_id)
+    can_id = hot.message_id(STATUS_DTID, source_node, priority)
+    return pool.messages(can_id, datas) if pool is not None else _fresh(can_id, datas)
 
 
 def encode_node_status(
@@ -184,15 +212,12 @@ def encode_node_status(
     vendor_code: int = 0,
     priority: int = NODE_STATUS_PRIORITY,
 ) -> list[can.Message]:
-    """CAN frames of one NodeStatus (a single frame)."""
-    msg = uavcan.protocol.NodeStatus(
-        uptime_sec=int(uptime_sec) & 0xFFFFFFFF,
-        health=health,
-        mode=mode,
-        sub_mode=0,
-        vendor_specific_status_code=vendor_code & 0xFFFF,
+    """CAN frames of one NodeStatus (a single frame), packed by hand as dronecan packs it."""
+    payload = hot.node_status_payload(
+        int(uptime_sec) & 0xFFFFFFFF, health, mode, vendor_code & 0xFFFF
     )
-    return _to_messages(msg, source_node, transfer_id, priority)
+    datas = hot.frame_datas(payload, NODE_STATUS_DTID, transfer_id)
+    return _fresh(hot.message_id(NODE_STATUS_DTID, source_node, priority), datas)
 
 
 class TransferIds:
@@ -210,43 +235,10 @@ class TransferIds:
         return tid
 
 
-def _f(x: float) -> float:
-    return float(x) if x is not None else _NAN
-
-
 def _interpret(tr: Transfer) -> Decoded:
-    src = tr.source_node_id
-    tid = tr.transfer_id
-    if tr.service_not_message:
-        return OtherTransfer(src, tid, tr.data_type_id, True)
-    p = tr.payload
-    dtid = tr.data_type_id
-    if dtid == ARRAY_COMMAND_DTID:
-        cmds = tuple(
-            ActuatorCommand(int(c.actuator_id), int(c.command_type), _f(c.command_value))
-            for c in p.commands
-        )
-        return ArrayCommandMsg(src, tid, tr.transfer_priority, cmds)
-    if dtid == STATUS_DTID:
-        return ActuatorStatus(
-            src,
-            tid,
-            int(p.actuator_id),
-            _f(p.position),
-            _f(p.force),
-            _f(p.speed),
-            int(p.power_rating_pct),
-        )
-    if dtid == NODE_STATUS_DTID:
-        return NodeStatusMsg(
-            src,
-            tid,
-            int(p.uptime_sec),
-            int(p.health),
-            int(p.mode),
-            int(p.vendor_specific_status_code),
-        )
-    return OtherTransfer(src, tid, dtid, False)
+    """A transfer dronecan put together: of a type not on the hot path (the hot types
+    never come this way: their message frames go to ``hot.Reassembler``)."""
+    return OtherTransfer(tr.source_node_id, tr.transfer_id, tr.data_type_id, tr.service_not_message)
 
 
 class Decoder:
@@ -255,11 +247,16 @@ class Decoder:
     ``feed`` returns the decoded transfer when a message completes one, else None.
     Error frames, standard-ID frames and malformed transfers return None; malformed ones
     are counted in ``bad_transfers``. ``last_transfer_id`` maps (source node, data type
-    ID) to the latest transfer ID seen.
+    ID) to the latest transfer ID seen. ArrayCommand, Status and NodeStatus are put
+    together and unpacked by hand (``links.hot.Reassembler``, dronecan's rules); every
+    other transfer goes through dronecan's ``TransferManager``. A hot transfer whose
+    payload is short of its type's fields (or not a whole number of commands, or more
+    than 15) is refused and counted.
     """
 
     def __init__(self) -> None:
         self._tm = TransferManager()
+        self._hot = hot.Reassembler()
         self.bad_transfers = 0
         self.last_transfer_id: dict[tuple[int, int], int] = {}
 
@@ -267,6 +264,27 @@ class Decoder:
         """Take one message; the decoded transfer if it completes one, else None."""
         if msg.is_error_frame or not msg.is_extended_id or not msg.data or msg.is_remote_frame:
             return None
+        aid = msg.arbitration_id
+        dtid = (aid >> 8) & 0xFFFF
+        if aid & 0x80 or not aid & 0x7F or dtid not in hot.HOT_TYPES:
+            return self._feed_other(msg)
+        data = msg.data
+        r = self._hot
+        bad = r.bad
+        payload = r.feed(aid, data)
+        if payload is None:
+            self.bad_transfers += r.bad - bad
+            return None
+        src = aid & 0x7F
+        tid = data[-1] & 0x1F
+        d = _interpret_hot(src, tid, dtid, (aid >> 24) & 0x1F, payload)
+        if d is None:
+            self.bad_transfers += 1
+            return None
+        self.last_transfer_id[(src, dtid)] = tid
+        return d
+
+    def _feed_other(self, msg: can.Message) -> Decoded | None:
         frames = self._tm.receive_frame(message_to_frame(msg))
         if frames is None:
             return None
@@ -278,6 +296,19 @@ class Decoder:
             return None
         self.last_transfer_id[(tr.source_node_id, tr.data_type_id)] = tr.transfer_id
         return _interpret(tr)
+
+
+def _interpret_hot(src: int, tid: int, dtid: int, priority: int, payload: bytes) -> Decoded | None:
+    if dtid == STATUS_DTID:
+        v = hot.unpack_status(payload)
+        return None if v is None else ActuatorStatus(src, tid, *v)
+    if dtid == NODE_STATUS_DTID:
+        v = hot.unpack_node_status(payload)
+        return None if v is None else NodeStatusMsg(src, tid, *v)
+    cmds = hot.unpack_array_command(payload)
+    if cmds is None:
+        return None
+    return ArrayCommandMsg(src, tid, priority, tuple(ActuatorCommand(*c) for c in cmds))
 
 
 def float16_resolution(x: float) -> float:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import can
 
 from links.can import codec
+from links.can.bus import drain
 from links.can.capture import BusCapture
 from links.can.config import CanConfig
 from links.can.echo import SentFrames
@@ -134,6 +135,7 @@ class CanServoLink:
         self._t0: float | None = None
         self._tids = codec.TransferIds()
         self._decoder = codec.Decoder()
+        self._pool = codec.FramePool()  # the ArrayCommand's frames, reused
         self._commanders: set[int] = set()
         self._commander: int | None = None
         self._mapping_seen: set[tuple[int, int]] = set()
@@ -242,6 +244,7 @@ class CanServoLink:
                 self.config.node_id,
                 tid,
                 self.config.priority,
+                pool=self._pool,
             )
             ok = self._send(t, msgs) and ok
         return ok
@@ -289,11 +292,7 @@ class CanServoLink:
 
     def receive(self, t: float) -> None:
         """Take everything waiting on the bus (the first half of ``poll``)."""
-        bus = self.bus
-        for _ in range(_MAX_RX_PER_POLL):
-            msg = bus.recv(timeout=0.0)
-            if msg is None:
-                break
+        for msg in drain(self.bus, _MAX_RX_PER_POLL):
             self._on_message(t, msg)
 
     def readings(self, t: float) -> tuple[ServoReading, ...]:

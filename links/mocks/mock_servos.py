@@ -18,6 +18,7 @@ import can
 
 from dynamics.actuators import ServoModel, ServoParams
 from links.can import codec
+from links.can.bus import drain
 
 STUCK = "stuck"  # holds its position (or ``position`` rad) whatever the command
 SLOW = "slow"  # rate limit multiplied by ``factor``
@@ -27,6 +28,7 @@ INTERMITTENT = "intermittent"  # Status only in the first ``duty`` of every ``pe
 WRONG_SIGN = "wrong-sign"  # turns the opposite way
 OFFLINE = "offline"  # no Status, no NodeStatus, ignores commands
 FAILURES = (STUCK, SLOW, NOISY, SILENT, INTERMITTENT, WRONG_SIGN, OFFLINE)
+_MAX_RX_PER_STEP = 5000
 
 
 class _Servo:
@@ -100,6 +102,7 @@ class MockServoNodes:
         self._max_substep = max_substep_s
         self._rng = random.Random(seed)
         self._decoder = codec.Decoder()
+        self._pool = codec.FramePool()  # a Status's frames, reused
         self._t: float | None = None
         self._t0: float | None = None
         self.commands_received = 0
@@ -201,10 +204,7 @@ class MockServoNodes:
 
     def step(self, t: float) -> None:
         """Receive what is waiting, advance the servos to ``t``, publish what is due."""
-        while True:
-            msg = self.bus.recv(timeout=0.0)
-            if msg is None:
-                break
+        for msg in drain(self.bus, _MAX_RX_PER_STEP):
             self.handle(msg)
         if self._t is None:
             self._t = t
@@ -254,6 +254,7 @@ class MockServoNodes:
                 force=s.hinge_moment,
                 speed=speed,
                 power_rating_pct=power,
+                pool=self._pool,
             )
             self._send(msgs)
         for node in self._nodes.values():
