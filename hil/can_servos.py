@@ -61,6 +61,7 @@ class CanServos:
             start += fins.count
         self.n_fins = start
         self.slots = [index[(s.fins, s.index)] for s in config.servos]
+        self._can_slots = frozenset(self.slots)  # their models step only on a fault
         self.models = {i: ServoModel(p) for i, p in movable.items()}
         self._wall = clock if clock is not None else time.monotonic
         self._t_prev: float | None = None
@@ -146,7 +147,8 @@ class CanServos:
         self._readings = readings
         out = list(self.last)
         for i, model in self.models.items():  # fins without a CAN servo: the model
-            out[i] = model.step(commands[i], dt) if dt > 0.0 else model.position
+            if i not in self._can_slots:
+                out[i] = model.step(commands[i], dt) if dt > 0.0 else model.position
         for slot, r in zip(self.slots, readings, strict=True):
             if r.source == "model":
                 model = self.models.get(slot) or ServoModel()

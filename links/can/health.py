@@ -106,6 +106,7 @@ class ServoWatch:
         "_p1",
         "_p2",
         "_d2",
+        "_median",
         "active",
         "bus_off",
         "t_invalid",
@@ -140,6 +141,7 @@ class ServoWatch:
         self._p1 = math.nan
         self._p2 = math.nan
         self._d2: deque[float] = deque(maxlen=_NOISE_WINDOW)
+        self._median: float | None = None  # of ``_d2`` once it is full
         self.active: frozenset[str] = frozenset()
         self.bus_off = False
         self.t_invalid: float | None = None  # the last refused Status
@@ -156,7 +158,10 @@ class ServoWatch:
             self.t_start = t
         self.t_status = t
         if math.isfinite(self._p1) and math.isfinite(self._p2):
-            self._d2.append(abs(position - 2.0 * self._p1 + self._p2))
+            d2 = self._d2
+            d2.append(abs(position - 2.0 * self._p1 + self._p2))
+            if len(d2) == _NOISE_WINDOW:  # the window's median, once per Status
+                self._median = sorted(d2)[_NOISE_WINDOW // 2]
         self._p2 = self._p1
         self._p1 = position
         self.position = position
@@ -190,51 +195,53 @@ class ServoWatch:
         """Update the faults at ``t`` for the commanded servo angle (NaN: none); True if faulted."""
         if self.t_start is None:
             self.t_start = t
-        faults = set()
-        if self.t_status is None:
+        faults = []  # in the order of FAULT_KINDS' checks; a set only when they change
+        t_status = self.t_status
+        fresh = False
+        if t_status is None:
             if t - self.t_start > self.feedback_timeout:
-                faults.add(FEEDBACK_MISSING)
-        elif t - self.t_status > self.feedback_timeout:
-            faults.add(FEEDBACK_STALE)
+                faults.append(FEEDBACK_MISSING)
+        elif t - t_status > self.feedback_timeout:
+            faults.append(FEEDBACK_STALE)
+        else:
+            fresh = True
         last_node = self.t_node if self.t_node is not None else self.t_start
         if t - last_node > self.node_offline_s or self.mode == MODE_OFFLINE:
-            faults.add(NODE_OFFLINE)
+            faults.append(NODE_OFFLINE)
         if self.health is not None and self.health >= HEALTH_ERROR:
-            faults.add(NODE_HEALTH)
+            faults.append(NODE_HEALTH)
         if self.bus_off:
-            faults.add(BUS_OFF)
+            faults.append(BUS_OFF)
         if self.t_invalid is not None and t - self.t_invalid < INVALID_HOLD_S:
-            faults.add(FEEDBACK_INVALID)
-        fresh = self.t_status is not None and FEEDBACK_STALE not in faults
-        if (
-            fresh
-            and math.isfinite(commanded)
-            and abs(commanded - self.position) > self.tracking_error
-        ):
+            faults.append(FEEDBACK_INVALID)
+        known = fresh and commanded - commanded == 0.0  # a finite command to compare with
+        pos = self.position
+        if known and abs(commanded - pos) > self.tracking_error:
             if self._track_since is None:
                 self._track_since = t
             if t - self._track_since > self.tracking_timeout:
-                faults.add(TRACKING)
+                faults.append(TRACKING)
         else:
             self._track_since = None
         # a reversed servo can stay inside the tracking band when commands are small: flag
         # a measured angle of the opposite sign and at least half the commanded size
         if (
-            fresh
-            and math.isfinite(commanded)
+            known
             and abs(commanded) > _REVERSE_MIN
-            and commanded * self.position < 0.0
-            and abs(self.position) > 0.5 * abs(commanded)
+            and commanded * pos < 0.0
+            and abs(pos) > 0.5 * abs(commanded)
         ):
             if self._reverse_since is None:
                 self._reverse_since = t
             if t - self._reverse_since > self.tracking_timeout:
-                faults.add(REVERSED)
+                faults.append(REVERSED)
         else:
             self._reverse_since = None
-        if fresh and self.noise > 0.0 and len(self._d2) == _NOISE_WINDOW:
-            if sorted(self._d2)[_NOISE_WINDOW // 2] > self.noise:
-                faults.add(FEEDBACK_NOISY)
+        median = self._median
+        if fresh and self.noise > 0.0 and median is not None and median > self.noise:
+            faults.append(FEEDBACK_NOISY)
+        if not faults and not self.active:
+            return False
         new = frozenset(faults)
         if new != self.active:
             for kind in FAULT_KINDS:

@@ -78,6 +78,7 @@ class MockServoNodes:
 
     ``unitless_full_scale_deg`` is the angle a UNITLESS command of 1.0 means.
     ``max_substep_s`` bounds the servo model step when ``step`` is called sparsely.
+    ``stagger``: the servos' Status slots spread over the period (False: all at once).
     """
 
     def __init__(
@@ -89,8 +90,10 @@ class MockServoNodes:
         unitless_full_scale_deg: float = 20.0,
         max_substep_s: float = 0.001,
         seed: int = 0,
+        stagger: bool = True,
     ):
         self.bus = bus
+        self._stagger = stagger
         self._servos = [_Servo(n, a, p) for n, a, p in servos]
         self._by_act = {s.actuator_id: s for s in self._servos}
         if len(self._by_act) != len(self._servos):
@@ -209,10 +212,19 @@ class MockServoNodes:
         if self._t is None:
             self._t = t
             self._t0 = t
+            if self._stagger:
+                # servo k of n publishes (k + 1) / (n + 1) of a period after the start, as
+                # free-running servos do: never all on one tick, nor on the first command's
+                n = len(self._servos)
+                for k, s in enumerate(self._servos):
+                    s.next_status_t = t + self._status_period * (k + 1) / (n + 1)
         dt = t - self._t
         if dt > 0.0:
-            n = max(1, math.ceil(dt / self._max_substep - 1e-9))
-            h = dt / n
+            # the steps of a run's clock are sums of floats (1 ms comes as 1.0000000000021
+            # ms): not a reason for a second sub-step; and h to the nanosecond, so that
+            # the servo model's transition (cached per step) is not computed afresh
+            n = max(1, math.ceil(dt / self._max_substep - 1e-6))
+            h = round(dt / n, 9)
             for s in self._servos:
                 if s.failure == STUCK or s.command is None:
                     continue
