@@ -40,6 +40,22 @@ def test_bench_reports_hil_figures():
     assert {"p50", "p90", "p99", "max"} <= set(d["hil_realtime_lateness_us"])
     assert {"p50", "p99", "n"} <= set(d["hil_round_trip_ms"])
     assert d["hil_lockstep_tcp"]["ticks"] == 500
+    # the bench case: the mock FC and four CAN servos in other processes (udp_multicast in
+    # a network namespace), or where none can be made the servos in process, said so
+    c = d["hil_realtime_can"]
+    assert "error" not in c, c
+    assert c["network_namespace"] == (c["transport"] == "udp_multicast")
+    assert c["can"]["mock_servos_in_process"] == (not c["network_namespace"])
+    assert bool(c["note"]) == (not c["network_namespace"])
+    assert c["realtime"]["ticks"] > 0 and c["can"]["frames_received"] > 0
+    assert c["tick_work"]["ticks"] == c["ticks"]
+    stages = [s["stage"] for s in c["tick_work"]["stages"]]
+    for name in ("CAN out", "CAN in", "servo health", "physics", "sensors", "sensors out", "log"):
+        assert name in stages, stages
+    for key in ("hil_can_tick_work_p99_us", "hil_can_overrun_pct", "hil_can_lateness_p99_us"):
+        assert d[key] is not None and d["aims"][key]["aim"].startswith("<= "), key
+        assert c["aims"][key]["value"] == d[key]
+    assert d["hil_realtime_1khz"]["tick_work"]["ticks"] > 0  # today's run has the split too
 
 
 def test_bench_text_puts_each_figure_once_beside_its_aim_with_progress_on_stderr(capsys):

@@ -54,7 +54,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--quick", action="store_true", help="shorter HIL measurements")
     p.add_argument("--no-hil", action="store_true", help="skip the HIL loop measurements")
-    p.add_argument("--no-can", action="store_true", help="skip the CAN servo path measurement")
+    p.add_argument(
+        "--no-can",
+        action="store_true",
+        help="skip the CAN servo path measurement and the real-time run with CAN servos",
+    )
+    p.add_argument(
+        "--no-can-realtime",
+        action="store_true",
+        help="skip only the real-time run with the mock FC and four CAN servos in other "
+        "processes (the bench case)",
+    )
     p.add_argument(
         "--no-rt-priority",
         action="store_true",
@@ -87,8 +97,15 @@ def hil_loop(
     log_dir: str,
     rt_priority: bool = True,
     profile_dir: str | None = None,
+    can_url: str | None = None,
+    host_mock_servos: bool = False,
 ) -> dict:
     """One session at 1 kHz physics / 250 Hz sensors against ``mock-fc`` in a subprocess.
+
+    ``can_url``: the rocket file's CAN servos on that bus in ``sim-drives`` (the mock FC
+    reads its fin map from the same file); their loopback nodes run in this process
+    (``host_mock_servos``, a ``virtual:`` bus) or as ``rocket-hil mock-servos`` in a third
+    process (given SCHED_FIFO below the simulator's, as the mock FC is).
 
     Besides the wall-clock figures it counts the CPU each side spent on the session
     (the simulator's process time over ``Session.run``, the mock FC's from /proc over the
@@ -123,31 +140,51 @@ def hil_loop(
     prof_args: list[str] = []
     if profile_dir is not None:
         prof_args = ["-m", "cProfile", "-o", str(Path(profile_dir) / "mock_fc.prof")]
+    fc_map = ["--config", str(path)] if can_url else []
     fc = subprocess.Popen(
         [sys.executable, *prof_args, "-m", "hil", "mock-fc",
-         f"tcp:127.0.0.1:{link.conn.local_port}",
+         f"tcp:127.0.0.1:{link.conn.local_port}", *fc_map,
          "--arm-after", "0", "--duration", str(duration_s * 20 + 30)],
         cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
+    helpers = [fc]
+    servo_proc = None
+    if can_url and not host_mock_servos:
+        servo_proc = subprocess.Popen(
+            [sys.executable, "-m", "hil", "mock-servos", "--can", can_url,
+             "--config", str(path), "--duration", str(duration_s * 20 + 30)],
+            cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        helpers.append(servo_proc)
     fc_cpu = None
     fc_priority = None
     if clock == "realtime" and rt_priority:
         # the mock FC stands in for a flight computer with a processor of its own: it gets
         # real-time scheduling too (below the simulator's), as the README advises for a
-        # flight computer process (chrt), so the round trip measures the link, not the queue
+        # flight computer process (chrt), so the round trip measures the link, not the queue;
+        # the servo nodes likewise
         from hil.pacing import RT_PRIORITY
 
-        try:
-            os.sched_setscheduler(fc.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY - 5))
-            fc_priority = RT_PRIORITY - 5
-        except (OSError, AttributeError):
-            pass
+        for proc in helpers:
+            try:
+                os.sched_setscheduler(proc.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY - 5))
+                fc_priority = RT_PRIORITY - 5
+            except (OSError, AttributeError):
+                pass
+    servos = None
     try:
         if not link.wait_for_peer(30.0):
             link.close()
             log.close({"ended": "no peer"})
             return {"error": "the mock FC did not connect"}
-        session = Session(rocket, link, opts, out=io.StringIO(), log=log)
+        if can_url:
+            servos = _can_servos(rocket, can_url, host_mock_servos, log)
+            if not host_mock_servos and not _servos_heard(servos.bus, 30.0):
+                servos.close()
+                link.close()
+                log.close({"ended": "no servos"})
+                return {"error": f"the mock servos did not answer on {can_url}"}
+        session = Session(rocket, link, opts, servos=servos, out=io.StringIO(), log=log)
         fc_cpu0 = _proc_cpu_s(fc.pid)
         cpu0 = time.process_time()
         if profile_dir is not None:
@@ -163,16 +200,20 @@ def hil_loop(
         if fc_cpu0 is not None and fc_cpu1 is not None:
             fc_cpu = fc_cpu1 - fc_cpu0
     finally:
+        if servos is not None:
+            servos.close()  # idempotent: the session closed it unless it never ran
         if profile_dir is not None:
             try:  # the mock FC ends with the session: let it write its profile
                 fc.wait(10)
             except subprocess.TimeoutExpired:
                 pass
-        fc.terminate()
-        try:
-            fc.wait(5)
-        except subprocess.TimeoutExpired:
-            fc.kill()
+        for proc in helpers:
+            proc.terminate()
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(5)
     exchanges = s["messages"]["hil_sensor"]
     out = {
         "duration_s": duration_s,
@@ -195,9 +236,49 @@ def hil_loop(
         "load_average": _load(),
         "mock_fc_sched_fifo_priority": fc_priority,
     }
+    out["tick_work"] = s.get("tick_work")
+    if can_url:
+        can = s.get("can") or {}
+        out["can"] = {
+            "url": can_url,
+            "mock_servos_in_process": host_mock_servos,
+            "frames_sent": can.get("frames_sent"),
+            "frames_received": can.get("frames_received"),
+            "health_events": len(can.get("health_events") or ()),
+            "faulted": can.get("faulted"),
+        }
     if clock == "realtime":
         out["realtime"] = s["realtime"]
     return out
+
+
+def _servos_heard(bus, timeout_s: float) -> bool:
+    """Wait until the servo nodes' process is on the bus (its first frame, dropped)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        msg = bus.recv(timeout=0.05)
+        if msg is not None and msg.is_rx and msg.arbitration_id & 0x7F != 0:
+            return True
+    return False
+
+
+def _can_servos(rocket, url: str, host_mocks: bool, log):
+    """The rocket file's CAN servos on ``url`` (sim-drives), their capture in the run log."""
+    from types import SimpleNamespace
+
+    from hil.can_servos import CanServos, can_config
+
+    args = SimpleNamespace(can=url, can_mode="sim-drives", mock_servos=host_mocks)
+    cfg = can_config(rocket, args)
+    return CanServos(
+        cfg,
+        rocket.airframe,
+        rocket.servo,
+        rocket.servo_map(),
+        time.monotonic,
+        log.path("can.log"),
+        host_mocks=host_mocks,
+    )
 
 
 def _load() -> list[float] | None:
@@ -334,6 +415,10 @@ AIMS = (
     ("hil_realtime_lateness_us", "p99 <= 50 us", lambda v: v["p99"] <= 50.0),
     ("hil_round_trip_ms", "p99 < 2 ms", lambda v: v["p99"] < 2.0),
     ("hil_lockstep_steps_per_s", ">= 5000 steps/s", lambda v: v >= 5000.0),
+    # the bench case: four CAN servos on the loop too (hil.commands.bench_can)
+    ("hil_can_tick_work_p99_us", "<= 350 us", lambda v: v <= 350.0),
+    ("hil_can_overrun_pct", "<= 0.3 %", lambda v: v <= 0.3),
+    ("hil_can_lateness_p99_us", "<= 100 us", lambda v: v <= 100.0),
 )
 
 
@@ -439,6 +524,17 @@ def run(args: argparse.Namespace) -> int:
         rt_run["realtime"] = rt  # the rest: ticks, overruns, stalls, gc, scheduling got
         out["hil_realtime_1khz"] = rt_run
         out["hil_lockstep_tcp"] = ls_run
+        if not args.no_can and not args.no_can_realtime:
+            from hil.commands.bench_can import figures, measure
+
+            with tempfile.TemporaryDirectory(prefix="rocket-hil-bench-can-") as tmp:
+                _progress(
+                    f"HIL real time with four CAN servos, mock FC and servos in other "
+                    f"processes, {d_rt:g} s ..."
+                )
+                can_run = measure(d_rt, tmp, rt_priority=not args.no_rt_priority)
+            out.update(figures(can_run))
+            out["hil_realtime_can"] = can_run
     if not args.no_can:
         d = args.can_duration or (1.0 if args.quick else 3.0)
         _progress(f"CAN servo path on a virtual bus, {d:g} s ...")
@@ -524,6 +620,9 @@ def format_report(out: dict) -> str:
             took = (r.get("realtime") or {}).get("machine") or {}
             if took.get("steal_ms") is not None or took.get("run_delay_ms") is not None:
                 row("  the machine took", _describe_machine(took))
+            work = r.get("tick_work") or {}
+            if work.get("ticks"):
+                row("  the loop's own work a tick", _describe_work(work))
             load_row(r)
         ls = out["hil_lockstep_tcp"]
         if "error" in ls:
@@ -543,6 +642,8 @@ def format_report(out: dict) -> str:
                     + ("?" if fc is None else f"{fc:.0f} us"),
                 )
             load_row(ls)
+    if out.get("hil_realtime_can"):
+        _can_rows(out["hil_realtime_can"], row)
     if "can_command_to_status_us" in out:
         c = out["can_command_to_status_us"]
         if c.get("p50") is not None:
@@ -577,3 +678,47 @@ def _describe_machine(took: dict) -> str:
     if took.get("major_faults"):
         parts.append(f"{took['major_faults']} major page faults")
     return ", ".join(parts)
+
+
+def _describe_work(work: dict) -> str:
+    return (
+        f"p50 {work['p50_us']:.0f} us, p99 {work['p99_us']:.0f} us, mean {work['mean_us']:.0f} us"
+    )
+
+
+def _can_rows(c: dict, row) -> None:
+    """The bench case's rows: where the servos ran, the three aims, the machine, the split."""
+    where = (
+        "servos in a third process, udp_multicast in a network namespace"
+        if c.get("network_namespace")
+        else "servos in the simulator's process, virtual bus"
+    )
+    if "error" in c:
+        row("HIL real time, four CAN servos", c["error"])
+        return
+    rt = c.get("realtime") or {}
+    lat = rt.get("lateness_us") or {}
+    row(f"HIL real time {c['duration_s']:g} s, four CAN servos", where)
+    if c.get("note"):
+        row("  note", c["note"])
+    row("  overruns", f"{rt.get('overrun_pct', 0):.3f} %", "hil_can_overrun_pct")
+    row(
+        "  tick lateness",
+        f"p50 {lat.get('p50', 0):.1f} us, p99 {lat.get('p99', 0):.1f} us, "
+        f"max {lat.get('max', 0) / 1e3:.2f} ms",
+        "hil_can_lateness_p99_us",
+    )
+    work = c.get("tick_work") or {}
+    if work.get("ticks"):
+        row("  the loop's own work a tick", _describe_work(work), "hil_can_tick_work_p99_us")
+        stages = [s for s in work.get("stages", ()) if s["mean_us"] >= 0.5]
+        for k in range(0, len(stages), 3):
+            row(
+                "    by stage (mean us)" if k == 0 else "",
+                ", ".join(f"{s['stage']} {s['mean_us']:.0f}" for s in stages[k : k + 3]),
+            )
+    took = rt.get("machine") or {}
+    if took.get("steal_ms") is not None or took.get("run_delay_ms") is not None:
+        row("  the machine took", _describe_machine(took))
+    if c.get("load_average"):
+        row("  load average (1, 5, 15 min)", ", ".join(f"{x:g}" for x in c["load_average"]))
