@@ -468,8 +468,43 @@ def realtime_held(stats: dict) -> bool | None:
     )
 
 
-def not_held_warning(stats: dict) -> str:
-    """The end-of-run warning for a real-time run that did not hold real time."""
+def own_work_verdict(stats: dict, work: dict | None) -> dict | None:
+    """Whether the loop's own work, not the machine, made a run late: None when it cannot
+    be told (no split of the tick's work), else {"own_work": bool, "stages": [(name, us a
+    tick)], "late_ms": the stall time the overruns need, "machine_ms": steal plus run
+    delay}.
+
+    Overrun ticks come from stalls the loop then catches up, at the period less its own
+    work a tick: ``n`` overruns need about ``n * (period - work)`` of stall. When the
+    machine's steal and run delay come to less than half of that, they do not account
+    for the late ticks: the loop's own work does (too slow on average, or slow ticks of
+    their own). The stages named are those that took the most on the ticks whose own work
+    took a whole period (all ticks when there were none).
+    """
+    if not work or not work.get("ticks") or not work.get("slow_threshold_us"):
+        return None
+    from hil.tick_times import heaviest
+
+    period_us = work["slow_threshold_us"]
+    overruns = stats.get("overruns", 0) + stats.get("missed_deadlines", 0)
+    catch_up_us = max(period_us - work["mean_us"], 0.1 * period_us)
+    late_ms = overruns * catch_up_us / 1e3
+    took = stats.get("machine") or {}
+    machine_ms = (took.get("steal_ms") or 0.0) + (took.get("run_delay_ms") or 0.0)
+    slow = bool(work.get("slow_ticks"))
+    return {
+        "own_work": machine_ms < 0.5 * late_ms,
+        "stages": heaviest(work, 3, slow=slow),
+        "stages_of": "slow ticks" if slow else "all ticks",
+        "late_ms": round(late_ms, 1),
+        "machine_ms": round(machine_ms, 1),
+    }
+
+
+def not_held_warning(stats: dict, work: dict | None = None) -> str:
+    """The end-of-run warning for a real-time run that did not hold real time; with the
+    tick's split (``work``, the summary's ``tick_work``) it tells the loop's own work
+    from the machine's (``own_work_verdict``)."""
     lat = stats["lateness_us"]
     took = stats.get("machine") or {}
     machine = ""
@@ -487,15 +522,28 @@ def not_held_warning(stats: dict) -> str:
             f"{stats['longest_rebase_s']:.2f} s, {stats['rebased_s']:.2f} s in all): those "
             "ticks were not replayed fast, the flight computer saw the gap.\n"
         )
-    return (
+    head = (
         f"WARNING: real time was NOT held: {stats['overrun_pct']:.1f} % of "
         f"{stats['ticks']} ticks overran (limit {HELD_MAX_OVERRUN_PCT:g} %), lateness "
         f"p99 {lat['p99'] / 1e3:.2f} ms (limit {HELD_MAX_P99_LATENESS_US / 1e3:g} ms), worst "
         f"{lat['max'] / 1e3:.1f} ms.\n"
         "  The flight computer saw its sensor data late and bunched: treat timing-sensitive "
-        "results of this run as suspect.\n"
-        + rebased
-        + machine
-        + "  Run on a quiet machine with fewer background jobs, and at real-time priority: "
+        "results of this run as suspect.\n" + rebased + machine
+    )
+    verdict = own_work_verdict(stats, work)
+    if verdict is not None and verdict["own_work"]:
+        names = ", ".join(f"{n} {us:.0f} us" for n, us in verdict["stages"]) or "none over 1 us"
+        return head + (
+            f"  The loop's own work is too slow, not the machine: {work['mean_us']:.0f} us a "
+            f"tick on average, p99 {work['p99_us']:.0f} us, against a period of "
+            f"{work['slow_threshold_us']:.0f} us ({work['slow_ticks']} ticks took a whole "
+            f"period); the machine's steal and run delay ({verdict['machine_ms']:.0f} ms) "
+            f"account for under half of the {verdict['late_ms']:.0f} ms of stalls those "
+            f"overruns need. The stages that took the time ({verdict['stages_of']}, mean a "
+            f"tick): {names} (the summary's tick_work). A quieter machine will not fix "
+            "this: lower --rate, or make those stages cheaper."
+        )
+    return head + (
+        "  Run on a quiet machine with fewer background jobs, and at real-time priority: "
         "chrt -f 50 rocket-hil run ... (the flight computer's process too)."
     )

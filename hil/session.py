@@ -44,6 +44,7 @@ from hil.pacing import (
     RealtimeGrant,
     acquire_realtime,
     not_held_warning,
+    own_work_verdict,
     set_timer_slack,
 )
 from hil.quantiles import LogHistogram
@@ -349,7 +350,7 @@ class Session:
         if stop_signal is not None:
             summary["signal"] = stop_signal
         if summary["realtime_held"] is False:
-            self._realtime_not_held(summary["realtime"])
+            self._realtime_not_held(summary["realtime"], summary["tick_work"])
         if self.servos is not None:
             self.servos.close()
         try:
@@ -711,14 +712,17 @@ class Session:
             out["command_long.event_params.nonfinite"] = self.events.rejected
         return out
 
-    def _realtime_not_held(self, rt: dict) -> None:
+    def _realtime_not_held(self, rt: dict, work: dict) -> None:
+        verdict = own_work_verdict(rt, work)
         self.event(
             "realtime_not_held",
             overrun_pct=rt["overrun_pct"],
             p99_lateness_us=rt["lateness_us"]["p99"],
             thresholds=rt["thresholds"],
+            own_work=None if verdict is None else verdict["own_work"],
+            stages=None if verdict is None else [n for n, _ in verdict["stages"]],
         )
-        print(f"rocket-hil run: {not_held_warning(rt)}", file=self.out, flush=True)
+        print(f"rocket-hil run: {not_held_warning(rt, work)}", file=self.out, flush=True)
 
     def _realtime_stats(self) -> dict:
         return {

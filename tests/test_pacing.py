@@ -457,3 +457,44 @@ def test_a_realtime_session_logs_and_counts_a_rebased_clock(tmp_path):
     assert ev["tick"] == 301 and ev["gap_s"] == pytest.approx(5.0, abs=0.002)
     assert ev["max_catch_up_s"] == 0.005 and ev["missed_ticks"] == int(ev["gap_s"] / 0.001)
     assert "re-based 1 times" in out.getvalue()
+
+
+def _work(stage_us: dict, ticks: int, slow_every: int = 0, slow_us: dict | None = None) -> dict:
+    """A tick_work split (hil.tick_times) of ``ticks`` ticks of ``stage_us`` each, every
+    ``slow_every``-th tick taking ``slow_us`` instead."""
+    from hil.tick_times import TickTimes
+
+    class S:
+        def __init__(self, name):
+            self.name = name
+
+    stages = [S(n) for n in stage_us]
+    times = TickTimes(slow_s=PERIOD)
+    rows = times.layout(stages)
+    for k in range(ticks):
+        us = slow_us if slow_every and k % slow_every == 0 else stage_us
+        times.add(rows, [us[n] * 1e-6 for n in stage_us])
+    return times.as_dict()
+
+
+def test_the_warning_blames_the_loops_own_work_and_names_its_stages_when_the_machine_took_nothing():
+    # 20 overruns of 1000 ticks (2.5 ms stalls every 50 ticks) with ticks of 400 us own
+    # work: they need about 20 * (1000 - 400) us = 12 ms of stall; the machine took 0.07
+    # ms, so the stalls were the loop's: the stage that took 2.4 ms on its slow ticks
+    s = _paced(PERIOD, 1000, stall_every=50, stall=0.0025)
+    s["machine"] = {"steal_ms": 0.0, "run_delay_ms": 0.07}
+    quiet = {"CAN in": 50.0, "physics": 300.0, "log": 50.0}
+    work = _work(quiet, 1000, 50, {"CAN in": 2400.0, "physics": 300.0, "log": 50.0})
+    text = not_held_warning(s, work)
+    assert "The loop's own work is too slow, not the machine" in text
+    assert "CAN in 2400 us, physics 300 us, log 50 us" in text  # of the slow ticks
+    assert "quiet machine" not in text and "20 ticks took a whole period" in text
+
+
+def test_the_warning_still_points_at_the_machine_when_its_steal_accounts_for_the_stalls():
+    s = _paced(PERIOD, 1000, stall_every=50, stall=0.0025)
+    # 50 ms of steal against the some 12 ms of stall the 20 overruns need
+    s["machine"] = {"steal_ms": 50.0, "run_delay_ms": 1.0}
+    work = _work({"physics": 300.0, "log": 100.0}, 1000)
+    text = not_held_warning(s, work)
+    assert "too slow" not in text and "quiet machine" in text and "50 ms of steal" in text
