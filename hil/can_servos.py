@@ -124,7 +124,9 @@ class CanServos:
         """One tick: commands out (sim-drives), Status in; the deflection of every fin."""
         clock = time.perf_counter
         c0 = clock()
-        dt = 0.0 if self._t_prev is None else t - self._t_prev
+        # to the nanosecond: the run clock's steps are sums of floats, and the servo
+        # models cache their transition per step length
+        dt = 0.0 if self._t_prev is None else round(t - self._t_prev, 9)
         self._t_prev = t
         self._wall_prev = self._wall()
         link = self.link

@@ -76,3 +76,26 @@ def test_can_player_accepts_the_capture(tmp_path):
         timeout=60,
     )
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("suffix", [".log", ".asc", ".blf"])
+def test_each_record_keeps_its_own_frame_kind(tmp_path, suffix):
+    # one scratch message carries every record to the writer: nothing of one frame (its
+    # ID kind, error flag, length) may leak into the next
+    path = tmp_path / f"kinds{suffix}"
+    frames = [
+        can.Message(arbitration_id=0x123, data=b"\x01\x02", is_extended_id=False),
+        can.Message(is_error_frame=True, arbitration_id=0, dlc=0, is_extended_id=False),
+        can.Message(arbitration_id=0x1ABCDE01, data=bytes(range(8)), is_extended_id=True),
+    ]
+    with BusCapture(path, lambda: 1.0) as cap:
+        for m in frames:
+            cap.record(m)
+    back = read_capture(path)
+    # (the text formats read an error frame back with an extended ID, whatever it had)
+    assert [(b.arbitration_id if not b.is_error_frame else 0,
+             b.is_extended_id if not b.is_error_frame else None,
+             b.is_error_frame, bytes(b.data)) for b in back] == [
+        (0x123, False, False, b"\x01\x02"), (0, None, True, b""),
+        (0x1ABCDE01, True, False, bytes(range(8))),
+    ]  # fmt: skip

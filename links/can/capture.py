@@ -16,6 +16,14 @@ from pathlib import Path
 
 import can
 
+_FORMAT_AT_ONCE = (
+    can.CanutilsLogWriter,
+    can.ASCWriter,
+    can.BLFWriter,
+    can.CSVWriter,
+    can.TRCWriter,
+)
+
 
 class BusCapture:
     """Write every frame given to ``record`` to ``path`` (format from its suffix).
@@ -32,6 +40,11 @@ class BusCapture:
         self._writer = can.Logger(str(self.path))
         if isinstance(self._writer, can.CanutilsLogWriter):
             self._writer.channel = channel
+        # these writers format or pack a frame as they are handed it: one scratch message
+        # serves every record (others, SQLite's, keep the object: they get a copy)
+        self._scratch = (
+            can.Message(check=False) if isinstance(self._writer, _FORMAT_AT_ONCE) else None
+        )
         self.count = 0
         self._closed = False
 
@@ -39,7 +52,19 @@ class BusCapture:
         """Log ``msg`` stamped at ``t`` (default: the clock now); the caller's copy is untouched."""
         if self._closed:
             return
-        m = copy.copy(msg)
+        m = self._scratch
+        if m is None:
+            m = copy.copy(msg)
+        else:
+            m.arbitration_id = msg.arbitration_id
+            m.is_extended_id = msg.is_extended_id
+            m.is_remote_frame = msg.is_remote_frame
+            m.is_error_frame = msg.is_error_frame
+            m.is_fd = msg.is_fd
+            m.bitrate_switch = msg.bitrate_switch
+            m.error_state_indicator = msg.error_state_indicator
+            m.dlc = msg.dlc
+            m.data = msg.data
         m.timestamp = self.epoch + (self._clock() if t is None else t)
         m.is_rx = is_rx
         m.channel = self._channel
