@@ -61,6 +61,7 @@ class CanServos:
             start += fins.count
         self.n_fins = start
         self.slots = [index[(s.fins, s.index)] for s in config.servos]
+        self._can_slots = frozenset(self.slots)  # their models step only on a fault
         self.models = {i: ServoModel(p) for i, p in movable.items()}
         self._wall = clock if clock is not None else time.monotonic
         self._t_prev: float | None = None
@@ -81,6 +82,8 @@ class CanServos:
                 self.mock_bus.shutdown()
             raise
         self._events_seen = 0
+        # the last exchange's time (s): CAN out, loopback servos, CAN in, servo health
+        self.parts_s = [0.0, 0.0, 0.0, 0.0]
         self.last = [0.0] * self.n_fins
         self._readings: tuple = ()
         self._closed = False
@@ -119,21 +122,35 @@ class CanServos:
 
     def exchange(self, t: float, commands: tuple[float, ...]) -> tuple[float, ...]:
         """One tick: commands out (sim-drives), Status in; the deflection of every fin."""
-        dt = 0.0 if self._t_prev is None else t - self._t_prev
+        clock = time.perf_counter
+        c0 = clock()
+        # to the nanosecond: the run clock's steps are sums of floats, and the servo
+        # models cache their transition per step length
+        dt = 0.0 if self._t_prev is None else round(t - self._t_prev, 9)
         self._t_prev = t
         self._wall_prev = self._wall()
+        link = self.link
         if self.config.mode == "sim-drives":
-            self.link.command(t, [commands[i] for i in self.slots])
+            link.command(t, [commands[i] for i in self.slots])
+        c1 = clock()
         if self.mock is not None:
             self.mock.step(t)
+        c2 = clock()
+        link.receive(t)
+        c3 = clock()
         try:
-            readings = self.link.poll(t)
+            readings = link.readings(t)
         except ServoFaultAbort as exc:
             raise ServoAbort(f'servo fault with can.on_fault = "abort": {exc}') from None
+        parts = self.parts_s
+        parts[0] = c1 - c0
+        parts[1] = c2 - c1
+        parts[2] = c3 - c2
         self._readings = readings
         out = list(self.last)
         for i, model in self.models.items():  # fins without a CAN servo: the model
-            out[i] = model.step(commands[i], dt) if dt > 0.0 else model.position
+            if i not in self._can_slots:
+                out[i] = model.step(commands[i], dt) if dt > 0.0 else model.position
         for slot, r in zip(self.slots, readings, strict=True):
             if r.source == "model":
                 model = self.models.get(slot) or ServoModel()
@@ -147,6 +164,7 @@ class CanServos:
         if self.on_event is not None and len(self.link.events) > self._events_seen:
             for e in self.health_events():
                 self.on_event(e)
+        parts[3] = clock() - c3
         return tuple(out)
 
     def health_events(self) -> list:

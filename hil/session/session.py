@@ -46,12 +46,14 @@ from hil.session.pacing import (
     RealtimeGrant,
     acquire_realtime,
     not_held_warning,
+    own_work_verdict,
     set_timer_slack,
 )
 from hil.session.quantiles import LogHistogram
 from hil.session.sensor_suite import SensorSuite
 from hil.session.status_line import StatusFields, fc_altitude_error, format_status
 from hil.session.tick import Tick, session_stages
+from hil.session.session.tick_times import TickTimes
 from links.mavlink.inbound import InboundCheck
 
 if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not by replay
@@ -249,6 +251,8 @@ class Session:
         fc.set_event_handler(self._link_event)
         self.inbound = InboundCheck()  # what the flight computer sent that was refused
         self.stages = session_stages(self)  # the tick, in running order
+        self.tick_times = TickTimes(slow_s=self.dt)  # each stage's own work
+        self._durations: list[float] = []
 
     # -- helpers ---------------------------------------------------------------------------
     def session_time(self) -> float:
@@ -346,7 +350,7 @@ class Session:
         if stop_signal is not None:
             summary["signal"] = stop_signal
         if summary["realtime_held"] is False:
-            self._realtime_not_held(summary["realtime"])
+            self._realtime_not_held(summary["realtime"], summary["tick_work"])
         if self.servos is not None:
             self.servos.close()
         try:
@@ -426,10 +430,21 @@ class Session:
         self.fc.flush()
 
     def tick(self) -> None:
-        """One tick: every stage of ``self.stages``, in order."""
+        """One tick: every stage of ``self.stages``, in order, each one timed
+        (``hil.session.tick_times``)."""
         tick = Tick(self.ticks, self.session_time())
+        times = self.tick_times
+        rows = times.layout(self.stages)
+        durations = self._durations
+        del durations[:]
+        clock = time.perf_counter
+        t0 = clock()
         for stage in self.stages:
             stage.run(tick)
+            t1 = clock()
+            durations.append(t1 - t0)
+            t0 = t1
+        times.add(rows, durations)
 
     def take_answers(self, msgs, tick: Tick) -> None:
         """Take the flight computer's actuator controls (the last one counts)."""
@@ -684,6 +699,7 @@ class Session:
             "fc_events": dict(self.events.fired),
             "fc_drogue_minus_apogee_s": self._drogue_vs_apogee(),
             "final_attitude_deg": [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)],
+            "tick_work": self.tick_times.as_dict(),
         }
         if self.servos is not None:
             out["can"] = self.servos.summary()
@@ -696,14 +712,17 @@ class Session:
             out["command_long.event_params.nonfinite"] = self.events.rejected
         return out
 
-    def _realtime_not_held(self, rt: dict) -> None:
+    def _realtime_not_held(self, rt: dict, work: dict) -> None:
+        verdict = own_work_verdict(rt, work)
         self.event(
             "realtime_not_held",
             overrun_pct=rt["overrun_pct"],
             p99_lateness_us=rt["lateness_us"]["p99"],
             thresholds=rt["thresholds"],
+            own_work=None if verdict is None else verdict["own_work"],
+            stages=None if verdict is None else [n for n, _ in verdict["stages"]],
         )
-        print(f"rocket-hil run: {not_held_warning(rt)}", file=self.out, flush=True)
+        print(f"rocket-hil run: {not_held_warning(rt, work)}", file=self.out, flush=True)
 
     def _realtime_stats(self) -> dict:
         return {

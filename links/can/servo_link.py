@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import can
 
 from links.can import codec
+from links.can.bus import drain
 from links.can.capture import BusCapture
 from links.can.config import CanConfig
 from links.can.echo import SentFrames
@@ -134,6 +135,7 @@ class CanServoLink:
         self._t0: float | None = None
         self._tids = codec.TransferIds()
         self._decoder = codec.Decoder()
+        self._pool = codec.FramePool()  # the ArrayCommand's frames, reused
         self._commanders: set[int] = set()
         self._commander: int | None = None
         self._mapping_seen: set[tuple[int, int]] = set()
@@ -242,6 +244,7 @@ class CanServoLink:
                 self.config.node_id,
                 tid,
                 self.config.priority,
+                pool=self._pool,
             )
             ok = self._send(t, msgs) and ok
         return ok
@@ -284,12 +287,17 @@ class CanServoLink:
 
         Raises ServoFaultAbort when a servo becomes faulted and ``on_fault`` is ``abort``.
         """
-        bus = self.bus
-        for _ in range(_MAX_RX_PER_POLL):
-            msg = bus.recv(timeout=0.0)
-            if msg is None:
-                break
+        self.receive(t)
+        return self.readings(t)
+
+    def receive(self, t: float) -> None:
+        """Take everything waiting on the bus (the first half of ``poll``)."""
+        for msg in drain(self.bus, _MAX_RX_PER_POLL):
             self._on_message(t, msg)
+
+    def readings(self, t: float) -> tuple[ServoReading, ...]:
+        """The bus state, our NodeStatus when due, and one reading per servo after the
+        health checks (the second half of ``poll``; raises as ``poll`` does)."""
         self._check_bus_state(t)
         self._maybe_node_status(t)
         return self._readings(t)
