@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hil.commands.bench import hil_loop  # noqa: E402
+from hil.commands.bench_hil import hil_loop  # noqa: E402
 from hil.config.configs_path import shipped_config  # noqa: E402
 
 

@@ -77,7 +77,7 @@ def measure(duration_s: float, log_dir: str, rt_priority: bool = True) -> dict:
             out = {"error": f"the measurement in the network namespace failed: {tail}"}
         out.update(transport="udp_multicast", network_namespace=True, note="")
     else:
-        from hil.commands.bench import hil_loop
+        from hil.commands.bench_hil import hil_loop
 
         path = shipped_config(CONFIG)
         channel = f"virtual:rocket-hil-bench-can-{os.getpid()}"
@@ -129,7 +129,7 @@ def _inner(argv: list[str]) -> int:
     ap.add_argument("--log-dir", required=True)
     ap.add_argument("--no-rt-priority", action="store_true")
     args = ap.parse_args(argv)
-    from hil.commands.bench import hil_loop
+    from hil.commands.bench_hil import hil_loop
     from hil.config.configs_path import shipped_config
 
     out = hil_loop(

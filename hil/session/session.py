@@ -53,7 +53,7 @@ from hil.session.quantiles import LogHistogram
 from hil.session.sensor_suite import SensorSuite
 from hil.session.status_line import StatusFields, fc_altitude_error, format_status
 from hil.session.tick import Tick, session_stages
-from hil.session.session.tick_times import TickTimes
+from hil.session.tick_times import TickTimes
 from links.mavlink.inbound import InboundCheck
 
 if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not by replay
