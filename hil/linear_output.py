@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dynamics.linear.loop import LoopSetup
+from dynamics.linear.loop_margins import LoopMargins, flown_magnitude, loop_margins
 from dynamics.linear.margins import closed_loop_poles, design_loop_gains, margins
 from dynamics.linear.modes import Mode
 from dynamics.linear.schedule import SchedulePoint, table_row
@@ -52,8 +54,16 @@ def mode_dict(m: Mode) -> dict:
     }
 
 
+def _unstable_closed_loop(tf: TransferFunction, k: float) -> list[complex]:
+    """Closed-loop poles not in the stable region, as s-plane values (ln z / dt for G(z))."""
+    cl = closed_loop_poles(tf, k)
+    if tf.dt is None:
+        return [p for p in cl if p.real >= 0.0 and p.imag >= 0.0]
+    out = [complex(np.log(complex(z))) / tf.dt for z in cl if abs(z) >= 1.0]
+    return [p for p in out if p.imag >= 0.0]
+
+
 def _margins_dict(tf: TransferFunction, mg, rule: str) -> dict:
-    cl = closed_loop_poles(tf, mg.loop_gain)
     return {
         "loop_gain": mg.loop_gain,
         "loop_gain_rule": rule,
@@ -64,7 +74,42 @@ def _margins_dict(tf: TransferFunction, mg, rule: str) -> dict:
         "gain_crossover_rad_s": _num(mg.gain_crossover_rad_s),
         "open_loop_unstable_poles": mg.open_loop_unstable_poles,
         "closed_loop_stable": mg.closed_loop_stable,
-        "closed_loop_rhp_poles": [_complex(p) for p in cl if p.real >= 0.0 and p.imag >= 0.0],
+        "closed_loop_rhp_poles": [_complex(p) for p in _unstable_closed_loop(tf, mg.loop_gain)],
+    }
+
+
+def loop_margins_dict(lm: LoopMargins, rule: str) -> dict:
+    """The margins of a loop as flown (the contract's keys), with ``loop`` (what it is
+    flown through), ``warnings``, and the ``plant`` (and ``continuous``) loops' margins."""
+    out = _margins_dict(lm.flown_tf, lm.flown, rule)
+    out["loop"] = lm.description
+    out["sampled"] = lm.discrete is not None
+    out["warnings"] = list(lm.warnings)
+    out["plant"] = _margins_dict(lm.loops["plant"], lm.plant, rule)
+    if lm.continuous is not None and lm.discrete is not None:
+        out["continuous"] = _margins_dict(lm.loops["continuous"], lm.continuous, rule)
+    return out
+
+
+def setup_dict(setup: LoopSetup) -> dict:
+    """What the margins' loop is flown through, as JSON."""
+    s = setup.servo
+    return {
+        "description": setup.describe(),
+        "servo": None
+        if s is None
+        else {
+            "order": s.order,
+            "wn_rad_s": s.wn_rad_s if s.order == 2 else None,
+            "zeta": s.zeta if s.order == 2 else None,
+            "tau_s": s.tau_s if s.order == 1 else None,
+            "bandwidth_rad_s": s.bandwidth_rad_s,
+            "source": s.source,
+        },
+        "delay_s": setup.delay_s if setup.has_delay else 0.0,
+        "pade_order": setup.pade_order if setup.has_delay else 0,
+        "rate_hz": setup.rate_hz or None,
+        "nyquist_rad_s": setup.nyquist_rad_s,
     }
 
 
@@ -73,10 +118,12 @@ def tf_dict(
     loop_gain: float | None = None,
     rule: str = "",
     negligible: bool = False,
+    loop: dict | None = None,
 ) -> dict:
     """A transfer function as JSON (zeros and poles as [re, im] pairs).
 
     ``negligible``: the channel is round-off (``negligible_channels``): gain 0, no zeros.
+    ``loop``: the margins already computed (``loop_margins_dict``), used as they are.
     """
     if negligible:
         out = {
@@ -98,20 +145,35 @@ def tf_dict(
         "dc_gain": _num(tf.dc_gain()),
         "negligible": False,
     }
-    if loop_gain is not None and tf.gain != 0.0:
+    if loop is not None:
+        out["margins"] = loop
+    elif loop_gain is not None and tf.gain != 0.0:
         out["margins"] = _margins_dict(tf, margins(tf, loop_gain), rule)
     return out
 
 
 def loop_gains(
-    tfs: dict[str, TransferFunction], found: list[Mode], loop_gain: float | None
+    tfs: dict[str, TransferFunction],
+    found: list[Mode],
+    loop_gain: float | None,
+    lin: LinearModel | None = None,
+    setup: LoopSetup | None = None,
 ) -> dict[str, tuple[float, str]]:
     """(k, rule) of each loop with margins: every live channel at ``loop_gain`` when given,
-    else the rate and attitude loops at their design gains (``design_loop_gains``)."""
+    else the rate and attitude loops at their design gains (``design_loop_gains``), each
+    putting the crossover of the loop as flown (``setup``) at its stated frequency."""
     dead = negligible_channels(tfs)
     if loop_gain is not None:
         return {k: (loop_gain, "--loop-gain") for k, tf in tfs.items() if k not in dead}
-    return {k: (g.k, g.rule) for k, g in design_loop_gains(tfs, found).items() if k not in dead}
+    mag = None
+    if lin is not None and setup is not None:
+        decoupled = split(lin).decoupled
+
+        def mag(key: str, w: float) -> float:
+            return flown_magnitude(lin, tfs[key], setup, decoupled, w)
+
+    designed = design_loop_gains(tfs, found, mag)
+    return {k: (g.k, g.rule) for k, g in designed.items() if k not in dead}
 
 
 def model_report(
@@ -121,17 +183,26 @@ def model_report(
     analytic: LinearModel | None = None,
     loop_gain: float | None = None,
     user_condition: bool = False,
+    setup: LoopSetup | None = None,
 ) -> dict:
     """Everything ``linearize --json`` prints.
 
     ``loop_gain`` None: margins of the rate and attitude loops at their design gains;
     a number: margins of every channel at that gain. ``user_condition``: the condition
     was given (--mach), so its time is only where the mass properties were taken.
+    ``setup``: what the loops are flown through (servo, delay, rate; default the plant
+    alone); the margins are those of that loop, the plant's beside them.
     """
     c = lin.condition
     parts = split(lin)
     dead = negligible_channels(tfs)
-    gains = loop_gains(tfs, modes, loop_gain)
+    setup = setup or LoopSetup()
+    gains = loop_gains(tfs, modes, loop_gain, lin, setup)
+    loops = {
+        key: loop_margins_dict(loop_margins(lin, tfs[key], k, setup, parts.decoupled), rule)
+        for key, (k, rule) in gains.items()
+        if tfs[key].gain != 0.0
+    }
     out = {
         "method": lin.method,
         "fin_set": lin.fin_set or None,
@@ -160,8 +231,9 @@ def model_report(
             "decoupled": parts.decoupled,
         },
         "modes": [mode_dict(m) for m in modes],
+        "loop": setup_dict(setup),
         "transfer_functions": {
-            k: tf_dict(tf, *gains.get(k, (None, "")), negligible=k in dead) for k, tf in tfs.items()
+            k: tf_dict(tf, negligible=k in dead, loop=loops.get(k)) for k, tf in tfs.items()
         },
     }
     if analytic is not None:
@@ -228,6 +300,16 @@ def _mode_line(m: dict, radius: float) -> str:
     )
 
 
+def _gm_pm(m: dict) -> tuple[str, str]:
+    gm = "inf" if m["gain_margin_db"] is None else f"{m['gain_margin_db']:.1f} dB"
+    if m["phase_crossover_rad_s"] is not None:
+        gm += f" at {m['phase_crossover_rad_s']:.3g} rad/s"
+    pm = "inf" if m["phase_margin_deg"] is None else f"{m['phase_margin_deg']:.1f} deg"
+    if m["gain_crossover_rad_s"] is not None:
+        pm += f" at {m['gain_crossover_rad_s']:.3g} rad/s"
+    return gm, pm
+
+
 def format_report(rep: dict) -> str:
     """The human-readable summary of a ``model_report``."""
     c = rep["condition"]
@@ -277,22 +359,27 @@ def format_report(rep: dict) -> str:
                 "  margins of the rate and attitude loops delta = -k y, each at the gain k that "
                 "puts its gain crossover at the stated frequency (--loop-gain K for one k)"
             )
+    if loops and "loop" in rep:
+        lines.append(
+            f"  loop as flown: plant, {rep['loop']['description']} (the margins; the plant "
+            "alone in brackets; --plant-only for the bare plant)"
+        )
     for key, m in loops.items():
-        gm = "inf" if m["gain_margin_db"] is None else f"{m['gain_margin_db']:.1f} dB"
-        if m["phase_crossover_rad_s"] is not None:
-            gm += f" at {m['phase_crossover_rad_s']:.3g} rad/s"
-        pm = "inf" if m["phase_margin_deg"] is None else f"{m['phase_margin_deg']:.1f} deg"
-        if m["gain_crossover_rad_s"] is not None:
-            pm += f" at {m['gain_crossover_rad_s']:.3g} rad/s"
+        gm, pm = _gm_pm(m)
         closed = "stable"
         if not m["closed_loop_stable"]:
             rhp = ", ".join(_fmt_c(x) for x in m["closed_loop_rhp_poles"])
             closed = f"UNSTABLE (poles {rhp})"
         rule = "" if m["loop_gain_rule"] == "--loop-gain" else f", {m['loop_gain_rule']}"
+        plant = ""
+        if m.get("plant") is not None and m.get("loop") not in (None, "plant only"):
+            pgm, ppm = _gm_pm(m["plant"])
+            plant = f"  [plant alone: GM {pgm}  PM {ppm}]"
         lines.append(
             f"    {key:<9} k {m['loop_gain']:.4g}{rule}: GM {gm}  PM {pm}  closed loop {closed}"
-            f"  ({m['open_loop_unstable_poles']} open-loop RHP poles)"
+            f"  ({m['open_loop_unstable_poles']} open-loop RHP poles){plant}"
         )
+        lines += [f"      {w}" for w in m.get("warnings", [])]
     if "analytic" in rep:
         a = rep["analytic"]
         lines.append(

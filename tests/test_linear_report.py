@@ -49,7 +49,7 @@ def test_user_condition_says_whose_time_it_prints(capsys):
 
 
 def test_default_margins_are_the_rate_and_attitude_loops_at_stated_gains(capsys):
-    rep = _json(capsys, "--t", "8")
+    rep = _json(capsys, "--t", "8", "--plant-only")  # the bare plant: no servo, delay, hold
     tfs = rep["transfer_functions"]
     with_margins = {k for k, tf in tfs.items() if "margins" in tf}
     assert with_margins == {"q/de", "r/dr", "p/da", "theta/de", "psi/dr", "phi/da"}

@@ -40,12 +40,27 @@ class Margins:
     closed_loop_stable: bool
 
 
+def _s_plane(tf: TransferFunction, roots) -> list[complex]:
+    """The roots as s-plane frequencies (ln z / dt for a discrete G(z); z = 0 left out)."""
+    if tf.dt is None:
+        return [complex(r) for r in roots]
+    return [complex(np.log(r)) / tf.dt for r in roots if abs(r) > 1e-12]
+
+
 def frequency_range(tf: TransferFunction) -> tuple[float, float]:
-    """A frequency range (rad/s) two decades either side of the poles and zeros."""
-    mags = [abs(x) for x in (*tf.poles, *tf.zeros) if abs(x) > 1e-9]
-    if not mags:
-        return 1e-2, 1e2
-    return 1e-2 * min(mags), 1e2 * max(mags)
+    """A frequency range (rad/s) two decades either side of the poles and zeros (for a
+    discrete G(z), of their s-plane equivalents, and up to the Nyquist frequency)."""
+    mags = [abs(x) for x in _s_plane(tf, (*tf.poles, *tf.zeros)) if abs(x) > 1e-9]
+    lo, hi = (1e-2, 1e2) if not mags else (1e-2 * min(mags), 1e2 * max(mags))
+    if tf.dt is not None:
+        hi = math.pi / tf.dt
+        lo = min(lo, 1e-3 * hi)
+    return lo, hi
+
+
+def is_stable_root(tf: TransferFunction, r: complex) -> bool:
+    """Re r < 0 (continuous) or |r| < 1 (discrete)."""
+    return bool(r.real < 0.0) if tf.dt is None else bool(abs(r) < 1.0)
 
 
 def loop_frequency_range(tf: TransferFunction, k: float = 1.0) -> tuple[float, float]:
@@ -55,6 +70,8 @@ def loop_frequency_range(tf: TransferFunction, k: float = 1.0) -> tuple[float, f
     while the asymptote beyond an end still heads for |L| = 1, that end moves out.
     """
     lo, hi = frequency_range(tf)
+    if tf.dt is not None:  # the response is periodic: nothing beyond the Nyquist frequency
+        return lo, hi
     at_origin = sum(abs(z) <= 1e-9 for z in tf.zeros) - sum(abs(p) <= 1e-9 for p in tf.poles)
     excess = len(tf.poles) - len(tf.zeros)  # |L| ~ w^-excess far above the singularities
     for _ in range(30):
@@ -70,20 +87,47 @@ def loop_frequency_range(tf: TransferFunction, k: float = 1.0) -> tuple[float, f
     return lo, hi
 
 
-def phase_deg(tf: TransferFunction, w: np.ndarray, k: float = 1.0) -> np.ndarray:
-    """Continuous phase of k G(jw) in degrees."""
+def _point(tf: TransferFunction, w) -> np.ndarray:
+    """Where the frequency response is taken: jw, or e^(jw dt) for a discrete G(z)."""
     jw = 1j * np.asarray(w, dtype=float)
-    ph = np.full(jw.shape, 0.0 if k * tf.gain >= 0.0 else -180.0)
+    return jw if tf.dt is None else np.exp(jw * tf.dt)
+
+
+def phase_deg(tf: TransferFunction, w: np.ndarray, k: float = 1.0) -> np.ndarray:
+    """Continuous phase of k G(jw) (or k G(e^(jw dt))) in degrees."""
+    x = _point(tf, w)
+    ph = np.full(x.shape, 0.0 if k * tf.gain >= 0.0 else -180.0)
     for z in tf.zeros:
-        ph += np.degrees(np.angle(jw - z))
+        ph += _factor_angle(tf, np.asarray(w, dtype=float), x, z)
     for p in tf.poles:
-        ph -= np.degrees(np.angle(jw - p))
+        ph -= _factor_angle(tf, np.asarray(w, dtype=float), x, p)
     return ph
 
 
+def _factor_angle(tf: TransferFunction, w: np.ndarray, x: np.ndarray, r: complex) -> np.ndarray:
+    """angle(x - r) in degrees, continuous along the frequency axis.
+
+    Continuous time: for Re r < 0, jw - r has a positive real part (the principal angle
+    is continuous); for Re r > 0, r - jw has, and angle(jw - r) = angle(r - jw) +- 180
+    (the sign of Im r, so that a conjugate pair starts at 0 and a real root at 180).
+    Discrete: with |r| < 1, x - r = x (1 - r/x) and 1 - r/x has a positive real part;
+    with |r| > 1, x - r = -r (1 - x/r) likewise. Only a root on the imaginary axis (the
+    unit circle) makes the phase step, by 180 deg: there it truly does.
+    """
+    if tf.dt is None:
+        if r.real > 0.0:
+            return np.degrees(np.angle(r - x)) + (180.0 if r.imag >= 0.0 else -180.0)
+        return np.degrees(np.angle(x - r))
+    if abs(r) < 1.0:
+        return np.degrees(w * tf.dt + np.angle(1.0 - r / x))
+    if abs(r) > 1.0:
+        return np.degrees(np.angle(-r) + np.angle(1.0 - x / r))
+    return np.degrees(np.angle(x - r))
+
+
 def magnitude(tf: TransferFunction, w: np.ndarray, k: float = 1.0) -> np.ndarray:
-    """|k G(jw)|, from the factored form."""
-    jw = 1j * np.asarray(w, dtype=float)
+    """|k G(jw)| (or |k G(e^(jw dt))|), from the factored form."""
+    jw = _point(tf, w)
     mag = np.full(jw.shape, abs(k * tf.gain))
     for z in tf.zeros:
         mag = mag * np.abs(jw - z)
@@ -133,9 +177,10 @@ def crossovers(
     w = np.logspace(math.log10(lo), math.log10(hi), points)
 
     def log_mag(x: float) -> float:
-        return float(np.log(_magnitude_at(tf, x, k)))
+        return float(np.log(max(_magnitude_at(tf, x, k), 1e-300)))
 
-    gains = _roots(log_mag, w, np.log(magnitude(tf, w, k)), lambda i: True)
+    mags = np.log(np.maximum(magnitude(tf, w, k), 1e-300))
+    gains = _roots(log_mag, w, mags, lambda i: True)
     ph_w = _wrapped(phase_deg(tf, w, k))
 
     def phase_f(x: float) -> float:
@@ -151,16 +196,22 @@ def margins(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> Margins
     gains, phases = crossovers(tf, k, points)
     gm = gm_db = w180 = None
     if phases:
-        cand = [(1.0 / _magnitude_at(tf, x, k), x) for x in phases]
-        gm, w180 = min(cand, key=lambda c: abs(math.log(c[0])))
-        gm_db = 20.0 * math.log10(gm)
+        at = [(_magnitude_at(tf, x, k), x) for x in phases]
+        cand = [(1.0 / m, x) for m, x in at if m > 0.0]
+        if cand:
+            gm, w180 = min(cand, key=lambda c: abs(math.log(c[0])))
+            gm_db = 20.0 * math.log10(gm)
     pm = wc = None
     if gains:
         cand = [(float(_wrapped(phase_deg(tf, np.array([x]), k))[0]), x) for x in gains]
         pm, wc = min(cand, key=lambda c: c[0])
-    unstable = sum(1 for p in tf.poles if p.real > 0.0)
-    stable = bool(np.all(closed_loop_poles(tf, k).real < 0.0))
+    unstable = sum(1 for p in tf.poles if not is_stable_root(tf, p) and _off_boundary(tf, p))
+    stable = all(is_stable_root(tf, p) for p in closed_loop_poles(tf, k))
     return Margins(k, gm, gm_db, w180, pm, wc, unstable, stable)
+
+
+def _off_boundary(tf: TransferFunction, p: complex) -> bool:
+    return p.real != 0.0 if tf.dt is None else abs(p) != 1.0
 
 
 def feedback_sign(tf: TransferFunction) -> float:
@@ -262,12 +313,22 @@ def design_gain(tf: TransferFunction, w_c: float) -> float:
     return feedback_sign(tf) / _magnitude_at(tf, w_c, 1.0)
 
 
-def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, DesignGain]:
+def design_loop_gains(
+    tfs: dict[str, TransferFunction], found, magnitude_of=None
+) -> dict[str, DesignGain]:
     """Gains for the rate and attitude loops, each placing the loop's gain crossover at a
     stated frequency: a rate loop at ``RATE_BANDWIDTH`` times the natural frequency of its
     plane's fast mode (short period for q/de, weathercock for r/dr, the roll pole for
     p/da: above a lightly damped resonance, so that it crosses 0 dB once there), an
-    attitude loop ``OUTER_SEPARATION`` times lower. ``found`` is the list of modes."""
+    attitude loop ``OUTER_SEPARATION`` times lower. ``found`` is the list of modes.
+    ``magnitude_of(key, w)``: |G(jw)| of the loop as flown (servo, delay, hold), so that
+    the crossover is where it is flown; default the plant's. The sign is the plant's."""
+
+    def gain_at(key: str, w_c: float) -> float:
+        if magnitude_of is None:
+            return design_gain(tfs[key], w_c)
+        return feedback_sign(tfs[key]) / magnitude_of(key, w_c)
+
     wn = {}
     for m in found:
         base = m.name.split(" (")[0]
@@ -278,7 +339,7 @@ def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, Desi
         if key in tfs and tfs[key].gain != 0.0 and mode in wn:
             w_c = RATE_BANDWIDTH * wn[mode]
             out[key] = DesignGain(
-                design_gain(tfs[key], w_c),
+                gain_at(key, w_c),
                 w_c,
                 f"crossover {w_c:.3g} rad/s = {RATE_BANDWIDTH:g} x the {mode} wn",
             )
@@ -286,7 +347,7 @@ def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, Desi
         if key in tfs and tfs[key].gain != 0.0 and inner in out:
             w_c = out[inner].crossover_rad_s / OUTER_SEPARATION
             out[key] = DesignGain(
-                design_gain(tfs[key], w_c),
+                gain_at(key, w_c),
                 w_c,
                 f"crossover {w_c:.3g} rad/s = 1/{OUTER_SEPARATION:g} of the {inner} loop's",
             )

@@ -74,7 +74,11 @@ CHANNELS = (
 
 @dataclass(frozen=True)
 class TransferFunction:
-    """G(s) = gain prod(s - zeros) / prod(s - poles) = num(s) / den(s), den monic."""
+    """G(s) = gain prod(s - zeros) / prod(s - poles) = num(s) / den(s), den monic.
+
+    With ``dt`` (s) the function is discrete, G(z), and its frequency response is taken
+    at z = e^(j w dt).
+    """
 
     output: str
     input: str
@@ -83,6 +87,7 @@ class TransferFunction:
     gain: float
     num: np.ndarray
     den: np.ndarray
+    dt: float | None = None
 
     @property
     def key(self) -> str:
@@ -141,7 +146,12 @@ def _minimal_states(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> list[int]:
 
 
 def from_state_space(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, output: str = "y", input_name: str = "u"
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    output: str = "y",
+    input_name: str = "u",
+    prune: bool = True,
 ) -> TransferFunction:
     """The SISO transfer function c (sI - a)^-1 b (b a column, c a row).
 
@@ -150,8 +160,10 @@ def from_state_space(
     numerator polynomial), after structurally dead states are removed; remaining
     pole-zero pairs within ``CANCEL`` cancel. The gain is matched to c (s0 I - a)^-1 b at
     a point s0 away from the poles. ``signal.ss2tf`` gives the same polynomials.
+    ``prune`` False keeps every state (a dense realisation, such as a ZOH equivalent, has
+    no structurally dead state, and its entries' scales are no guide to one).
     """
-    keep = _minimal_states(a, b, c)
+    keep = _minimal_states(a, b, c) if prune else list(range(len(b)))
     a = a[np.ix_(keep, keep)]
     b, c = b[keep], c[keep]
     n = len(b)

@@ -47,10 +47,80 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="margins of every channel at this loop gain (default: the rate and attitude "
         "loops, each at a gain that puts its crossover at a stated frequency)",
     )
+    add_loop_arguments(p)
     p.add_argument("--analytic", action="store_true", help="report the analytic model")
     p.add_argument("--json", action="store_true", help="print the model as one JSON object")
     p.add_argument("--plot", metavar="DIR", help="write pole map, Bode plots, root loci (PNG)")
     p.add_argument("--dt", type=float, default=0.02, help="trajectory step in s (default 0.02)")
+
+
+DEFAULT_RATE_HZ = 50.0  # fly's control rate: its controller is sampled every --dt 0.02 s
+DEFAULT_PADE = 2
+
+
+def add_loop_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of the loop as flown: servo, delay, the flight computer's rate."""
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=DEFAULT_RATE_HZ,
+        metavar="HZ",
+        help="flight computer's control rate: margins of the loop sampled and held (ZOH) "
+        f"at HZ (default {DEFAULT_RATE_HZ:g}, fly's: --dt 0.02 s); 0 for the continuous loop",
+    )
+    p.add_argument(
+        "--delay",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="compute delay in s, added to the IMU's latency ([sensors.imu] latency_s)",
+    )
+    p.add_argument(
+        "--pade",
+        type=int,
+        default=DEFAULT_PADE,
+        metavar="N",
+        help=f"order of the delay's Pade approximant (default {DEFAULT_PADE}; 0 leaves the "
+        "delay out)",
+    )
+    p.add_argument(
+        "--no-servo", action="store_true", help="leave the fin servo ([servo]) out of the loop"
+    )
+    p.add_argument(
+        "--plant-only",
+        action="store_true",
+        help="margins of the bare plant (no servo, delay or sampling)",
+    )
+
+
+def loop_setup(rocket, args: argparse.Namespace):
+    """The ``LoopSetup`` of the options: the rocket's servo, the IMU latency plus --delay,
+    --rate; the bare plant with --plant-only."""
+    import math
+
+    from dynamics.linear.loop import LoopSetup, Servo
+
+    rate = getattr(args, "rate", DEFAULT_RATE_HZ)
+    delay = getattr(args, "delay", 0.0)
+    pade = getattr(args, "pade", DEFAULT_PADE)
+    if not (math.isfinite(rate) and 0.0 <= rate <= 1e5):
+        raise UserError(f"--rate {rate:g}: expected a rate in 0..100000 Hz (0: continuous)")
+    if not (math.isfinite(delay) and 0.0 <= delay <= 1.0):
+        raise UserError(f"--delay {delay:g}: expected a delay in 0..1 s")
+    if not 0 <= pade <= 8:
+        raise UserError(f"--pade {pade}: expected an order in 0..8 (0: no delay)")
+    if getattr(args, "plant_only", False):
+        return LoopSetup(None, 0.0, 0, None)
+    servo = None
+    if not getattr(args, "no_servo", False):
+        p = rocket.servo
+        source = "[servo]" if "servo" in rocket.raw else "the default servo (no [servo] table)"
+        if p.order == 2:
+            servo = Servo(2, 2.0 * math.pi * p.natural_freq_hz, p.damping, source=source)
+        else:
+            servo = Servo(1, tau_s=p.time_constant_s, source=source)
+    latency = rocket.hil.sensors.imu.latency_s + delay
+    return LoopSetup(servo, latency, pade, rate or None)
 
 
 def plant(rocket, dt: float = 0.02):
@@ -109,11 +179,14 @@ def run(args: argparse.Namespace) -> int:
     lin, other = (ana, num) if args.analytic else (num, ana)
     found = modes(lin)
     tfs = channel_transfer_functions(lin)
-    rep = model_report(lin, found, tfs, other, args.loop_gain, user_condition=args.t is None)
+    setup = loop_setup(rocket, args)
+    rep = model_report(
+        lin, found, tfs, other, args.loop_gain, user_condition=args.t is None, setup=setup
+    )
     if args.plot:
         from hil.linear_plots import plot_all
 
-        gains = loop_gains(tfs, found, args.loop_gain)
+        gains = loop_gains(tfs, found, args.loop_gain, lin, setup)
         plot_all(found, tfs, args.plot, rocket.airframe.name, gains)
     if args.json:
         json.dump(rep, sys.stdout, indent=1, allow_nan=False)
