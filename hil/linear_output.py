@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from dynamics.linear.loop import LoopSetup
-from dynamics.linear.loop_margins import LoopMargins, flown_magnitude, loop_margins
-from dynamics.linear.margins import closed_loop_poles, design_loop_gains, margins
+from dynamics.linear.loop_design import PlannedLoop, plan_loops
+from dynamics.linear.loop_margins import LoopMargins
+from dynamics.linear.margins import ATTITUDE_LOOPS, closed_loop_poles, design_loop_gains, margins
 from dynamics.linear.modes import Mode
 from dynamics.linear.schedule import SchedulePoint, table_row
 from dynamics.linear.statespace import STATE_NAMES, STATE_UNITS, LinearModel
@@ -63,6 +64,11 @@ def _unstable_closed_loop(tf: TransferFunction, k: float) -> list[complex]:
     return [p for p in out if p.imag >= 0.0]
 
 
+def _crossover_dict(c) -> dict:
+    key = "phase_margin_deg" if c.kind == "gain" else "gain_margin_db"
+    return {"kind": c.kind, "rad_s": c.rad_s, key: _num(c.margin), "design": c.design}
+
+
 def _margins_dict(tf: TransferFunction, mg, rule: str) -> dict:
     return {
         "loop_gain": mg.loop_gain,
@@ -75,6 +81,13 @@ def _margins_dict(tf: TransferFunction, mg, rule: str) -> dict:
         "open_loop_unstable_poles": mg.open_loop_unstable_poles,
         "closed_loop_stable": mg.closed_loop_stable,
         "closed_loop_rhp_poles": [_complex(p) for p in _unstable_closed_loop(tf, mg.loop_gain)],
+        "design_crossover_rad_s": mg.design_rad_s,
+        "crossovers": [_crossover_dict(c) for c in mg.crossovers],
+        "floor_rad_s": mg.floor_rad_s,
+        "below_floor": mg.below_floor,
+        "disk_margin": _num(mg.disk_margin),
+        "disk_gain_margin_db": _num(mg.disk_gain_margin_db),
+        "disk_phase_margin_deg": _num(mg.disk_phase_margin_deg),
     }
 
 
@@ -158,22 +171,18 @@ def loop_gains(
     loop_gain: float | None,
     lin: LinearModel | None = None,
     setup: LoopSetup | None = None,
+    successive: bool = False,
 ) -> dict[str, tuple[float, str]]:
     """(k, rule) of each loop with margins: every live channel at ``loop_gain`` when given,
     else the rate and attitude loops at their design gains (``design_loop_gains``), each
     putting the crossover of the loop as flown (``setup``) at its stated frequency."""
-    dead = negligible_channels(tfs)
-    if loop_gain is not None:
-        return {k: (loop_gain, "--loop-gain") for k, tf in tfs.items() if k not in dead}
-    mag = None
-    if lin is not None and setup is not None:
-        decoupled = split(lin).decoupled
-
-        def mag(key: str, w: float) -> float:
-            return flown_magnitude(lin, tfs[key], setup, decoupled, w)
-
-    designed = design_loop_gains(tfs, found, mag)
-    return {k: (g.k, g.rule) for k, g in designed.items() if k not in dead}
+    if lin is None:
+        dead = negligible_channels(tfs)
+        if loop_gain is not None:
+            return {k: (loop_gain, "--loop-gain") for k in tfs if k not in dead}
+        return {k: (g.k, g.rule) for k, g in design_loop_gains(tfs, found).items() if k not in dead}
+    plan = plan_loops(lin, tfs, found, loop_gain, setup or LoopSetup(), successive)
+    return {k: (p.k, p.rule) for k, p in plan.items()}
 
 
 def model_report(
@@ -184,6 +193,8 @@ def model_report(
     loop_gain: float | None = None,
     user_condition: bool = False,
     setup: LoopSetup | None = None,
+    plan: dict[str, PlannedLoop] | None = None,
+    successive: bool = False,
 ) -> dict:
     """Everything ``linearize --json`` prints.
 
@@ -191,18 +202,22 @@ def model_report(
     a number: margins of every channel at that gain. ``user_condition``: the condition
     was given (--mach), so its time is only where the mass properties were taken.
     ``setup``: what the loops are flown through (servo, delay, rate; default the plant
-    alone); the margins are those of that loop, the plant's beside them.
+    alone); the margins are those of that loop, the plant's beside them. ``plan``: the
+    loops already planned (``plan_loops``); ``successive``: attitude loops around the
+    closed rate loops.
     """
     c = lin.condition
     parts = split(lin)
     dead = negligible_channels(tfs)
     setup = setup or LoopSetup()
-    gains = loop_gains(tfs, modes, loop_gain, lin, setup)
-    loops = {
-        key: loop_margins_dict(loop_margins(lin, tfs[key], k, setup, parts.decoupled), rule)
-        for key, (k, rule) in gains.items()
-        if tfs[key].gain != 0.0
-    }
+    if plan is None:
+        plan = plan_loops(lin, tfs, modes, loop_gain, setup, successive)
+    loops = {}
+    for key, pl in plan.items():
+        d = loop_margins_dict(pl.margins, pl.rule)
+        d["around"] = None if pl.inner is None else pl.inner[0]
+        d["inner_loop_gain"] = None if pl.inner is None else pl.inner[1]
+        loops[key] = d
     out = {
         "method": lin.method,
         "fin_set": lin.fin_set or None,
@@ -310,6 +325,53 @@ def _gm_pm(m: dict) -> tuple[str, str]:
     return gm, pm
 
 
+def _loop_lines(key: str, m: dict) -> list[str]:
+    """A loop's head line, one line per crossover (design first), the left-out count,
+    the plant's margins and the warnings."""
+    closed = "stable"
+    if not m["closed_loop_stable"]:
+        rhp = ", ".join(_fmt_c(x) for x in m["closed_loop_rhp_poles"])
+        closed = f"UNSTABLE (poles {rhp})"
+    rule = "" if m["loop_gain_rule"] == "--loop-gain" else f", {m['loop_gain_rule']}"
+    around = f", around {m['around']} at k {m['inner_loop_gain']:.4g}" if m.get("around") else ""
+    disk = ""
+    if m.get("disk_margin") is not None and m["closed_loop_stable"]:
+        dg = m["disk_gain_margin_db"]
+        disk = (
+            f"; disk margin {m['disk_margin']:.3g} (+-{'inf' if dg is None else f'{dg:.1f}'}"
+            f" dB, +-{m['disk_phase_margin_deg']:.1f} deg together)"
+        )
+    out = [
+        f"    {key:<9} k {m['loop_gain']:.4g}{rule}{around}: closed loop {closed}"
+        f"  ({m['open_loop_unstable_poles']} open-loop RHP poles){disk}"
+    ]
+    if "crossovers" not in m:
+        gm, pm = _gm_pm(m)
+        out.append(f"      GM {gm}  PM {pm}")
+    for c in m.get("crossovers", []):
+        tag = "design " if c["design"] else ""
+        if c["kind"] == "gain":
+            pm = c["phase_margin_deg"]
+            text = f"PM {pm:.1f} deg" if pm is not None else "PM -"
+        else:
+            gm = c["gain_margin_db"]
+            text = f"GM {gm:.1f} dB" if gm is not None else "GM inf"
+        out.append(f"      {tag}{c['kind']} crossover {c['rad_s']:.4g} rad/s: {text}")
+    if not m.get("crossovers"):
+        out.append("      no crossover: GM inf, PM inf")
+    if m.get("below_floor"):
+        n = m["below_floor"]
+        out.append(
+            f"      ({n} crossover{'s' if n > 1 else ''} below {m['floor_rad_s']:g} rad/s "
+            "left out: the drift poles', where no loop is closed)"
+        )
+    if m.get("plant") is not None and m.get("loop") not in (None, "plant only"):
+        pgm, ppm = _gm_pm(m["plant"])
+        out.append(f"      [plant alone: GM {pgm}  PM {ppm}]")
+    out += [f"      {w}" for w in m.get("warnings", [])]
+    return out
+
+
 def format_report(rep: dict) -> str:
     """The human-readable summary of a ``model_report``."""
     c = rep["condition"]
@@ -348,16 +410,30 @@ def format_report(rep: dict) -> str:
     loops = {k: tf["margins"] for k, tf in rep["transfer_functions"].items() if "margins" in tf}
     if loops:
         rules = {m["loop_gain_rule"] for m in loops.values()}
+        floor = next(iter(loops.values())).get("floor_rad_s")
+        listed = (
+            "every crossover listed"
+            + (f" down to {floor:g} rad/s" if floor else "")
+            + ", the design crossover first"
+        )
         if rules == {"--loop-gain"}:
             k = next(iter(loops.values()))["loop_gain"]
             lines.append(
                 f"  margins of every channel at k = {k:g} (--loop-gain), loop delta = -k y "
-                "(smallest over all crossovers)"
+                f"({listed})"
             )
         else:
             lines.append(
                 "  margins of the rate and attitude loops delta = -k y, each at the gain k that "
-                "puts its gain crossover at the stated frequency (--loop-gain K for one k)"
+                "puts its gain crossover at the stated frequency (--loop-gain K for one k; "
+                f"{listed})"
+            )
+        if any(m.get("around") for m in loops.values()):
+            lines.append("  attitude loops closed around their closed rate loops (--successive)")
+        elif any(k in ATTITUDE_LOOPS for k in loops):
+            lines.append(
+                "  attitude loops are attitude feedback alone, the rate loop open "
+                "(--successive closes it first)"
             )
     if loops and "loop" in rep:
         lines.append(
@@ -365,21 +441,7 @@ def format_report(rep: dict) -> str:
             "alone in brackets; --plant-only for the bare plant)"
         )
     for key, m in loops.items():
-        gm, pm = _gm_pm(m)
-        closed = "stable"
-        if not m["closed_loop_stable"]:
-            rhp = ", ".join(_fmt_c(x) for x in m["closed_loop_rhp_poles"])
-            closed = f"UNSTABLE (poles {rhp})"
-        rule = "" if m["loop_gain_rule"] == "--loop-gain" else f", {m['loop_gain_rule']}"
-        plant = ""
-        if m.get("plant") is not None and m.get("loop") not in (None, "plant only"):
-            pgm, ppm = _gm_pm(m["plant"])
-            plant = f"  [plant alone: GM {pgm}  PM {ppm}]"
-        lines.append(
-            f"    {key:<9} k {m['loop_gain']:.4g}{rule}: GM {gm}  PM {pm}  closed loop {closed}"
-            f"  ({m['open_loop_unstable_poles']} open-loop RHP poles){plant}"
-        )
-        lines += [f"      {w}" for w in m.get("warnings", [])]
+        lines += _loop_lines(key, m)
     if "analytic" in rep:
         a = rep["analytic"]
         lines.append(

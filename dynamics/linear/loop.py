@@ -248,3 +248,43 @@ def flown_loops(
 
 def _rest(setup: LoopSetup):
     return setup.delay_s, setup.pade_order, setup.rate_hz
+
+
+def successive_loops(
+    lin: LinearModel,
+    outer: TransferFunction,
+    inner: TransferFunction,
+    k_inner: float,
+    setup: LoopSetup,
+    decoupled: bool,
+) -> dict[str, TransferFunction]:
+    """The outer (attitude) channel with the inner (rate) loop delta = v - k_inner y_i
+    closed, from v: the bare plant's, with servo and delay, and sampled (both loops at
+    the rate), by the keys of ``loop_margins`` ("plant", "continuous", "discrete")."""
+    j = lin.input_index(outer.input)
+    idx = channel_states(lin, outer.output, outer.input, decoupled)
+    idx = sorted(set(idx) | set(channel_states(lin, inner.output, inner.input, decoupled)))
+    a = lin.A[np.ix_(idx, idx)]
+    b = lin.B[idx, j]
+    c_o = output_row(lin, outer.output)[idx]
+    c_i = output_row(lin, inner.output)[idx]
+    name = (outer.output, outer.input)
+    out = {"plant": from_state_space(a - k_inner * np.outer(b, c_i), b, c_o, *name)}
+    fins = outer.input in ("de", "da", "dr")
+    if (fins and setup.servo is not None) or setup.has_delay:
+        ac, bc, cc_o = chain(a, b, c_o, setup, fins)
+        _, _, cc_i = chain(a, b, c_i, setup, fins)
+        out["continuous"] = from_state_space(ac - k_inner * np.outer(bc, cc_i), bc, cc_o, *name)
+    if setup.rate_hz:
+        ac, bc, cc_o = chain(a, b, c_o, setup, fins)
+        _, _, cc_i = chain(a, b, c_i, setup, fins)
+        _, (scale, _) = linalg.matrix_balance(ac, permute=False, separate=True)
+        ac = ac * scale[None, :] / scale[:, None]
+        bc, cc_o, cc_i = bc / scale, cc_o * scale, cc_i * scale
+        dt = 1.0 / setup.rate_hz
+        ad, bd = zoh(ac, bc, dt)
+        d = from_state_space(ad - k_inner * np.outer(bd, cc_i), bd, cc_o, *name, prune=False)
+        out["discrete"] = TransferFunction(
+            d.output, d.input, d.zeros, d.poles, d.gain, d.num, d.den, dt
+        )
+    return out

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dynamics.linear.loop import LoopSetup, flown_loops
-from dynamics.linear.margins import Margins, crossovers, magnitude, margins
+from dynamics.linear.margins import FLOOR_RAD_S, Margins, crossovers, magnitude, margins
 from dynamics.linear.statespace import LinearModel
 from dynamics.linear.transfer import TransferFunction
 
@@ -62,38 +62,63 @@ def crossover_warnings(gains: list[float], setup: LoopSetup, fins: bool, where: 
 
 
 def loop_margins(
-    lin: LinearModel, tf: TransferFunction, k: float, setup: LoopSetup, decoupled: bool
+    lin: LinearModel,
+    tf: TransferFunction,
+    k: float,
+    setup: LoopSetup,
+    decoupled: bool,
+    design_rad_s: float | None = None,
+    loops: dict[str, TransferFunction] | None = None,
 ) -> LoopMargins:
-    """The margins of channel ``tf`` at gain ``k``, plant alone and as flown."""
+    """The margins of channel ``tf`` at gain ``k``, plant alone and as flown.
+
+    ``design_rad_s``: the crossover the gain was chosen for (flagged, its margin the
+    reported one); crossovers below ``FLOOR_RAD_S`` are left out. ``loops``: the loops
+    to use instead of ``tf``'s own (``successive_loops``: around a closed rate loop).
+    """
     fins = tf.input in ("de", "da", "dr")
-    loops = {"plant": tf}
-    cont_tf, disc_tf = flown_loops(lin, tf, setup, decoupled)
-    has_cont = (fins and setup.servo is not None) or setup.has_delay
-    if has_cont:
-        loops["continuous"] = cont_tf
-    if disc_tf is not None:
-        loops["discrete"] = disc_tf
-    plant = margins(tf, k)
-    cont = margins(cont_tf, k) if has_cont else None
-    disc = margins(disc_tf, k) if disc_tf is not None else None
+    if loops is None:
+        loops = {"plant": tf}
+        cont_tf, disc_tf = flown_loops(lin, tf, setup, decoupled)
+        if (fins and setup.servo is not None) or setup.has_delay:
+            loops["continuous"] = cont_tf
+        if disc_tf is not None:
+            loops["discrete"] = disc_tf
+
+    def mg(name: str) -> Margins | None:
+        if name not in loops:
+            return None
+        return margins(loops[name], k, design_rad_s=design_rad_s, floor_rad_s=FLOOR_RAD_S)
+
     warn: list[str] = []
-    seen = set()
     # the continuous loops' crossovers: the sampled loop's all lie below the Nyquist
     for name, label in (("continuous", "servo+delay loop's"), ("plant", "plant-only loop's")):
         if name in loops:
             gains, _ = crossovers(loops[name], k)
-            for line in crossover_warnings(gains, setup, fins, label):
-                if line not in seen:
-                    seen.add(line)
+            for line in crossover_warnings(
+                [w for w in gains if w >= FLOOR_RAD_S], setup, fins, label
+            ):
+                if line not in warn:
                     warn.append(line)
-    return LoopMargins(plant, cont, disc, loops, tuple(warn), setup.describe())
+    return LoopMargins(
+        mg("plant"), mg("continuous"), mg("discrete"), loops, tuple(warn), setup.describe()
+    )
 
 
 def flown_magnitude(
-    lin: LinearModel, tf: TransferFunction, setup: LoopSetup, decoupled: bool, w: float
+    lin: LinearModel,
+    tf: TransferFunction,
+    setup: LoopSetup,
+    decoupled: bool,
+    w: float,
+    loops: dict[str, TransferFunction] | None = None,
 ) -> float:
     """|G(jw)| of the loop as flown at ``w`` (the discrete loop's below the Nyquist
     frequency, else the continuous loop's), for choosing a gain at a crossover."""
-    cont_tf, disc_tf = flown_loops(lin, tf, setup, decoupled)
+    if loops is None:
+        cont_tf, disc_tf = flown_loops(lin, tf, setup, decoupled)
+    else:
+        cont_tf = loops.get("continuous", loops["plant"])
+        disc_tf = loops.get("discrete")
     use = disc_tf if disc_tf is not None and w < math.pi * (setup.rate_hz or 0.0) else cont_tf
     return float(magnitude(use, np.array([w]))[0])

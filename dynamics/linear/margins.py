@@ -25,10 +25,31 @@ from scipy.optimize import brentq
 
 from dynamics.linear.transfer import TransferFunction
 
+FLOOR_RAD_S = 1e-3  # crossovers below this are the drift poles', no loop closes there
+
+
+@dataclass(frozen=True)
+class Crossover:
+    """One crossover: ``kind`` "gain" (|L| = 1, ``margin`` the phase margin in deg) or
+    "phase" (angle L = -180, ``margin`` the gain margin in dB); ``design`` marks the gain
+    crossover the loop gain was chosen for."""
+
+    kind: str
+    rad_s: float
+    margin: float | None
+    design: bool = False
+
 
 @dataclass(frozen=True)
 class Margins:
-    """Margins of k G(s). None where there is no crossover (infinite margin)."""
+    """Margins of k G(s). None where there is no crossover (infinite margin).
+
+    With a ``design_rad_s``, the phase margin is that of the gain crossover nearest it
+    (the design crossover), else the smallest; with a ``floor_rad_s``, crossovers below
+    it are left out (``below_floor`` counts them). ``crossovers``: every one kept, the
+    design crossover first, then by frequency. ``disk_margin``: the balanced disk margin
+    alpha (module docstring), 0 when the closed loop is unstable.
+    """
 
     loop_gain: float
     gain_margin: float | None
@@ -38,6 +59,28 @@ class Margins:
     gain_crossover_rad_s: float | None
     open_loop_unstable_poles: int
     closed_loop_stable: bool
+    crossovers: tuple[Crossover, ...] = ()
+    below_floor: int = 0
+    floor_rad_s: float | None = None
+    design_rad_s: float | None = None
+    disk_margin: float | None = None
+
+    @property
+    def disk_gain_margin_db(self) -> float | None:
+        """The disk's gain margin, 20 log10((1 + a/2) / (1 - a/2)) (None: unbounded)."""
+        a = self.disk_margin
+        if a is None or a >= 2.0 * (1.0 - 1e-9):  # round-off of an all-pass 2
+            return None
+        return 20.0 * math.log10((1.0 + a / 2.0) / (1.0 - a / 2.0))
+
+    @property
+    def disk_phase_margin_deg(self) -> float | None:
+        """The disk's phase margin, 2 atan(a / 2) in degrees."""
+        return (
+            None
+            if self.disk_margin is None
+            else math.degrees(2.0 * math.atan(self.disk_margin / 2.0))
+        )
 
 
 def _s_plane(tf: TransferFunction, roots) -> list[complex]:
@@ -191,23 +234,91 @@ def crossovers(
     return gains, phases
 
 
-def margins(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> Margins:
-    """Gain and phase margins of the loop k G(s) (module docstring)."""
+def margins(
+    tf: TransferFunction,
+    k: float = 1.0,
+    points: int = 4000,
+    design_rad_s: float | None = None,
+    floor_rad_s: float | None = None,
+) -> Margins:
+    """Gain and phase margins of the loop k G(s) (module docstring; ``Margins``)."""
     gains, phases = crossovers(tf, k, points)
+    floor = 0.0 if floor_rad_s is None else floor_rad_s
+    below = sum(1 for x in (*gains, *phases) if x < floor)
+    gains = [x for x in gains if x >= floor]
+    phases = [x for x in phases if x >= floor]
     gm = gm_db = w180 = None
-    if phases:
-        at = [(_magnitude_at(tf, x, k), x) for x in phases]
-        cand = [(1.0 / m, x) for m, x in at if m > 0.0]
-        if cand:
-            gm, w180 = min(cand, key=lambda c: abs(math.log(c[0])))
-            gm_db = 20.0 * math.log10(gm)
+    gms = []
+    for x in phases:
+        m = _magnitude_at(tf, x, k)
+        gms.append((1.0 / m, x) if m > 0.0 else (None, x))
+    cand = [c for c in gms if c[0] is not None]
+    if cand:
+        gm, w180 = min(cand, key=lambda c: abs(math.log(c[0])))
+        gm_db = 20.0 * math.log10(gm)
     pm = wc = None
-    if gains:
-        cand = [(float(_wrapped(phase_deg(tf, np.array([x]), k))[0]), x) for x in gains]
-        pm, wc = min(cand, key=lambda c: c[0])
+    pms = [(float(_wrapped(phase_deg(tf, np.array([x]), k))[0]), x) for x in gains]
+    design = None
+    if pms:
+        if design_rad_s is not None:
+            design = min(pms, key=lambda c: abs(math.log(c[1] / design_rad_s)))
+            pm, wc = design
+        else:
+            pm, wc = min(pms, key=lambda c: c[0])
+    listed = [Crossover("gain", x, m, (m, x) == design) for m, x in pms]
+    listed += [Crossover("phase", x, None if g is None else 20.0 * math.log10(g)) for g, x in gms]
+    listed.sort(key=lambda c: (not c.design, c.rad_s))
     unstable = sum(1 for p in tf.poles if not is_stable_root(tf, p) and _off_boundary(tf, p))
     stable = all(is_stable_root(tf, p) for p in closed_loop_poles(tf, k))
-    return Margins(k, gm, gm_db, w180, pm, wc, unstable, stable)
+    disk = disk_margin(tf, k, points) if stable else 0.0
+    return Margins(
+        k,
+        gm,
+        gm_db,
+        w180,
+        pm,
+        wc,
+        unstable,
+        stable,
+        tuple(listed),
+        below,
+        floor_rad_s,
+        design_rad_s,
+        disk,
+    )
+
+
+def disk_margin(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> float:
+    """The balanced disk margin alpha = 2 / max_w |(1 - L) / (1 + L)| of L = k G, for a
+    stable closed loop: every simultaneous gain and phase change inside the disk
+    (gain in [(1 - a/2)/(1 + a/2), (1 + a/2)/(1 - a/2)], phase within 2 atan(a/2)) keeps
+    it stable. Taken on the loop's frequency grid and refined at the peak."""
+    from scipy.optimize import minimize_scalar
+
+    lo, hi = loop_frequency_range(tf, k)
+    lw = np.linspace(math.log10(lo), math.log10(hi), points)
+
+    def size(x: float) -> float:
+        w = np.array([10.0**x])
+        ell = magnitude(tf, w, k) * np.exp(1j * np.radians(phase_deg(tf, w, k)))
+        return float(np.abs((1.0 - ell) / (1.0 + ell))[0])
+
+    w = 10.0**lw
+    ell = magnitude(tf, w, k) * np.exp(1j * np.radians(phase_deg(tf, w, k)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vals = np.abs((1.0 - ell) / (1.0 + ell))
+    vals = np.nan_to_num(vals, nan=np.inf)
+    i = int(np.argmax(vals))
+    peak = float(vals[i])
+    if math.isfinite(peak) and 0 < i < len(lw) - 1:
+        r = minimize_scalar(
+            lambda x: -size(x),
+            bounds=(lw[i - 1], lw[i + 1]),
+            method="bounded",
+            options={"xatol": 1e-10},
+        )
+        peak = max(peak, -float(r.fun))
+    return 0.0 if not math.isfinite(peak) or peak == 0.0 else 2.0 / peak
 
 
 def _off_boundary(tf: TransferFunction, p: complex) -> bool:
@@ -321,13 +432,15 @@ def design_loop_gains(
     plane's fast mode (short period for q/de, weathercock for r/dr, the roll pole for
     p/da: above a lightly damped resonance, so that it crosses 0 dB once there), an
     attitude loop ``OUTER_SEPARATION`` times lower. ``found`` is the list of modes.
-    ``magnitude_of(key, w)``: |G(jw)| of the loop as flown (servo, delay, hold), so that
-    the crossover is where it is flown; default the plant's. The sign is the plant's."""
+    ``magnitude_of(key, w, inner)``: |G(jw)| of the loop as flown (servo, delay, hold;
+    ``inner`` the (key, k) of the rate loop an attitude loop is closed around, or None),
+    so that the crossover is where it is flown; default the plant's. The sign is the
+    plant's."""
 
-    def gain_at(key: str, w_c: float) -> float:
+    def gain_at(key: str, w_c: float, inner=None) -> float:
         if magnitude_of is None:
             return design_gain(tfs[key], w_c)
-        return feedback_sign(tfs[key]) / magnitude_of(key, w_c)
+        return feedback_sign(tfs[key]) / magnitude_of(key, w_c, inner)
 
     wn = {}
     for m in found:
@@ -347,7 +460,7 @@ def design_loop_gains(
         if key in tfs and tfs[key].gain != 0.0 and inner in out:
             w_c = out[inner].crossover_rad_s / OUTER_SEPARATION
             out[key] = DesignGain(
-                gain_at(key, w_c),
+                gain_at(key, w_c, (inner, out[inner].k)),
                 w_c,
                 f"crossover {w_c:.3g} rad/s = 1/{OUTER_SEPARATION:g} of the {inner} loop's",
             )

@@ -87,6 +87,12 @@ def add_loop_arguments(p: argparse.ArgumentParser) -> None:
         "--no-servo", action="store_true", help="leave the fin servo ([servo]) out of the loop"
     )
     p.add_argument(
+        "--successive",
+        action="store_true",
+        help="close each attitude loop around its rate loop (closed at its own gain) "
+        "instead of attitude feedback alone",
+    )
+    p.add_argument(
         "--plant-only",
         action="store_true",
         help="margins of the bare plant (no servo, delay or sampling)",
@@ -151,11 +157,12 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from dynamics.linear.analytic import analytic_model
     from dynamics.linear.jacobian import numerical_model
+    from dynamics.linear.loop_design import plan_loops
     from dynamics.linear.modes import modes
     from dynamics.linear.transfer import channel_transfer_functions
     from dynamics.linear.trim import ConditionError, reference_at_time, user_reference
     from hil.config import load_rocket
-    from hil.linear_output import format_report, loop_gains, model_report
+    from hil.linear_output import format_report, model_report
 
     if args.mach is not None and args.altitude is None:
         raise UserError("--mach needs --altitude H (m above the pad)")
@@ -180,13 +187,14 @@ def run(args: argparse.Namespace) -> int:
     found = modes(lin)
     tfs = channel_transfer_functions(lin)
     setup = loop_setup(rocket, args)
+    plan = plan_loops(lin, tfs, found, args.loop_gain, setup, args.successive)
     rep = model_report(
-        lin, found, tfs, other, args.loop_gain, user_condition=args.t is None, setup=setup
+        lin, found, tfs, other, args.loop_gain, args.t is None, setup=setup, plan=plan
     )
     if args.plot:
         from hil.linear_plots import plot_all
 
-        gains = loop_gains(tfs, found, args.loop_gain, lin, setup)
+        gains = {k: (p.k, p.rule) for k, p in plan.items()}
         plot_all(found, tfs, args.plot, rocket.airframe.name, gains)
     if args.json:
         json.dump(rep, sys.stdout, indent=1, allow_nan=False)
