@@ -146,16 +146,19 @@ def tf_dict(
             "num": [0.0],
             "den": [float(c) for c in tf.den],
             "dc_gain": 0.0,
+            "dc_gain_reason": None,
             "negligible": True,
         }
         return out
+    dc, reason = tf.dc_gain_or_reason()
     out = {
         "zeros": [_complex(z) for z in tf.zeros],
         "poles": [_complex(p) for p in tf.poles],
         "gain": float(tf.gain),
         "num": [float(c) for c in tf.num],
         "den": [float(c) for c in tf.den],
-        "dc_gain": _num(tf.dc_gain()),
+        "dc_gain": _num(dc),
+        "dc_gain_reason": reason,
         "negligible": False,
     }
     if loop is not None:
@@ -403,9 +406,11 @@ def format_report(rep: dict) -> str:
         r = _radius(tf)
         z = ", ".join(_fmt_c(x, r) for x in tf["zeros"]) or "-"
         p = ", ".join(_fmt_c(x, r) for x in tf["poles"]) or "-"
-        dc = (
-            _g(tf["dc_gain"], scale=abs(tf["gain"]) * CLEAN) if tf["dc_gain"] is not None else "inf"
-        )
+        if tf["dc_gain"] is not None:
+            dc = _g(tf["dc_gain"], scale=abs(tf["gain"]) * CLEAN)
+        else:
+            why = tf.get("dc_gain_reason") or ""
+            dc = "- (" + why.split(":")[0] + ")" if why else "inf"
         lines.append(f"    {key:<16} K {_g(tf['gain'])}  dc {dc}  zeros [{z}]  poles [{p}]")
     loops = {k: tf["margins"] for k, tf in rep["transfer_functions"].items() if "margins" in tf}
     if loops:

@@ -39,33 +39,47 @@ def _block(lin, out, inp):
 
 
 @pytest.mark.parametrize("out,inp", [("alpha", "de"), ("theta", "de"), ("beta", "dr")])
-def test_dc_gain_and_poles_match_the_state_space_model(coast_model, out, inp):
+def test_poles_and_response_match_the_state_space_model_up_to_the_stated_rule(
+    coast_model, out, inp
+):
     tf = transfer_function(coast_model, out, inp)
     a, b, c = _block(coast_model, out, inp)
-    # DC gain C (-A)^-1 B and the poles eig(A) of the subsystem the channel lives on
-    assert tf.dc_gain() == pytest.approx(float(c @ np.linalg.solve(-a, b)), rel=1e-6)
     eig = np.linalg.eigvals(a)
     radius = np.max(np.abs(eig))
-    for p in tf.poles:
+    for p in tf.poles:  # the poles are eigenvalues of the channel's subsystem
         assert np.min(np.abs(eig - p)) < 1e-8 * radius
-    # an eigenvalue that is not a pole must be uncontrollable or unobservable (PBH test:
-    # [lam I - A, b] or [lam I - A; c] loses rank), e.g. the roll mode seen from dr
+    # an eigenvalue that is not a pole is uncontrollable or unobservable (PBH: [lam I - A,
+    # b] or [lam I - A; c] loses rank), or it cancelled against a zero of the full
+    # C (sI - A)^-1 B (scipy's ss2zpk) by the stated rule: |p - z| <= 1e-3 max(|p|, |z|),
+    # or both within 1e-3 rad/s of the origin
+    full_zeros, _, _ = signal.ss2zpk(a, b.reshape(-1, 1), c.reshape(1, -1), np.zeros((1, 1)))
     n = len(b)
+    bound = np.zeros(4)
+    ws = np.array([0.3, 5.0, 18.0, 200.0])
     for lam in eig:
         if np.min(np.abs(tf.poles - lam)) < 1e-8 * radius:
             continue
         m = lam * np.eye(n) - a
         ctrb = np.linalg.svd(np.column_stack([m, b]), compute_uv=False)[-1]
         obsv = np.linalg.svd(np.vstack([m, c]), compute_uv=False)[-1]
-        assert min(ctrb, obsv) < 1e-9 * radius, lam
-    # the frequency response at a few points equals C (jwI - A)^-1 B
-    for w in (0.3, 5.0, 18.0, 200.0):
+        if min(ctrb, obsv) < 1e-9 * radius:
+            continue
+        z = full_zeros[np.argmin(np.abs(full_zeros - lam))]
+        d = abs(z - lam)
+        assert d <= 1e-3 * max(abs(z), abs(lam)) * 1.01 or max(abs(z), abs(lam)) <= 1e-3, lam
+        # cancelling (s - z)/(s - p) changes G(jw) by the factor 1 + (p - z)/(jw - p)
+        bound += d / np.abs(1j * ws - lam)
+    # so the response at a few points is C (jwI - A)^-1 B within that bound
+    for w, tol in zip(ws, bound, strict=True):
         direct = c @ np.linalg.solve(1j * w * np.eye(len(b)) - a, b)
-        assert tf(1j * w) == pytest.approx(direct, rel=1e-6)
-    # and scipy's polynomial route gives the same rational function
+        assert abs(tf(1j * w) - direct) <= (1.01 * tol + 1e-6) * abs(direct)
+    # and scipy's polynomial route gives the same rational function away from the pairs
     num, den = signal.ss2tf(a, b.reshape(-1, 1), c.reshape(1, -1), np.zeros((1, 1)))
-    s = 2.0 + 7.0j
-    assert tf(s) == pytest.approx(np.polyval(num[0], s) / np.polyval(den, s), rel=1e-6)
+    s = 200.0 + 700.0j
+    assert tf(s) == pytest.approx(np.polyval(num[0], s) / np.polyval(den, s), rel=1e-5)
+    # in climbing coast the pitch-drift / spiral pole is unstable: no DC gain, said so
+    dc, reason = tf.dc_gain_or_reason()
+    assert dc is None and reason.startswith("unstable pole")
 
 
 def test_channels_live_on_their_subsystems(coast_model):

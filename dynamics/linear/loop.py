@@ -234,8 +234,7 @@ def discrete_loop(
     bc, cc = bc / scale, cc * scale
     dt = 1.0 / setup.rate_hz
     ad, bd = zoh(ac, bc, dt)
-    d = from_state_space(ad, bd, cc, tf.output, tf.input, prune=False)
-    return TransferFunction(d.output, d.input, d.zeros, d.poles, d.gain, d.num, d.den, dt)
+    return from_state_space(ad, bd, cc, tf.output, tf.input, prune=False, dt=dt)
 
 
 def flown_loops(
@@ -283,8 +282,7 @@ def successive_loops(
         bc, cc_o, cc_i = bc / scale, cc_o * scale, cc_i * scale
         dt = 1.0 / setup.rate_hz
         ad, bd = zoh(ac, bc, dt)
-        d = from_state_space(ad - k_inner * np.outer(bd, cc_i), bd, cc_o, *name, prune=False)
-        out["discrete"] = TransferFunction(
-            d.output, d.input, d.zeros, d.poles, d.gain, d.num, d.den, dt
+        out["discrete"] = from_state_space(
+            ad - k_inner * np.outer(bd, cc_i), bd, cc_o, *name, prune=False, dt=dt
         )
     return out

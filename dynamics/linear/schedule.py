@@ -134,7 +134,9 @@ def table_row(point: SchedulePoint) -> dict[str, float]:
             row[f"{key}_zeta"] = m.zeta if m is not None else nan
     for key, tf in point.transfer.items():
         tag = key.replace("/", "_")
-        dc = tf.dc_gain()
+        # a DC gain through an unstable or near-zero pole is no steady state: NaN, so
+        # that flight code never interpolates it (transfer.dc_gain_or_reason)
+        dc, _ = tf.dc_gain_or_reason()
         row[f"{tag}_gain"] = tf.gain
-        row[f"{tag}_dc_gain"] = dc if math.isfinite(dc) else nan
+        row[f"{tag}_dc_gain"] = dc if dc is not None and math.isfinite(dc) else nan
     return row

@@ -13,8 +13,25 @@ Outputs (all perturbations, rad or m):
 Each channel is computed on the subsystem that holds it (longitudinal for theta, alpha,
 q, h with de or TVC pitch; lateral for phi, p, psi, beta, r with da, dr or TVC yaw; the
 9-state rigid-body block for cross channels or when the subsystems are coupled), plus
-the height state for h. Pole-zero pairs closer than a relative ``CANCEL`` (uncontrollable
-or unobservable modes, such as the roll angle seen from p) are cancelled.
+the height state for h.
+
+One minimal-realisation rule holds for every transfer function: states nothing drives
+or nothing sees are removed (structurally: entries below 1e-9 of the matrices' scale),
+then a pole p and a zero z cancel when
+
+    |p - z| <= CANCEL_REL max(|p|, |z|),   or   |p|, |z| <= CANCEL_FLOOR
+
+(CANCEL_REL = 1e-3, CANCEL_FLOOR = 1e-3 rad/s, the margins' floor; closest pairs
+first; a discrete G(z)'s roots are compared as ln z / dt). A near-cancelling pair is a
+mode nearly uncontrollable or unobservable from this channel (the spiral seen in phi
+from da, the heading drift in psi from dr); cancelling it changes G(jw) by at most
+about CANCEL_REL above the pair's frequency, and by CANCEL_FLOOR / w for a drift-band
+pair. So the same pair is cancelled at every point of a flight, where a tolerance
+relative to the largest pole kept it at one time and dropped it at the next.
+
+``dc_gain_or_reason`` gives G(0) only where a steady state exists: a pole in the right
+half plane (no steady state) or within CANCEL_FLOOR of the origin (an integrator as far
+as any loop can tell) makes it None, with the reason.
 
 Equation and errata numbers: docs/equations.md.
 """
@@ -43,7 +60,9 @@ from dynamics.linear.statespace import (
 )
 from dynamics.linear.subsystems import split
 
-CANCEL = 1e-7  # relative distance (to the largest pole) at which a pole and zero cancel
+CANCEL_REL = 1e-3  # a pole and a zero closer than this fraction of their size cancel
+CANCEL_FLOOR = 1e-3  # rad/s: a pole and a zero both this near the origin cancel
+CANCEL = CANCEL_REL  # the former name
 
 OUTPUTS = ("theta", "alpha", "q", "h", "phi", "p", "psi", "beta", "r")
 LONG_OUTPUTS = ("theta", "alpha", "q", "h")
@@ -98,11 +117,77 @@ class TransferFunction:
         return np.polyval(self.num, s) / np.polyval(self.den, s)
 
     def dc_gain(self) -> float:
-        """G(0); infinite with a pole at the origin."""
+        """G(0) (G(1) for a discrete G(z)); infinite with a pole at the origin (at 1)."""
+        if self.dt is not None:
+            d1 = float(np.polyval(self.den, 1.0))
+            if d1 == 0.0 or np.min(np.abs(self.poles - 1.0), initial=np.inf) < 1e-12:
+                return float("inf")
+            return float(np.polyval(self.num, 1.0) / d1)
         d0 = self.den[-1]
         if d0 == 0.0 or np.min(np.abs(self.poles), initial=np.inf) < 1e-12:
             return float("inf")
         return float(self.num[-1] / d0)
+
+    def dc_gain_or_reason(self) -> tuple[float | None, str | None]:
+        """(G(0), None) where a steady state exists, else (None, why): a right-half-plane
+        pole, or one within ``CANCEL_FLOOR`` of the origin (module docstring)."""
+        if self.gain == 0.0:
+            return 0.0, None
+        poles = _s_roots(self.poles, self.dt)
+        unstable = [p for p in poles if p.real > 0.0 and abs(p) > 1e-12]
+        if unstable:
+            p = max(unstable, key=lambda x: x.real)
+            return None, f"unstable pole {_short(p)} 1/s: no steady state"
+        near = [p for p in poles if abs(p) <= CANCEL_FLOOR]
+        if near:
+            p = min(near, key=abs)
+            return None, (
+                f"pole {_short(p)} 1/s within {CANCEL_FLOOR:g} rad/s of the origin: "
+                "an integrator to any loop"
+            )
+        return self.dc_gain(), None
+
+
+def _short(z: complex) -> str:
+    return f"{z.real:.4g}" if z.imag == 0.0 else f"{z.real:.4g}{z.imag:+.4g}j"
+
+
+def _s_roots(roots: np.ndarray, dt: float | None) -> np.ndarray:
+    """Roots as s-plane values (ln z / dt for a discrete function; z = 0 as -inf)."""
+    roots = np.asarray(roots, dtype=complex)
+    if dt is None:
+        return roots
+    with np.errstate(divide="ignore"):
+        return np.array([np.log(r) / dt if r != 0 else complex(-np.inf) for r in roots])
+
+
+def cancel_pairs(
+    poles: np.ndarray, zeros: np.ndarray, dt: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(poles, zeros) with the pairs of the minimal-realisation rule removed (module
+    docstring), the closest pairs first."""
+    ps, zs = _s_roots(poles, dt), _s_roots(zeros, dt)
+    pairs = []
+    for i, p in enumerate(ps):
+        for j, z in enumerate(zs):
+            if not (np.isfinite(p) and np.isfinite(z)):
+                close = not np.isfinite(p) and not np.isfinite(z)
+                d = 0.0
+            else:
+                d = abs(p - z)
+                close = d <= CANCEL_REL * max(abs(p), abs(z)) or (
+                    abs(p) <= CANCEL_FLOOR and abs(z) <= CANCEL_FLOOR
+                )
+            if close:
+                pairs.append((d, i, j))
+    gone_p, gone_z = set(), set()
+    for _, i, j in sorted(pairs):
+        if i not in gone_p and j not in gone_z:
+            gone_p.add(i)
+            gone_z.add(j)
+    keep_p = [poles[i] for i in range(len(poles)) if i not in gone_p]
+    keep_z = [zeros[j] for j in range(len(zeros)) if j not in gone_z]
+    return np.array(keep_p, dtype=complex), np.array(keep_z, dtype=complex)
 
 
 def output_row(lin: LinearModel, name: str) -> np.ndarray:
@@ -152,14 +237,17 @@ def from_state_space(
     output: str = "y",
     input_name: str = "u",
     prune: bool = True,
+    dt: float | None = None,
 ) -> TransferFunction:
     """The SISO transfer function c (sI - a)^-1 b (b a column, c a row).
 
     Poles are the eigenvalues of ``a`` and zeros the finite generalised eigenvalues of
     the Rosenbrock pencil [[a, b], [c, 0]] (better conditioned than the roots of the
     numerator polynomial), after structurally dead states are removed; remaining
-    pole-zero pairs within ``CANCEL`` cancel. The gain is matched to c (s0 I - a)^-1 b at
-    a point s0 away from the poles. ``signal.ss2tf`` gives the same polynomials.
+    pole-zero pairs cancel by the rule of the module docstring (``dt``: a discrete
+    realisation, its roots compared in the s plane; the result carries ``dt``). The
+    gain is matched to c (s0 I - a)^-1 b at a point s0 away from the poles
+    (``signal.ss2tf`` gives the same polynomials, before any cancellation).
     ``prune`` False keeps every state (a dense realisation, such as a ZOH equivalent, has
     no structurally dead state, and its entries' scales are no guide to one).
     """
@@ -185,20 +273,14 @@ def from_state_space(
             0.0,
             np.zeros(1),
             np.real(np.poly(poles)),
+            dt,
         )
     pencil = np.block([[a, b.reshape(-1, 1)], [c.reshape(1, -1), np.zeros((1, 1))]])
     mass = np.zeros((n + 1, n + 1))
     mass[:n, :n] = np.eye(n)
     gen = linalg.eigvals(pencil, mass)
-    zeros = [z for z in gen if np.isfinite(z) and abs(z) < 1e8 * radius]
-    kept_poles = []
-    for p in poles:
-        if zeros:
-            k = int(np.argmin([abs(z - p) for z in zeros]))
-            if abs(zeros[k] - p) < CANCEL * radius:
-                zeros.pop(k)
-                continue
-        kept_poles.append(p)
+    zeros = np.array([z for z in gen if np.isfinite(z) and abs(z) < 1e8 * radius], dtype=complex)
+    kept_poles, zeros = cancel_pairs(poles, zeros, dt)
     z = _tidy(np.array(zeros, dtype=complex), radius)
     p = _tidy(np.array(kept_poles, dtype=complex), radius)
     shape = np.prod(s0 - z) / np.prod(s0 - p) if len(p) else np.prod(s0 - z)
@@ -211,6 +293,7 @@ def from_state_space(
         gain,
         gain * np.real(np.poly(z)) if len(z) else np.array([gain]),
         np.real(np.poly(p)) if len(p) else np.array([1.0]),
+        dt,
     )
 
 
