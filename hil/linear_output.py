@@ -15,7 +15,7 @@ from dynamics.linear.loop_design import PlannedLoop, plan_loops
 from dynamics.linear.loop_margins import LoopMargins
 from dynamics.linear.margins import ATTITUDE_LOOPS, closed_loop_poles, design_loop_gains, margins
 from dynamics.linear.modes import Mode
-from dynamics.linear.schedule import SchedulePoint, table_row
+from dynamics.linear.schedule import SchedulePoint, Segment, column_kind, table_row
 from dynamics.linear.statespace import STATE_NAMES, STATE_UNITS, LinearModel
 from dynamics.linear.subsystems import split
 from dynamics.linear.transfer import TransferFunction, negligible_channels
@@ -470,15 +470,31 @@ def schedule_tables(points: list[SchedulePoint]) -> tuple[list[str], list[dict[s
     return columns, rows
 
 
-def schedule_json(points: list[SchedulePoint], rocket: str) -> dict:
-    """The schedule as JSON: the table plus each point's modes and transfer functions."""
+def _segment_dict(g: Segment) -> dict:
+    return {
+        "name": g.name,
+        "first": g.first,
+        "last": g.last,
+        "index": g.index,
+        "increasing": g.increasing,
+    }
+
+
+def schedule_json(
+    points: list[SchedulePoint], rocket: str, parts: list[Segment] | None = None
+) -> dict:
+    """The schedule as JSON: the table plus each point's event, modes and transfer
+    functions, what each column is, and the monotonic parts (``segments``)."""
     columns, rows = schedule_tables(points)
     return {
         "rocket": rocket,
         "columns": columns,
+        "column_kinds": {c: column_kind(c) for c in columns},
+        "segments": [_segment_dict(g) for g in parts or []],
         "points": [
             {
                 "row": {k: _num(v) for k, v in row.items()},
+                "event": p.event or None,
                 "modes": [mode_dict(m) for m in p.modes],
                 "transfer_functions": {k: tf_dict(tf) for k, tf in p.transfer.items()},
             }
@@ -508,8 +524,23 @@ def c_float_literal(x: float) -> str:
     return f"{mantissa}e{exp}f"
 
 
-def c_header(points: list[SchedulePoint], rocket: str, prefix: str = "RH_SCHED") -> str:
-    """A C header: one float array per column, indexed by breakpoint (time order)."""
+def _c_name(col: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_]", "_", col).upper()
+
+
+def c_header(
+    points: list[SchedulePoint],
+    rocket: str,
+    prefix: str = "RH_SCHED",
+    parts: list[Segment] | None = None,
+) -> str:
+    """A C header: one float array per column, indexed by breakpoint (time order).
+
+    Upper case loses C_N (normal force) against C_n (yaw moment): every coefficient and
+    dimensional derivative also gets an alias macro that says which it is
+    (``PREFIX_FORCE_CN_DELTA_E``, ``PREFIX_MOMENT_CN_DELTA_R``). Each part of ``parts``
+    gets ``PREFIX_SEG_<NAME>_FIRST``/``_LAST``/``_INCREASING`` and the index column.
+    """
     columns, rows = schedule_tables(points)
     guard = f"{prefix}_H"
     lines = [
@@ -524,14 +555,36 @@ def c_header(points: list[SchedulePoint], rocket: str, prefix: str = "RH_SCHED")
         "",
     ]
     for col in columns:
-        name = re.sub(r"[^A-Za-z0-9_]", "_", col).upper()
+        name = _c_name(col)
         vals = ", ".join(c_float_literal(r[col]) for r in rows)
         lines.append(f"static const float {prefix}_{name}[{prefix}_N] = {{{vals}}};")
+    aliases = []
+    for col in columns:
+        kind = column_kind(col)
+        if kind != "other":
+            what = "FORCE" if kind.startswith("force") else "MOMENT"
+            aliases.append(f"#define {prefix}_{what}_{_c_name(col)} {prefix}_{_c_name(col)}")
+    if aliases:
+        lines += ["", "/* force or moment: the coefficient and derivative columns by kind */"]
+        lines += aliases
+    if parts:
+        lines += ["", "/* parts of the table over which the index column is monotonic */"]
+        lines.append(f"#define {prefix}_INDEX {prefix}_{_c_name(parts[0].index)}")
+        lines.append(f"#define {prefix}_SEG_N {len(parts)}")
+        for g in parts:
+            seg = f"{prefix}_SEG_{_c_name(g.name)}"
+            lines += [
+                f"#define {seg}_FIRST {g.first}",
+                f"#define {seg}_LAST {g.last}",
+                f"#define {seg}_INCREASING {1 if g.increasing else 0}",
+            ]
     lines += ["", f"#endif /* {guard} */", ""]
     return "\n".join(lines)
 
 
-def write_schedule(points: list[SchedulePoint], out_dir: str, rocket: str) -> list[Path]:
+def write_schedule(
+    points: list[SchedulePoint], out_dir: str, rocket: str, parts: list[Segment] | None = None
+) -> list[Path]:
     """Write schedule.csv, schedule.json and schedule.h into ``out_dir``."""
     out = Path(out_dir)
     try:
@@ -549,7 +602,8 @@ def write_schedule(points: list[SchedulePoint], out_dir: str, rocket: str) -> li
     except OSError as exc:
         raise UserError(f"cannot write {csv_path}: {exc.strerror or exc}") from None
     json_path = out / "schedule.json"
-    _write(json_path, json.dumps(schedule_json(points, rocket), indent=1, allow_nan=False) + "\n")
+    doc = schedule_json(points, rocket, parts)
+    _write(json_path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     h_path = out / "schedule.h"
-    _write(h_path, c_header(points, rocket))
+    _write(h_path, c_header(points, rocket, parts=parts))
     return [csv_path, json_path, h_path]

@@ -73,7 +73,9 @@ def test_schedule_writes_csv_json_and_c_header(tmp_path, capsys):
         rows = list(csv.DictReader(f))
     assert len(rows) >= 5
     times = [float(r["t_s"]) for r in rows]
-    assert times == sorted(times) and times[1] - times[0] == pytest.approx(4.0)
+    assert times == sorted(times)
+    # the 4 s grid from the first breakpoint is there (the events in between as well)
+    assert min(abs(t - (times[0] + 4.0)) for t in times) < 1e-9
     assert all(float(r["M_w"]) < 0.0 for r in rows)  # statically stable throughout
     doc = json.loads((out / "schedule.json").read_text())
     assert len(doc["points"]) == len(rows)

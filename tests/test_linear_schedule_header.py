@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import shutil
 import subprocess
 
@@ -66,7 +67,7 @@ def test_schedule_header_compiles_and_reads_back(schedule_dir, tmp_path, lang):
     columns = doc["columns"]
     header = (schedule_dir / "schedule.h").read_text()
     assert "thrust_n" in columns and any(float(r["thrust_n"]) == 0.0 for r in rows)
-    assert "0f," not in header.replace("0.0f,", "")  # no integer literal with a suffix
+    assert not re.search(r"(?<![.\w])\d+f\b", header)  # no integer literal with a suffix
 
     # a program that prints every array, one value a line, column after column
     names = [

@@ -22,11 +22,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fins", metavar="NAME", help="movable fin set driven by de, da, dr")
     p.add_argument("--tvc", action="store_true", help="add TVC pitch and yaw inputs")
     p.add_argument("--dt", type=float, default=0.02, help="trajectory step in s (default 0.02)")
+    p.add_argument(
+        "--no-events",
+        action="store_true",
+        help="with --every: the time grid alone, without the breakpoints at rail exit, "
+        "burnout, max q, the transonic band and apogee",
+    )
+    p.add_argument(
+        "--index",
+        choices=("time", "qbar", "mach"),
+        default="time",
+        help="the column flight code interpolates by: with qbar or mach the table is split "
+        "into parts (boost, coast) over which it is monotonic (schedule.json segments, "
+        "the header's _FIRST/_LAST macros)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from dynamics.linear.schedule import build_schedule, times_at_mach, times_every
+    from dynamics.linear.schedule import (
+        build_schedule,
+        event_times,
+        merge_events,
+        segments,
+        times_at_mach,
+        times_every,
+    )
     from dynamics.linear.trim import ConditionError
     from hil.commands.linearize import controls_for, plant
     from hil.config import load_rocket
@@ -36,16 +57,29 @@ def run(args: argparse.Namespace) -> int:
     controls = controls_for(rocket, args.fins, args.tvc)
     model, rows = plant(rocket, args.dt)
     try:
+        labels = None
         if args.mach_points:
             times = times_at_mach(rows, args.mach_points)
         else:
             times = times_every(rows, 0.5 if args.every is None else args.every)
+            if not args.no_events:
+                times, labels = merge_events(times, event_times(model, rows))
         if len(times) > 2000:
             raise UserError(f"--every {args.every:g}: {len(times)} breakpoints; use a larger step")
-        points = build_schedule(model, rows, times, controls)
+        points = build_schedule(model, rows, times, controls, labels)
     except ConditionError as exc:
         raise UserError(str(exc)) from None
-    for path in write_schedule(points, args.out, rocket.airframe.name):
+    tb = model.motor.burnout_time
+    parts = segments(points, args.index, tb)
+    for path in write_schedule(points, args.out, rocket.airframe.name, parts):
         print(path)
     print(f"{len(points)} breakpoints, t {times[0]:.2f} .. {times[-1]:.2f} s")
+    if labels:
+        at = [f"{e} {t:.3f} s" for t, e in zip(times, labels, strict=True) if e]
+        print("events: " + ", ".join(at))
+    if args.index != "time":
+        print(
+            f"indexed by {args.index}: "
+            + ", ".join(f"{g.name} rows {g.first}..{g.last}" for g in parts)
+        )
     return 0
