@@ -480,14 +480,30 @@ def _segment_dict(g: Segment) -> dict:
     }
 
 
+def _point_models(p: SchedulePoint, dt: float | None) -> dict:
+    from dynamics.linear.loop import zoh
+
+    out = {"A": _matrix(p.model.A), "B": _matrix(p.model.B)}
+    if dt:
+        ad, bd = zoh(p.model.A, p.model.B, dt)
+        out["discrete"] = {"dt_s": dt, "A": _matrix(ad), "B": _matrix(bd)}
+    return out
+
+
 def schedule_json(
-    points: list[SchedulePoint], rocket: str, parts: list[Segment] | None = None
+    points: list[SchedulePoint],
+    rocket: str,
+    parts: list[Segment] | None = None,
+    dt: float | None = None,
 ) -> dict:
-    """The schedule as JSON: the table plus each point's event, modes and transfer
-    functions, what each column is, and the monotonic parts (``segments``)."""
+    """The schedule as JSON: the table plus each point's event, A and B (and the ZOH
+    model at ``dt``), modes and transfer functions, what each column is, and the
+    monotonic parts (``segments``)."""
     columns, rows = schedule_tables(points)
     return {
         "rocket": rocket,
+        "state_names": list(STATE_NAMES),
+        "input_names": list(points[0].model.input_names) if points else [],
         "columns": columns,
         "column_kinds": {c: column_kind(c) for c in columns},
         "segments": [_segment_dict(g) for g in parts or []],
@@ -495,6 +511,7 @@ def schedule_json(
             {
                 "row": {k: _num(v) for k, v in row.items()},
                 "event": p.event or None,
+                **_point_models(p, dt),
                 "modes": [mode_dict(m) for m in p.modes],
                 "transfer_functions": {k: tf_dict(tf) for k, tf in p.transfer.items()},
             }
@@ -583,7 +600,11 @@ def c_header(
 
 
 def write_schedule(
-    points: list[SchedulePoint], out_dir: str, rocket: str, parts: list[Segment] | None = None
+    points: list[SchedulePoint],
+    out_dir: str,
+    rocket: str,
+    parts: list[Segment] | None = None,
+    dt: float | None = None,
 ) -> list[Path]:
     """Write schedule.csv, schedule.json and schedule.h into ``out_dir``."""
     out = Path(out_dir)
@@ -602,7 +623,7 @@ def write_schedule(
     except OSError as exc:
         raise UserError(f"cannot write {csv_path}: {exc.strerror or exc}") from None
     json_path = out / "schedule.json"
-    doc = schedule_json(points, rocket, parts)
+    doc = schedule_json(points, rocket, parts, dt)
     _write(json_path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     h_path = out / "schedule.h"
     _write(h_path, c_header(points, rocket, parts=parts))

@@ -48,6 +48,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "loops, each at a gain that puts its crossover at a stated frequency)",
     )
     add_loop_arguments(p)
+    p.add_argument(
+        "--export",
+        metavar="FILE",
+        help="write A, B, C, D (accelerometer outputs at the IMU included), the reference "
+        "state, eigenvectors and the ZOH model at --rate to FILE.mat (scipy.io) or FILE.json",
+    )
     p.add_argument("--analytic", action="store_true", help="report the analytic model")
     p.add_argument("--json", action="store_true", help="print the model as one JSON object")
     p.add_argument("--plot", metavar="DIR", help="write pole map, Bode plots, root loci (PNG)")
@@ -159,9 +165,11 @@ def run(args: argparse.Namespace) -> int:
     from dynamics.linear.jacobian import numerical_model
     from dynamics.linear.loop_design import plan_loops
     from dynamics.linear.modes import modes
+    from dynamics.linear.outputs import output_matrices
     from dynamics.linear.transfer import channel_transfer_functions
     from dynamics.linear.trim import ConditionError, reference_at_time, user_reference
     from hil.config import load_rocket
+    from hil.linear_export import export_model, export_report, model_arrays
     from hil.linear_output import format_report, model_report
 
     if args.mach is not None and args.altitude is None:
@@ -191,6 +199,12 @@ def run(args: argparse.Namespace) -> int:
     rep = model_report(
         lin, found, tfs, other, args.loop_gain, args.t is None, setup=setup, plan=plan
     )
+    lever = rocket.hil.sensors.imu.lever_arm_m
+    names, c, d = output_matrices(lin, model, ref, controls, lever)
+    arrays = model_arrays(lin, ref, names, c, d, 1.0 / args.rate if args.rate else None)
+    rep.update(export_report(arrays, lever))
+    if args.export:
+        export_model(args.export, arrays)
     if args.plot:
         from hil.linear_plots import plot_all
 

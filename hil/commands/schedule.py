@@ -8,6 +8,7 @@ crosses the ``--mach-points``; the trajectory is the open-loop plant in still ai
 from __future__ import annotations
 
 import argparse
+import math
 
 from hil.errors import UserError
 
@@ -27,6 +28,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with --every: the time grid alone, without the breakpoints at rail exit, "
         "burnout, max q, the transonic band and apogee",
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=50.0,
+        metavar="HZ",
+        help="the flight computer's rate: each point's ZOH model at HZ in schedule.json "
+        "(default 50, fly's; 0 for none)",
+    )
+    p.add_argument(
+        "--export",
+        metavar="FILE.mat",
+        help="A and B of every breakpoint stacked (N x 12 x 12, N x 12 x m), with t, "
+        "the index columns and the ZOH models, as a .mat file (scipy.io)",
     )
     p.add_argument(
         "--index",
@@ -71,8 +86,16 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     tb = model.motor.burnout_time
     parts = segments(points, args.index, tb)
-    for path in write_schedule(points, args.out, rocket.airframe.name, parts):
+    if not (math.isfinite(args.rate) and 0.0 <= args.rate <= 1e5):
+        raise UserError(f"--rate {args.rate:g}: expected a rate in 0..100000 Hz (0: none)")
+    dt = 1.0 / args.rate if args.rate else None
+    for path in write_schedule(points, args.out, rocket.airframe.name, parts, dt):
         print(path)
+    if args.export:
+        from hil.linear_export import export_model, schedule_arrays
+
+        export_model(args.export, schedule_arrays(points, dt), formats=(".mat",))
+        print(args.export)
     print(f"{len(points)} breakpoints, t {times[0]:.2f} .. {times[-1]:.2f} s")
     if labels:
         at = [f"{e} {t:.3f} s" for t, e in zip(times, labels, strict=True) if e]
