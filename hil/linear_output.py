@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynamics.linear.compare import TOLERANCE, differences
 from dynamics.linear.loop import LoopSetup
 from dynamics.linear.loop_design import PlannedLoop, plan_loops
 from dynamics.linear.loop_margins import LoopMargins
@@ -255,11 +256,39 @@ def model_report(
         },
     }
     if analytic is not None:
+        num, ana = (lin, analytic) if lin.method == "numerical" else (analytic, lin)
+        diffs = differences(num, ana)
+        warning = None
+        if diffs:
+            listed = ", ".join(
+                f"{d.entry} {d.numerical:.4g} vs {d.analytic:.4g}"
+                + (f" ({100 * d.relative:+.0f} %)" if d.relative is not None else "")
+                for d in diffs[:4]
+            )
+            more = f" and {len(diffs) - 4} more" if len(diffs) > 4 else ""
+            warning = (
+                f"WARNING: the analytic and numerical models differ beyond {100 * TOLERANCE:g} % "
+                f"of a block: {listed}{more} (numerical vs analytic); the margins use the "
+                f"{lin.method} model"
+                + (" (--analytic for the other)" if lin.method == "numerical" else "")
+            )
         out["analytic"] = {
             "A": _matrix(analytic.A),
             "B": _matrix(analytic.B),
             "max_abs_difference_A": float(np.max(np.abs(analytic.A - lin.A))),
             "max_abs_difference_B": float(np.max(np.abs(analytic.B - lin.B), initial=0.0)),
+            "tolerance": TOLERANCE,
+            "differences": [
+                {
+                    "entry": d.entry,
+                    "numerical": d.numerical,
+                    "analytic": d.analytic,
+                    "relative": _num(d.relative),
+                }
+                for d in diffs
+            ],
+            "warning": warning,
+            "margins_model": lin.method,
         }
     return out
 
@@ -449,10 +478,18 @@ def format_report(rep: dict) -> str:
         lines += _loop_lines(key, m)
     if "analytic" in rep:
         a = rep["analytic"]
+        other = "numerical" if rep["method"] == "analytic" else "analytic"
         lines.append(
-            f"  analytic model: max |A_num - A_an| {a['max_abs_difference_A']:.3g}, "
+            f"  {other} model: max |A_num - A_an| {a['max_abs_difference_A']:.3g}, "
             f"max |B_num - B_an| {a['max_abs_difference_B']:.3g}"
+            + (
+                ""
+                if a.get("warning")
+                else f" (within {100 * a.get('tolerance', 0.01):g} % of each block)"
+            )
         )
+        if a.get("warning"):
+            lines.append(f"    {a['warning']}")
     return "\n".join(lines)
 
 

@@ -114,11 +114,15 @@ def pade_coefficients(delay_s: float, order: int) -> tuple[np.ndarray, np.ndarra
 
 
 def _pade_state_space(delay_s: float, order: int):
-    from scipy import signal
-
-    num, den = pade_coefficients(delay_s, order)
-    a, b, c, d = signal.tf2ss(num, den)
-    return a, b[:, 0], c[0], float(d[0, 0])
+    """(A, B, C, D) of the Pade approximant in controller canonical form."""
+    num, den = pade_coefficients(delay_s, order)  # den monic, both of degree ``order``
+    a = np.zeros((order, order))
+    a[0] = -den[1:]
+    a[1:, :-1] = np.eye(order - 1)
+    b = np.zeros(order)
+    b[0] = 1.0
+    d = float(num[0])
+    return a, b, num[1:] - d * den[1:], d
 
 
 def _factor_tf(

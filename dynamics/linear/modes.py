@@ -39,7 +39,9 @@ from dynamics.linear.statespace import (
     PHI_Y,
     PHI_Z,
     D,
+    E,
     LinearModel,
+    N,
     P,
     Q,
     R,
@@ -224,6 +226,54 @@ def _classify(
     return named
 
 
+_PATH = (Q, PHI_Y, N, E)  # a gravity turn: pitch attitude and the horizontal path
+
+
+def _name_pitch_drift(
+    named: list[tuple[str, str, complex]],
+    eigs: np.ndarray,
+    vecs: np.ndarray,
+    v0: float,
+    closed_form: float,
+) -> list[tuple[str, str, complex]]:
+    """The longitudinal slow modes renamed from their eigenvectors and the closed form.
+
+    The pitch drift is the gravity turning the flight path: its eigenvector lives on the
+    pitch attitude and the horizontal position, and |lambda| ~ g sin(gamma) / V. Near
+    apogee it merges with the speed mode into a complex pair, which ordering by size
+    called the phugoid while a slow real mode got the drift's name. Of the longitudinal
+    modes other than the short period, the one with the largest share of its (scaled)
+    eigenvector on (q, theta, n, e), weighted by 1 / (1 + |ln(|lambda| / closed form)|),
+    is the pitch drift ("(oscillatory)" when complex); a real mode that had the name
+    becomes the speed (or altitude) mode, a complex one the phugoid.
+    """
+    if closed_form <= ZERO:
+        return named
+    n = len(eigs)
+    best, score = None, 0.1  # below a tenth no mode looks like a drift
+    for i, (name, sub, lam) in enumerate(named):
+        if sub != "longitudinal" or name.startswith("short period") or abs(lam) <= ZERO:
+            continue
+        k = int(np.argmin(np.abs(eigs - lam)))
+        w = _weights(vecs[:, k], tuple(range(n)), lam, v0)
+        share = sum(w.get(j, 0.0) for j in _PATH) / max(sum(w.values()), 1e-300)
+        sc = share / (1.0 + abs(np.log(abs(lam) / closed_form)))
+        if sc > score:
+            best, score = i, sc
+    if best is None:
+        return named
+    out = []
+    speed = any(nm == "speed" for nm, sub, _ in named if sub == "longitudinal")
+    for i, (name, sub, lam) in enumerate(named):
+        if i == best:
+            name = "pitch drift" + (" (oscillatory)" if lam.imag > 0.0 else "")
+        elif sub == "longitudinal" and name.startswith("pitch drift"):
+            name = "altitude" if speed else "speed"
+            speed = True
+        out.append((name, sub, lam))
+    return out
+
+
 def _subsystem_eigenvalues(lin: LinearModel) -> dict[str, np.ndarray]:
     """Eigenvalues of the blocks without altitude feedback, by subsystem."""
     parts = split(lin)
@@ -257,6 +307,8 @@ def modes(lin: LinearModel) -> list[Mode]:
     eigs, vecs = np.linalg.eig(lin.A)
     vecs = _separate_repeated(eigs, vecs, v0)
     named = _classify(eigs, vecs, tuple(range(lin.A.shape[0])), v0)
+    drift = _approximations(lin)["pitch drift"][3]
+    named = _name_pitch_drift(named, eigs, vecs, v0, abs(drift) if drift is not None else 0.0)
     sub_lams = _match(named, _subsystem_eigenvalues(lin))
     approx = _approximations(lin)
     out = []

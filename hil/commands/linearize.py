@@ -57,6 +57,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--analytic", action="store_true", help="report the analytic model")
     p.add_argument("--json", action="store_true", help="print the model as one JSON object")
     p.add_argument("--plot", metavar="DIR", help="write pole map, Bode plots, root loci (PNG)")
+    p.add_argument(
+        "--all-loci",
+        action="store_true",
+        help="with --plot: a root locus for every channel (default: the loops with margins)",
+    )
     p.add_argument("--dt", type=float, default=0.02, help="trajectory step in s (default 0.02)")
 
 
@@ -208,8 +213,22 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from hil.linear_plots import plot_all
 
-        gains = {k: (p.k, p.rule) for k, p in plan.items()}
-        plot_all(found, tfs, args.plot, rocket.airframe.name, gains)
+        c = lin.condition
+        stamp = f"t {c.t:.2f} s, Mach {c.mach:.3f}, q {c.qbar / 1e3:.2f} kPa, {c.altitude:.0f} m"
+        if args.t is None:
+            stamp = (
+                f"given condition: Mach {c.mach:.3f}, q {c.qbar / 1e3:.2f} kPa, {c.altitude:.0f} m"
+            )
+        plot_all(
+            found,
+            tfs,
+            args.plot,
+            rocket.airframe.name,
+            plan=plan,
+            setup=setup,
+            stamp=stamp,
+            all_loci=args.all_loci,
+        )
     if args.json:
         json.dump(rep, sys.stdout, indent=1, allow_nan=False)
         print()
