@@ -15,6 +15,7 @@ from dynamics.linear.loop import LoopSetup
 from dynamics.linear.loop_design import PlannedLoop, plan_loops
 from dynamics.linear.loop_margins import LoopMargins
 from dynamics.linear.margins import ATTITUDE_LOOPS, closed_loop_poles, design_loop_gains, margins
+from dynamics.linear.mimo import MimoMargin, mimo_margin
 from dynamics.linear.modes import Mode
 from dynamics.linear.schedule import SchedulePoint, Segment, column_kind, table_row
 from dynamics.linear.statespace import STATE_NAMES, STATE_UNITS, LinearModel
@@ -103,6 +104,22 @@ def loop_margins_dict(lm: LoopMargins, rule: str) -> dict:
     if lm.continuous is not None and lm.discrete is not None:
         out["continuous"] = _margins_dict(lm.loops["continuous"], lm.continuous, rule)
     return out
+
+
+def mimo_dict(mm: MimoMargin, setup: LoopSetup) -> dict:
+    """The fin loops' joint disk margin as JSON."""
+    return {
+        "loops": list(mm.keys),
+        "loop_gains": list(mm.gains),
+        "loop": setup.describe(),
+        "sampled": mm.sampled,
+        "closed_loop_stable": mm.closed_loop_stable,
+        "disk_margin": mm.disk_margin,
+        "disk_gain_margin_db": _num(mm.disk_gain_margin_db),
+        "disk_phase_margin_deg": mm.disk_phase_margin_deg,
+        "peak_rad_s": mm.peak_rad_s,
+        "perturbation": "unstructured, at the plant inputs de da dr",
+    }
 
 
 def setup_dict(setup: LoopSetup) -> dict:
@@ -255,6 +272,8 @@ def model_report(
             k: tf_dict(tf, negligible=k in dead, loop=loops.get(k)) for k, tf in tfs.items()
         },
     }
+    mm = mimo_margin(lin, {k: p.k for k, p in plan.items()}, setup)
+    out["mimo"] = None if mm is None else mimo_dict(mm, setup)
     if analytic is not None:
         num, ana = (lin, analytic) if lin.method == "numerical" else (analytic, lin)
         diffs = differences(num, ana)
@@ -476,6 +495,21 @@ def format_report(rep: dict) -> str:
         )
     for key, m in loops.items():
         lines += _loop_lines(key, m)
+    mm = rep.get("mimo")
+    if mm:
+        if mm["closed_loop_stable"]:
+            dg = mm["disk_gain_margin_db"]
+            text = (
+                f"disk margin {mm['disk_margin']:.3g} (+-{'inf' if dg is None else f'{dg:.1f}'} "
+                f"dB, +-{mm['disk_phase_margin_deg']:.1f} deg on all three inputs at once, "
+                f"peak at {mm['peak_rad_s']:.3g} rad/s)"
+            )
+        else:
+            text = "closed loop UNSTABLE"
+        lines.append(
+            f"  the fin loops {', '.join(mm['loops'])} closed together"
+            f"{' (sampled)' if mm['sampled'] else ''}: {text}"
+        )
     if "analytic" in rep:
         a = rep["analytic"]
         other = "numerical" if rep["method"] == "analytic" else "analytic"

@@ -138,3 +138,37 @@ def test_disk_margin_matches_a_dense_sweep_and_sits_inside_the_classical_margins
 
 def test_an_unstable_closed_loop_has_no_disk_margin():
     assert margins(_tf([], [-1, -1, -1], 4.0), 3.0).disk_margin == 0.0  # k 12 > 8
+
+
+def test_fin_loops_together_have_the_smallest_input_disk_margin_when_decoupled():
+    # all six loops closed at once on the 9-state rigid body, broken at the plant inputs:
+    # input j sees L_j = (k_rate c_rate + k_att c_att) (jwI - A)^-1 b_j. The planes are
+    # decoupled at t = 8 s (axisymmetric, no spin), so L is diagonal and the joint disk
+    # margin is the smallest of 2 / max |(1 - L_j)/(1 + L_j)|, swept here with numpy
+    rep = _report("--successive")
+    mm = rep["mimo"]
+    assert mm["closed_loop_stable"] and not mm["sampled"]
+    tfs = rep["transfer_functions"]
+    a = np.array(rep["A"])[:9, :9]
+    b = np.array(rep["B"])[:9]
+    state = {"q": 4, "p": 3, "r": 5, "theta": 7, "phi": 6, "psi": 8}
+    w = np.logspace(-3, 4, 40_001)
+    alphas = []
+    for inp, (rate, att) in {"de": ("q", "theta"), "da": ("p", "phi"), "dr": ("r", "psi")}.items():
+        row = np.zeros(9)
+        for out in (rate, att):
+            row[state[out]] += tfs[f"{out}/{inp}"]["margins"]["loop_gain"]
+        bj = b[:, rep["input_names"].index(inp)]
+        resp = np.linalg.solve(1j * w[:, None, None] * np.eye(9) - a, bj)
+        ell = resp @ row
+        alphas.append(2.0 / np.max(np.abs((1.0 - ell) / (1.0 + ell))))
+    assert mm["disk_margin"] == pytest.approx(min(alphas), rel=1e-4)
+    # the closed loop of all six, by its eigenvalues
+    k = np.zeros((3, 9))
+    for j, inp in enumerate(("de", "da", "dr")):
+        for out in ("q", "p", "r", "theta", "phi", "psi"):
+            key = f"{out}/{inp}"
+            if key in tfs and "margins" in tfs[key]:
+                k[j, state[out]] += tfs[key]["margins"]["loop_gain"]
+    cols = [rep["input_names"].index(i) for i in ("de", "da", "dr")]
+    assert np.all(np.linalg.eigvals(a - b[:, cols] @ k).real < 0.0)
