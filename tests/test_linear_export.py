@@ -130,3 +130,14 @@ def test_schedule_exports_every_breakpoints_a_and_b(tmp_path, capsys):
         assert np.array_equal(np.array(p["A"]), m["A"][i])
         assert p["discrete"]["dt_s"] == pytest.approx(0.02)
     assert main(["schedule", str(CANARD), "--out", str(out), "--export", "x.csv"]) == 2
+
+
+def test_fin_mixing_is_reported_and_exported(exported):
+    # the canards sit at roll 0, 90, 180, 270 deg: delta_k = da - de cos(phi_k) -
+    # dr sin(phi_k) gives, by hand, rows (de, da, dr) of
+    mat, rep = exported
+    want = [[-1.0, 1.0, 0.0], [0.0, 1.0, -1.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]
+    mix = rep["fin_mixing"]
+    assert mix["fin_set"] == "canards" and mix["fin_roll_deg"] == [0.0, 90.0, 180.0, 270.0]
+    assert mix["matrix"] == want
+    assert np.array_equal(loadmat(mat, squeeze_me=True)["mixing"], np.array(want))

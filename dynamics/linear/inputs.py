@@ -30,6 +30,18 @@ class ControlInputs:
         """The input names, in B's column order."""
         return input_names(self.fin_index is not None, self.tvc)
 
+    def mixing(self) -> tuple[tuple[float, ...], list[list[float]]]:
+        """(roll angles of the set's fins in deg, M): fin k deflects sum_j M[k][j] u_j for
+        u = (de, da, dr), from the mixer itself (delta_k = da - de cos(phi_k) -
+        dr sin(phi_k), phi_k the fin's roll angle); empty without a fin set."""
+        if self.fin_index is None:
+            return (), []
+        fins = self.airframe.fins[self.fin_index]
+        cols = [fin_deflections(fins, *e) for e in ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))]
+        phis = tuple(fins.roll_offset_deg + 360.0 * k / fins.count for k in range(fins.count))
+        clean = [[0.0 if abs(c[k]) < 1e-12 else c[k] for c in cols] for k in range(fins.count)]
+        return phis, clean
+
     @property
     def fin_set(self) -> str:
         """The name of the fin set driven ('' without fins)."""

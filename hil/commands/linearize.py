@@ -166,6 +166,8 @@ def controls_for(rocket, fins: str | None, tvc: bool):
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    import numpy as np
+
     from dynamics.linear.analytic import analytic_model
     from dynamics.linear.jacobian import numerical_model
     from dynamics.linear.loop_design import plan_loops
@@ -208,6 +210,16 @@ def run(args: argparse.Namespace) -> int:
     names, c, d = output_matrices(lin, model, ref, controls, lever)
     arrays = model_arrays(lin, ref, names, c, d, 1.0 / args.rate if args.rate else None)
     rep.update(export_report(arrays, lever))
+    rolls, mix = controls.mixing()
+    if mix:
+        arrays["mixing"] = np.array(mix)
+        rep["fin_mixing"] = {
+            "fin_set": controls.fin_set,
+            "fin_roll_deg": list(rolls),
+            "inputs": ["de", "da", "dr"],
+            "matrix": mix,
+            "rule": "delta_k = da - de cos(phi_k) - dr sin(phi_k)",
+        }
     if args.export:
         export_model(args.export, arrays)
     if args.plot:
