@@ -57,6 +57,9 @@ ALLOW = {
     "test_linear_schedule_header.py::test_schedule_header_compiles_and_reads_back": (
         "no C or C++ compiler on the machine"
     ),
+    "test_linear_export.py::test_python_control_loads_the_same_poles": (
+        "python-control (a check of the documented loader, not a dependency) missing"
+    ),
     "test_pacing.py::test_timer_slack_round_trip": "no prctl timer slack on this platform",
     "test_px4_lockstep.py::<module>": "PX4 SITL not built on the machine (ROCKET_HIL_PX4_BUILD)",
     "test_run_lifecycle.py::test_a_refusal_after_the_folder_is_made_says_so_in_its_summary": (
