@@ -139,15 +139,20 @@ def mimo_margin(lin: LinearModel, gains: dict[str, float], setup: LoopSetup, poi
     if not stable:
         return MimoMargin(keys, ks, dt is not None, False, 0.0, None)
 
-    def size(lw: float) -> float:
-        w = 10.0**lw
+    eye = np.eye(3)
+
+    def sizes(lw: np.ndarray) -> np.ndarray:
+        w = 10.0 ** np.asarray(lw, dtype=float)
         x = 1j * w if dt is None else np.exp(1j * w * dt)
-        ell = c @ np.linalg.solve(x * np.eye(n) - a, b)
-        eye = np.eye(3)
-        return float(np.linalg.svd((eye - ell) @ np.linalg.inv(eye + ell), compute_uv=False)[0])
+        ell = c @ np.linalg.solve(x[:, None, None] * np.eye(n) - a, b)  # (N, 3, 3)
+        m = np.linalg.solve((eye + ell).transpose(0, 2, 1), (eye - ell).transpose(0, 2, 1))
+        return np.linalg.svd(m.transpose(0, 2, 1), compute_uv=False)[:, 0]
+
+    def size(lw: float) -> float:
+        return float(sizes(np.array([lw]))[0])
 
     lw = np.linspace(-3.0, math.log10(hi) - (1e-9 if dt else 0.0), points)
-    vals = np.array([size(x) for x in lw])
+    vals = sizes(lw)
     i = int(np.argmax(vals))
     peak, at = float(vals[i]), float(lw[i])
     if 0 < i < len(lw) - 1:

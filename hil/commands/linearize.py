@@ -15,6 +15,8 @@ import sys
 
 from hil.errors import UserError
 
+EXPORT_SUFFIXES = (".mat", ".json")
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
@@ -183,6 +185,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--mach needs --altitude H (m above the pad)")
     if args.t is not None and args.altitude is not None:
         raise UserError("--altitude goes with --mach, not with --t")
+    if args.export and not args.export.endswith(EXPORT_SUFFIXES):
+        raise UserError(
+            f"--export {args.export}: expected a {' or '.join(EXPORT_SUFFIXES)} file name"
+        )
     rocket = load_rocket(args.config)
     controls = controls_for(rocket, args.fins, args.tvc)
     try:

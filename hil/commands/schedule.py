@@ -12,6 +12,8 @@ import math
 
 from hil.errors import UserError
 
+EXPORT_SUFFIXES = (".mat",)
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
@@ -68,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
     from hil.config import load_rocket
     from hil.linear_output import write_schedule
 
+    if args.export and not args.export.endswith(EXPORT_SUFFIXES):
+        raise UserError(
+            f"--export {args.export}: expected a {' or '.join(EXPORT_SUFFIXES)} file name"
+        )
     rocket = load_rocket(args.config)
     controls = controls_for(rocket, args.fins, args.tvc)
     model, rows = plant(rocket, args.dt)
