@@ -25,10 +25,31 @@ from scipy.optimize import brentq
 
 from dynamics.linear.transfer import TransferFunction
 
+FLOOR_RAD_S = 1e-3  # crossovers below this are the drift poles', no loop closes there
+
+
+@dataclass(frozen=True)
+class Crossover:
+    """One crossover: ``kind`` "gain" (|L| = 1, ``margin`` the phase margin in deg) or
+    "phase" (angle L = -180, ``margin`` the gain margin in dB); ``design`` marks the gain
+    crossover the loop gain was chosen for."""
+
+    kind: str
+    rad_s: float
+    margin: float | None
+    design: bool = False
+
 
 @dataclass(frozen=True)
 class Margins:
-    """Margins of k G(s). None where there is no crossover (infinite margin)."""
+    """Margins of k G(s). None where there is no crossover (infinite margin).
+
+    With a ``design_rad_s``, the phase margin is that of the gain crossover nearest it
+    (the design crossover), else the smallest; with a ``floor_rad_s``, crossovers below
+    it are left out (``below_floor`` counts them). ``crossovers``: every one kept, the
+    design crossover first, then by frequency. ``disk_margin``: the balanced disk margin
+    alpha (module docstring), 0 when the closed loop is unstable.
+    """
 
     loop_gain: float
     gain_margin: float | None
@@ -38,14 +59,51 @@ class Margins:
     gain_crossover_rad_s: float | None
     open_loop_unstable_poles: int
     closed_loop_stable: bool
+    crossovers: tuple[Crossover, ...] = ()
+    below_floor: int = 0
+    floor_rad_s: float | None = None
+    design_rad_s: float | None = None
+    disk_margin: float | None = None
+
+    @property
+    def disk_gain_margin_db(self) -> float | None:
+        """The disk's gain margin, 20 log10((1 + a/2) / (1 - a/2)) (None: unbounded)."""
+        a = self.disk_margin
+        if a is None or a >= 2.0 * (1.0 - 1e-9):  # round-off of an all-pass 2
+            return None
+        return 20.0 * math.log10((1.0 + a / 2.0) / (1.0 - a / 2.0))
+
+    @property
+    def disk_phase_margin_deg(self) -> float | None:
+        """The disk's phase margin, 2 atan(a / 2) in degrees."""
+        return (
+            None
+            if self.disk_margin is None
+            else math.degrees(2.0 * math.atan(self.disk_margin / 2.0))
+        )
+
+
+def _s_plane(tf: TransferFunction, roots) -> list[complex]:
+    """The roots as s-plane frequencies (ln z / dt for a discrete G(z); z = 0 left out)."""
+    if tf.dt is None:
+        return [complex(r) for r in roots]
+    return [complex(np.log(r)) / tf.dt for r in roots if abs(r) > 1e-12]
 
 
 def frequency_range(tf: TransferFunction) -> tuple[float, float]:
-    """A frequency range (rad/s) two decades either side of the poles and zeros."""
-    mags = [abs(x) for x in (*tf.poles, *tf.zeros) if abs(x) > 1e-9]
-    if not mags:
-        return 1e-2, 1e2
-    return 1e-2 * min(mags), 1e2 * max(mags)
+    """A frequency range (rad/s) two decades either side of the poles and zeros (for a
+    discrete G(z), of their s-plane equivalents, and up to the Nyquist frequency)."""
+    mags = [abs(x) for x in _s_plane(tf, (*tf.poles, *tf.zeros)) if abs(x) > 1e-9]
+    lo, hi = (1e-2, 1e2) if not mags else (1e-2 * min(mags), 1e2 * max(mags))
+    if tf.dt is not None:
+        hi = math.pi / tf.dt
+        lo = min(lo, 1e-3 * hi)
+    return lo, hi
+
+
+def is_stable_root(tf: TransferFunction, r: complex) -> bool:
+    """Re r < 0 (continuous) or |r| < 1 (discrete)."""
+    return bool(r.real < 0.0) if tf.dt is None else bool(abs(r) < 1.0)
 
 
 def loop_frequency_range(tf: TransferFunction, k: float = 1.0) -> tuple[float, float]:
@@ -55,6 +113,8 @@ def loop_frequency_range(tf: TransferFunction, k: float = 1.0) -> tuple[float, f
     while the asymptote beyond an end still heads for |L| = 1, that end moves out.
     """
     lo, hi = frequency_range(tf)
+    if tf.dt is not None:  # the response is periodic: nothing beyond the Nyquist frequency
+        return lo, hi
     at_origin = sum(abs(z) <= 1e-9 for z in tf.zeros) - sum(abs(p) <= 1e-9 for p in tf.poles)
     excess = len(tf.poles) - len(tf.zeros)  # |L| ~ w^-excess far above the singularities
     for _ in range(30):
@@ -70,20 +130,47 @@ def loop_frequency_range(tf: TransferFunction, k: float = 1.0) -> tuple[float, f
     return lo, hi
 
 
-def phase_deg(tf: TransferFunction, w: np.ndarray, k: float = 1.0) -> np.ndarray:
-    """Continuous phase of k G(jw) in degrees."""
+def _point(tf: TransferFunction, w) -> np.ndarray:
+    """Where the frequency response is taken: jw, or e^(jw dt) for a discrete G(z)."""
     jw = 1j * np.asarray(w, dtype=float)
-    ph = np.full(jw.shape, 0.0 if k * tf.gain >= 0.0 else -180.0)
+    return jw if tf.dt is None else np.exp(jw * tf.dt)
+
+
+def phase_deg(tf: TransferFunction, w: np.ndarray, k: float = 1.0) -> np.ndarray:
+    """Continuous phase of k G(jw) (or k G(e^(jw dt))) in degrees."""
+    x = _point(tf, w)
+    ph = np.full(x.shape, 0.0 if k * tf.gain >= 0.0 else -180.0)
     for z in tf.zeros:
-        ph += np.degrees(np.angle(jw - z))
+        ph += _factor_angle(tf, np.asarray(w, dtype=float), x, z)
     for p in tf.poles:
-        ph -= np.degrees(np.angle(jw - p))
+        ph -= _factor_angle(tf, np.asarray(w, dtype=float), x, p)
     return ph
 
 
+def _factor_angle(tf: TransferFunction, w: np.ndarray, x: np.ndarray, r: complex) -> np.ndarray:
+    """angle(x - r) in degrees, continuous along the frequency axis.
+
+    Continuous time: for Re r < 0, jw - r has a positive real part (the principal angle
+    is continuous); for Re r > 0, r - jw has, and angle(jw - r) = angle(r - jw) +- 180
+    (the sign of Im r, so that a conjugate pair starts at 0 and a real root at 180).
+    Discrete: with |r| < 1, x - r = x (1 - r/x) and 1 - r/x has a positive real part;
+    with |r| > 1, x - r = -r (1 - x/r) likewise. Only a root on the imaginary axis (the
+    unit circle) makes the phase step, by 180 deg: there it truly does.
+    """
+    if tf.dt is None:
+        if r.real > 0.0:
+            return np.degrees(np.angle(r - x)) + (180.0 if r.imag >= 0.0 else -180.0)
+        return np.degrees(np.angle(x - r))
+    if abs(r) < 1.0:
+        return np.degrees(w * tf.dt + np.angle(1.0 - r / x))
+    if abs(r) > 1.0:
+        return np.degrees(np.angle(-r) + np.angle(1.0 - x / r))
+    return np.degrees(np.angle(x - r))
+
+
 def magnitude(tf: TransferFunction, w: np.ndarray, k: float = 1.0) -> np.ndarray:
-    """|k G(jw)|, from the factored form."""
-    jw = 1j * np.asarray(w, dtype=float)
+    """|k G(jw)| (or |k G(e^(jw dt))|), from the factored form."""
+    jw = _point(tf, w)
     mag = np.full(jw.shape, abs(k * tf.gain))
     for z in tf.zeros:
         mag = mag * np.abs(jw - z)
@@ -133,9 +220,10 @@ def crossovers(
     w = np.logspace(math.log10(lo), math.log10(hi), points)
 
     def log_mag(x: float) -> float:
-        return float(np.log(_magnitude_at(tf, x, k)))
+        return float(np.log(max(_magnitude_at(tf, x, k), 1e-300)))
 
-    gains = _roots(log_mag, w, np.log(magnitude(tf, w, k)), lambda i: True)
+    mags = np.log(np.maximum(magnitude(tf, w, k), 1e-300))
+    gains = _roots(log_mag, w, mags, lambda i: True)
     ph_w = _wrapped(phase_deg(tf, w, k))
 
     def phase_f(x: float) -> float:
@@ -146,21 +234,95 @@ def crossovers(
     return gains, phases
 
 
-def margins(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> Margins:
-    """Gain and phase margins of the loop k G(s) (module docstring)."""
+def margins(
+    tf: TransferFunction,
+    k: float = 1.0,
+    points: int = 4000,
+    design_rad_s: float | None = None,
+    floor_rad_s: float | None = None,
+) -> Margins:
+    """Gain and phase margins of the loop k G(s) (module docstring; ``Margins``)."""
     gains, phases = crossovers(tf, k, points)
+    floor = 0.0 if floor_rad_s is None else floor_rad_s
+    below = sum(1 for x in (*gains, *phases) if x < floor)
+    gains = [x for x in gains if x >= floor]
+    phases = [x for x in phases if x >= floor]
     gm = gm_db = w180 = None
-    if phases:
-        cand = [(1.0 / _magnitude_at(tf, x, k), x) for x in phases]
+    gms = []
+    for x in phases:
+        m = _magnitude_at(tf, x, k)
+        gms.append((1.0 / m, x) if m > 0.0 else (None, x))
+    cand = [c for c in gms if c[0] is not None]
+    if cand:
         gm, w180 = min(cand, key=lambda c: abs(math.log(c[0])))
         gm_db = 20.0 * math.log10(gm)
     pm = wc = None
-    if gains:
-        cand = [(float(_wrapped(phase_deg(tf, np.array([x]), k))[0]), x) for x in gains]
-        pm, wc = min(cand, key=lambda c: c[0])
-    unstable = sum(1 for p in tf.poles if p.real > 0.0)
-    stable = bool(np.all(closed_loop_poles(tf, k).real < 0.0))
-    return Margins(k, gm, gm_db, w180, pm, wc, unstable, stable)
+    pms = [(float(_wrapped(phase_deg(tf, np.array([x]), k))[0]), x) for x in gains]
+    design = None
+    if pms:
+        if design_rad_s is not None:
+            design = min(pms, key=lambda c: abs(math.log(c[1] / design_rad_s)))
+            pm, wc = design
+        else:
+            pm, wc = min(pms, key=lambda c: c[0])
+    listed = [Crossover("gain", x, m, (m, x) == design) for m, x in pms]
+    listed += [Crossover("phase", x, None if g is None else 20.0 * math.log10(g)) for g, x in gms]
+    listed.sort(key=lambda c: (not c.design, c.rad_s))
+    unstable = sum(1 for p in tf.poles if not is_stable_root(tf, p) and _off_boundary(tf, p))
+    stable = all(is_stable_root(tf, p) for p in closed_loop_poles(tf, k))
+    disk = disk_margin(tf, k, points) if stable else 0.0
+    return Margins(
+        k,
+        gm,
+        gm_db,
+        w180,
+        pm,
+        wc,
+        unstable,
+        stable,
+        tuple(listed),
+        below,
+        floor_rad_s,
+        design_rad_s,
+        disk,
+    )
+
+
+def disk_margin(tf: TransferFunction, k: float = 1.0, points: int = 4000) -> float:
+    """The balanced disk margin alpha = 2 / max_w |(1 - L) / (1 + L)| of L = k G, for a
+    stable closed loop: every simultaneous gain and phase change inside the disk
+    (gain in [(1 - a/2)/(1 + a/2), (1 + a/2)/(1 - a/2)], phase within 2 atan(a/2)) keeps
+    it stable. Taken on the loop's frequency grid and refined at the peak."""
+    from scipy.optimize import minimize_scalar
+
+    lo, hi = loop_frequency_range(tf, k)
+    lw = np.linspace(math.log10(lo), math.log10(hi), points)
+
+    def size(x: float) -> float:
+        w = np.array([10.0**x])
+        ell = magnitude(tf, w, k) * np.exp(1j * np.radians(phase_deg(tf, w, k)))
+        return float(np.abs((1.0 - ell) / (1.0 + ell))[0])
+
+    w = 10.0**lw
+    ell = magnitude(tf, w, k) * np.exp(1j * np.radians(phase_deg(tf, w, k)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vals = np.abs((1.0 - ell) / (1.0 + ell))
+    vals = np.nan_to_num(vals, nan=np.inf)
+    i = int(np.argmax(vals))
+    peak = float(vals[i])
+    if math.isfinite(peak) and 0 < i < len(lw) - 1:
+        r = minimize_scalar(
+            lambda x: -size(x),
+            bounds=(lw[i - 1], lw[i + 1]),
+            method="bounded",
+            options={"xatol": 1e-10},
+        )
+        peak = max(peak, -float(r.fun))
+    return 0.0 if not math.isfinite(peak) or peak == 0.0 else 2.0 / peak
+
+
+def _off_boundary(tf: TransferFunction, p: complex) -> bool:
+    return p.real != 0.0 if tf.dt is None else abs(p) != 1.0
 
 
 def feedback_sign(tf: TransferFunction) -> float:
@@ -262,12 +424,24 @@ def design_gain(tf: TransferFunction, w_c: float) -> float:
     return feedback_sign(tf) / _magnitude_at(tf, w_c, 1.0)
 
 
-def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, DesignGain]:
+def design_loop_gains(
+    tfs: dict[str, TransferFunction], found, magnitude_of=None
+) -> dict[str, DesignGain]:
     """Gains for the rate and attitude loops, each placing the loop's gain crossover at a
     stated frequency: a rate loop at ``RATE_BANDWIDTH`` times the natural frequency of its
     plane's fast mode (short period for q/de, weathercock for r/dr, the roll pole for
     p/da: above a lightly damped resonance, so that it crosses 0 dB once there), an
-    attitude loop ``OUTER_SEPARATION`` times lower. ``found`` is the list of modes."""
+    attitude loop ``OUTER_SEPARATION`` times lower. ``found`` is the list of modes.
+    ``magnitude_of(key, w, inner)``: |G(jw)| of the loop as flown (servo, delay, hold;
+    ``inner`` the (key, k) of the rate loop an attitude loop is closed around, or None),
+    so that the crossover is where it is flown; default the plant's. The sign is the
+    plant's."""
+
+    def gain_at(key: str, w_c: float, inner=None) -> float:
+        if magnitude_of is None:
+            return design_gain(tfs[key], w_c)
+        return feedback_sign(tfs[key]) / magnitude_of(key, w_c, inner)
+
     wn = {}
     for m in found:
         base = m.name.split(" (")[0]
@@ -278,7 +452,7 @@ def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, Desi
         if key in tfs and tfs[key].gain != 0.0 and mode in wn:
             w_c = RATE_BANDWIDTH * wn[mode]
             out[key] = DesignGain(
-                design_gain(tfs[key], w_c),
+                gain_at(key, w_c),
                 w_c,
                 f"crossover {w_c:.3g} rad/s = {RATE_BANDWIDTH:g} x the {mode} wn",
             )
@@ -286,7 +460,7 @@ def design_loop_gains(tfs: dict[str, TransferFunction], found) -> dict[str, Desi
         if key in tfs and tfs[key].gain != 0.0 and inner in out:
             w_c = out[inner].crossover_rad_s / OUTER_SEPARATION
             out[key] = DesignGain(
-                design_gain(tfs[key], w_c),
+                gain_at(key, w_c, (inner, out[inner].k)),
                 w_c,
                 f"crossover {w_c:.3g} rad/s = 1/{OUTER_SEPARATION:g} of the {inner} loop's",
             )
