@@ -63,7 +63,8 @@ class ApogeeDetector:
 def run(url: str, drop_m: float, armed_above_m: float, quiet_s: float) -> None:
     """Fly one session: until the simulator closes TCP, or nothing has arrived for
     ``quiet_s`` after sensor data."""
-    conn = mavutil.mavlink_connection(url, source_system=1, source_component=1)
+    # a flight computer waits for its simulator: a TCP client retries for a minute
+    conn = mavutil.mavlink_connection(url, source_system=1, source_component=1, retries=60)
     closed: list[bool] = []  # pymavlink's TCP client would print and reconnect on EOF
     conn.handle_eof = conn.handle_disconnect = lambda: closed.append(True)
     mav = conn.mav

@@ -89,7 +89,8 @@ COMMANDS = {
     "bench": (
         "hil.commands.bench",
         "Measure speed against the README's aims: one RK4 step, a flight to apogee, the HIL "
-        "loop against the mock FC in another process, the CAN servo path.",
+        "loop against the mock FC in another process, the bench case (real time with four "
+        "CAN servos in a third process, ``hil.commands.bench_can``), the CAN servo path.",
     ),
 }
 

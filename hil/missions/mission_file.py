@@ -97,6 +97,7 @@ SESSION_KEYS = (
     "messages",
     "rates_hz",
     "round_trip_ms",
+    "tick_work",
     "clock_rebased",
     "link",
     "actuator_map",
@@ -193,6 +194,15 @@ TABLE_ENTRIES = {
     "messages": MESSAGE_KEYS,
     "rates_hz": MESSAGE_KEYS,
     "round_trip_ms": ("p50", "p99", "n"),
+    "tick_work": (
+        "ticks",
+        "mean_us",
+        "p50_us",
+        "p99_us",
+        "max_us",
+        "slow_threshold_us",
+        "slow_ticks",
+    ),  # fmt: skip
     "actuator_map": ("nan", "inf", "clamped", "nonfinite_by_channel"),
     "sensor_dropped": SENSORS,
     "sensor_biased": SENSORS,
