@@ -47,6 +47,7 @@ class EnergyAudit:
         self._last: list[float] | None = None  # the state the last audited step ended on
         self._mass = 1.0
         self._inertia = (0.0,) * 6
+        self._paused = False  # a staged flight's next stage burns: resume after its burnout
 
     def energy(self, s: list[float]) -> float:
         """Specific mechanical energy of state ``s`` (J/kg), after burnout."""
@@ -70,6 +71,12 @@ class EnergyAudit:
             return
         if not self.active:
             self._start(t0, s0)
+        elif self._paused:  # past a later stage's burn: the residual carries over it
+            residual = self.energy(self._last) - self._ref
+            self._set_mass(t0)
+            self._ref = self.energy(s0) - residual
+            self._paused = False
+            self._widen(s0)
         elif s0 != self._last:  # changed between steps: the reference moves with it
             self._ref += self.energy(s0) - self.energy(self._last)
         self._ref += work / self._mass
@@ -80,10 +87,44 @@ class EnergyAudit:
         if -residual > self.max_loss:
             self.max_loss = -residual
 
-    def _start(self, t0: float, s0: list[float]) -> None:
-        m, _, ixx, iyy, izz, ixy, ixz, iyz = self.model.mass.state(t0)
+    def rebase(
+        self,
+        model,
+        t: float,
+        s_old: list[float],
+        s_plain: list[float],
+        s_new: list[float],
+        work: float,
+    ) -> None:
+        """The body changed at ``t`` (a stage dropped away; ``dynamics.staging``): from
+        ``s_old`` of the old body to ``s_plain`` of ``model``'s (the same rigid motion),
+        then ``s_new`` after ``work`` J/kg done on it (a separation impulse). The residual
+        carries over: the reference becomes the new body's energy in ``s_plain`` plus the
+        work, less the residual so far, so a jump that is not the work shows. While the
+        new body's motors burn the audit waits (its mass changes) and resumes after."""
+        self.model = model
+        self.burnout = model.motor.burnout_time
+        if not self.active:
+            return
+        residual = self.energy(s_old) - self._ref
+        self._set_mass(t)
+        self._ref = self.energy(s_plain) + work - residual
+        self._last = list(s_new)
+        self._paused = self.burnout > t
+        self._widen(s_new)
+
+    def _set_mass(self, t: float) -> None:
+        m, _, ixx, iyy, izz, ixy, ixz, iyz = self.model.mass.state(t)
         self._mass = m
         self._inertia = (ixx, ixy, ixz, iyy, iyz, izz)
+
+    def _widen(self, s: list[float]) -> None:
+        """The tolerance for the energy of state ``s`` if larger (a stage's burn added it)."""
+        scale = self.energy(s) - self.model.potential_at(self.h_site)
+        self.tolerance = max(self.tolerance, AUDIT_SHARE * abs(scale))
+
+    def _start(self, t0: float, s0: list[float]) -> None:
+        self._set_mass(t0)
         self.active = True
         self.t_start = t0
         self._ref = e0 = self.energy(s0)

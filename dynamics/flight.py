@@ -21,6 +21,7 @@ from dynamics.gravity import Gravity
 from dynamics.integrators import rk4
 from dynamics.launch import LaunchSite
 from dynamics.mass import MassModel
+from dynamics.propulsion import Propulsion, StackMass
 from dynamics.quaternion import dcm
 from dynamics.rocket import Airframe, MotorSpec, StructureMass
 
@@ -100,18 +101,27 @@ class FlightModel:
         options: PhysicsOptions = PhysicsOptions(),  # noqa: B008 (frozen)
         *,
         pressure_scale: float = 1.0,
+        propulsion: Propulsion | None = None,
+        structures: tuple[StructureMass, ...] = (),
     ) -> None:
         self.options = options
         self.airframe = airframe
         self.site = site
         self.aero = AeroModel(airframe)
-        self.mass = MassModel(structure, motor)
+        self._cluster = propulsion  # a stack's motors (dynamics.propulsion), or None
+        self._thrust_loads = (0.0,) * 6
+        if propulsion is None:
+            self.mass = MassModel(structure, motor)
+            nozzle_area = math.pi * (0.5 * motor.diameter * 0.8) ** 2  # exit ~ 80 % of the case
+            self.x_nozzle = motor.nozzle_position
+        else:  # a stack: its structures, its motor clusters (thrust loads per time)
+            self.mass = StackMass(structures, propulsion)
+            nozzle_area = propulsion.nozzle_area
+            self.x_nozzle = propulsion.lit[0].motor.nozzle_position
         self.motor = self.mass.motor
         self.atmosphere = Atmosphere(temperature_offset, pressure_scale)
         self.gravity = Gravity(site.latitude)
-        nozzle_area = math.pi * (0.5 * motor.diameter * 0.8) ** 2  # exit ~ 80 % of the case
         self.drag = DragTable(airframe, nozzle_area)  # power on and off: one table
-        self.x_nozzle = motor.nozzle_position
         self.sref = airframe.reference_area
         self.rail_dir = site.rail_direction()
         self.rail_travel = site.rail_travel(airframe.length)
@@ -131,6 +141,8 @@ class FlightModel:
         inverse), thrust); ``derivatives`` asks again only for another t (RK4's two middle
         stages share one)."""
         self._at_t, self._at_val = t, (self._mass_at(t), self.motor.thrust(t))
+        if self._cluster is not None:
+            self._thrust_loads = self._cluster.loads(t, self._at_val[0][1])
 
     def _mass_at(self, t: float):
         """Mass, CG, inertia (6 unique entries) and its inverse at ``t``."""
@@ -244,7 +256,9 @@ class FlightModel:
             fax = fay = faz = la = ma = na = 0.0
         # thrust along the nozzle axis, gimballed by the TVC angles (errata 20)
         dy, dz = inp.tvc_pitch, inp.tvc_yaw
-        if thrust > 0.0 and (dy != 0.0 or dz != 0.0):
+        if self._cluster is not None:  # a cluster: its own force and moment (no TVC)
+            ftx, fty, ftz, la_t, ma_t, na_t = self._thrust_loads
+        elif thrust > 0.0 and (dy != 0.0 or dz != 0.0):
             ftx = thrust * math.cos(dy) * math.cos(dz)
             fty = thrust * math.sin(dz)
             ftz = -thrust * math.sin(dy) * math.cos(dz)

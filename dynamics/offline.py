@@ -330,9 +330,14 @@ def fly(
     n_taken = 0
     next_progress = 0.0
     burnout = sim.model.motor.burnout_time
+    model = sim.model
     while sim.phase != LANDED and sim.t < max_time:
         if until == "apogee" and sim.record.t_apogee is not None:
             break
+        if sim.model is not model:  # a stage dropped away: the new body's breakpoints
+            model = sim.model
+            marks, k, bound = breakpoints(sim), 0, StepBound(sim)
+            burnout = model.motor.burnout_time
         if sim.phase == RAIL and sim.t > burnout and sim.s[sv.U] <= 0.0:
             sim.events.append(Event(sim.t, "rail_stuck", "at rest on the rail after burnout"))
             break
@@ -424,4 +429,23 @@ def fly(
             next_progress = sim.t + 5.0
     if record and stride > 1 and sim.last is not None and rows and rows[-1] is not sim.last:
         rows.append(sim.last)
+    if sim.staging is not None and until == "ground":
+        # each stage that dropped away: its own flight to the ground, from its separation
+        for body in sim.staging.dropped:
+            if body.sim.phase != LANDED and not body.rows:
+                body.rows = fly(
+                    body.sim,
+                    "ground",
+                    dt,
+                    rail_dt,
+                    None,
+                    max_time,
+                    None,
+                    record,
+                    None,
+                    max_rows,
+                    descent_dt,
+                    free_dt,
+                    rtol,
+                )
     return rows

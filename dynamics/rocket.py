@@ -198,3 +198,49 @@ class MotorSpec:
     diameter: float
     nozzle_position: float
     ignition_delay: float = 0.0
+
+
+@dataclass(frozen=True)
+class MotorCluster:
+    """``count`` identical motors ``motor`` (stations in the stack's), their centres on a
+    circle of ``radial_position`` m about the body axis, motor k (0-based) at azimuth
+    ``roll_offset_deg + 360 k / count`` from body +y toward +z (as fins). ``cant_deg``
+    tilts each thrust line in its radial plane, positive toward the axis ahead of the
+    nozzle (the nozzle points outward). ``failed``: motors that do not light (their
+    propellant stays; thrust misalignment from the asymmetry)."""
+
+    motor: MotorSpec
+    count: int = 1
+    radial_position: float = 0.0
+    roll_offset_deg: float = 0.0
+    cant_deg: float = 0.0
+    failed: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of a stack (stations in the stack's, from the nose tip): its body
+    sections, fins, structure, motor clusters and chutes. ``separation_delay`` s after
+    its burnout it separates from the stage above, with ``separation_impulse`` N s
+    pushing the two apart along the axis; ``ignition_delay`` s after the stage below
+    has separated its own motors light (the bottom stage lights at 0)."""
+
+    name: str
+    body: tuple[BodySection, ...]
+    fins: tuple[FinSet, ...]
+    structure: StructureMass
+    motors: tuple[MotorCluster, ...]
+    recovery: object = None  # dynamics.recovery.Recovery (None: no chutes)
+    separation_delay: float = 0.0
+    separation_impulse: float = 0.0
+    ignition_delay: float = 0.0
+
+    @property
+    def x_fore(self) -> float:
+        """Station of the stage's fore end in the stack, m."""
+        return self.body[0].x_fore
+
+    @property
+    def x_aft(self) -> float:
+        """Station of the stage's aft end in the stack, m."""
+        return self.body[-1].x_aft

@@ -136,6 +136,45 @@ class Simulation:
         self._ev = Evaluation()  # the stages' scratch
         self._ev_first = Evaluation()  # the first stage's loads (the logged sample's)
         self._first: tuple | None = None  # (t, s, inputs, f(t, s)): a stage to reuse
+        self.staging = None  # a staged flight's ``dynamics.staging.Staging``, or None
+
+    # -- staging -----------------------------------------------------------------------
+    def set_burnout(self, t: float) -> None:
+        """The burnout this flight logs (and chutes' burnout triggers wait for)."""
+        self._burnout_t = t
+        self._burned = False
+
+    def change_body(
+        self, model: FlightModel, s_plain: list[float], s: list[float], work: float, burnout: float
+    ) -> None:
+        """Fly another body from now on (a stage dropped away): its model and state ``s``,
+        ``s_plain`` before the ``work`` J/kg the change did on it (a separation impulse),
+        for the audit; the fins it keeps are the first of the deflection tuple (stages
+        list top first)."""
+        old = self.s
+        self.model = model
+        self.set_wind(self.wind)
+        self.s = list(s)
+        self._first = None
+        self.n_fins = model.n_fins
+        self.commands = self.commands[: self.n_fins]
+        self.deflections = self.deflections[: self.n_fins]
+        self.servo_models = {i: m for i, m in self.servo_models.items() if i < self.n_fins}
+        self.set_burnout(burnout)
+        self.audit.rebase(model, self.t, old, s_plain, self.s, work)
+
+    def resume(self, t: float, s: list[float], parent: Simulation) -> None:
+        """Start this flight in the air at (t, s), a body that left ``parent`` there."""
+        self.t = t
+        self.s = list(s)
+        self.phase = FREE
+        rec, prec = self.record, parent.record
+        rec.t_liftoff, rec.t_rail_exit = prec.t_liftoff, prec.t_rail_exit
+        rec.rail_exit_speed = prec.rail_exit_speed
+        self._burned = True
+        rec.t_burnout = self.model.motor.burnout_time
+        self._climbing = self._vdown(self.s) < 0.0
+        self.events.append(Event(t, "separation", "from the stack"))
 
     # -- inputs ------------------------------------------------------------------------
     def set_wind(self, wind) -> None:
@@ -416,6 +455,8 @@ class Simulation:
                 )
                 self.phase = LANDED
                 self.events.append(Event(rec.t_landing, "landing"))
+        if self.staging is not None:
+            self.staging.check(self)
 
     def _travel(self, s: list[float]) -> float:
         """Distance moved up the rail since the start."""
@@ -439,6 +480,8 @@ class Simulation:
             fired = self._chute_t.get(chute.name)
             if fired is not None:
                 out.append(fired + chute.open_time)  # end of inflation: a kink in the drag
+        if self.staging is not None:
+            out += self.staging.pending(self.t)
         return [t for t in out if t > self.t]
 
     def altitudes_ahead(self) -> list[float]:

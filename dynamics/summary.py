@@ -37,6 +37,7 @@ class FlightStats:
         self.stability = stability_check(model.airframe, model.mass, model.aero)
         self.max_h_msl = -math.inf
         self._h_site = model.site.altitude
+        self._name = model.airframe.name  # a staged flight's model changes; its name stays
 
     def update(self, row: Sample, margin: bool = True) -> None:
         """Take one flight sample into the maxima (and the margin, if ``margin``)."""
@@ -78,11 +79,16 @@ class FlightStats:
                     self.max_alpha = cut
             self._alpha_prev = (speed_air, alpha)
             if margin:
-                sm = self.sim.model.aero.static_margin(row.mach, row.x_cg)
+                sm = self._model(row).aero.static_margin(row.mach, row.x_cg)
                 if sm < self.min_sm:
                     self.min_sm = sm
         elif self.first_sm is None:
-            self.first_sm = self.sim.model.aero.static_margin(row.mach, row.x_cg)
+            self.first_sm = self._model(row).aero.static_margin(row.mach, row.x_cg)
+
+    def _model(self, row: Sample):
+        """The model that flew ``row`` (a staged flight's stack, then what is left)."""
+        staging = self.sim.staging
+        return self.sim.model if staging is None else staging.model_at(row.t)
 
     def result(self) -> dict:
         """The flight's figures (the ``fly`` summary keys)."""
@@ -90,8 +96,8 @@ class FlightStats:
         min_sm = self.min_sm if not math.isinf(self.min_sm) else self.first_sm
         landed = rec.t_landing is not None
         negative = self.stability.negative or (min_sm is not None and min_sm < 0.0)
-        return {
-            "rocket": sim.model.airframe.name,
+        out = {
+            "rocket": self._name,
             "apogee_m": rec.apogee_m,
             "t_apogee_s": rec.t_apogee,
             "max_speed_mps": self.max_speed,
@@ -116,6 +122,13 @@ class FlightStats:
             "energy_audit": sim.audit.result(),
             "warnings": self.flight_warnings(min_sm),
         }
+        if sim.staging is not None:
+            out.update(staged_result(sim))
+            for body in sim.staging.dropped:
+                audit = body.sim.audit.warning()
+                if audit:
+                    out["warnings"].append(f"{body.name}: {audit}")
+        return out
 
     def flight_warnings(self, min_sm: float | None) -> list[str]:
         """What the user must not miss: instability, no fins, a flight cut short."""
@@ -135,6 +148,35 @@ class FlightStats:
             if e.name in ("rail_stuck", "step_limit"):
                 out.append(f"the flight ended at {e.t:.1f} s: {e.name} ({e.detail})")
         return out
+
+
+def staged_result(sim: Simulation) -> dict:
+    """A staged flight's keys: ``stage_events`` (separation, ignition: who fired each,
+    when, the altitude, speed and tilt from vertical there), and for each stage that
+    dropped away its own flight, the first (the bottom stage) also as ``booster``."""
+    dropped = []
+    for body in sim.staging.dropped:
+        rec = body.sim.record
+        landed = rec.t_landing is not None
+        dropped.append(
+            {
+                "stage": body.name,
+                "apogee_m": rec.apogee_m,
+                "t_apogee_s": rec.t_apogee,
+                "t_landing_s": rec.t_landing,
+                "landing_north_m": rec.landing_ne[0] if landed else None,
+                "landing_east_m": rec.landing_ne[1] if landed else None,
+                "chutes_deployed_s": dict(rec.chute_fired),
+                "events": [
+                    {"t_s": e.t, "event": e.name, "detail": e.detail} for e in body.sim.events
+                ],
+                "energy_audit": body.sim.audit.result(),
+            }
+        )
+    out: dict = {"stage_events": [dict(e) for e in sim.staging.events], "dropped_stages": dropped}
+    if dropped:
+        out["booster"] = dropped[0]
+    return out
 
 
 def summarize(sim: Simulation, rows: Iterable[Sample]) -> dict:

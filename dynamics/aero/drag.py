@@ -324,6 +324,12 @@ def _geometry(airframe: Airframe) -> _Geometry:
 
     forebodies: list[tuple[_Forebody, float]] = []
     boattail = 0.0
+    first = airframe.body[0]
+    if first.kind != "nose" and first.d_fore > 0.0:
+        # a body with no nose (a booster flying alone): its flat fore face, a forebody
+        # whose surface meets the flow at 90 deg (0.8 at low speed, as a shoulder would)
+        law = _forebody(1.0, 1.0, 1.0, 1.0)
+        forebodies.append((law, math.pi * (0.5 * first.d_fore) ** 2 / s_ref))
     for sec in airframe.body:
         r1, r2 = 0.5 * sec.d_fore, 0.5 * sec.d_aft
         if sec.kind == "nose":
