@@ -7,12 +7,15 @@ from dataclasses import replace
 from dynamics.control import FinMixer, RollDamper, Schedule
 from dynamics.flight import FlightModel, PhysicsOptions
 from dynamics.simulation import Simulation
+from dynamics.staging import StackSpec, Staging
 from dynamics.wind import WindField
 from hil.config import RocketFile
+from hil.errors import UserError
 
 
 def build_model(rocket: RocketFile, options: PhysicsOptions = PhysicsOptions()) -> FlightModel:  # noqa: B008
     """The flight model (physics function and its precomputed parts) of a rocket file."""
+    refuse_staged(rocket)
     return FlightModel(
         rocket.airframe,
         rocket.structure,
@@ -21,6 +24,28 @@ def build_model(rocket: RocketFile, options: PhysicsOptions = PhysicsOptions()) 
         rocket.environment.temperature_offset,
         options,
         pressure_scale=rocket.environment.pressure_scale,
+    )
+
+
+def refuse_staged(rocket: RocketFile, what: str = "this command") -> None:
+    """A staged rocket flies offline only (``fly``, ``analyze``) for now: one line."""
+    if rocket.stages:
+        raise UserError(
+            f"{rocket.path}: a staged rocket ([[stages]]): {what} does not fly stages yet; "
+            "`rocket-hil fly` and `rocket-hil analyze` do"
+        )
+
+
+def stack_spec(rocket: RocketFile, options: PhysicsOptions = PhysicsOptions()) -> StackSpec:  # noqa: B008
+    """The stages of a staged rocket file and where they fly."""
+    return StackSpec(
+        name=rocket.airframe.name,
+        stages=rocket.stages,
+        aero=rocket.airframe.aero,
+        site=rocket.launch,
+        temperature_offset=rocket.environment.temperature_offset,
+        pressure_scale=rocket.environment.pressure_scale,
+        options=options,
     )
 
 
@@ -36,17 +61,25 @@ def build_simulation(
     seed: int | None = None,
     wind=None,
     fallback_hold: dict[str, float] | None = None,
+    staged: bool = False,
 ) -> Simulation:
     """The simulation of a rocket file on its pad, in its (or the given) wind.
 
     ``fallback_hold``: see ``Simulation``; a flight-computer run passes
     ``fallback_holds(rocket)``, an offline flight none (its chutes fire on their own).
+    ``staged``: the caller flies a staged rocket's stages (an offline flight); without
+    it a staged rocket is refused (``refuse_staged``).
     """
-    model = build_model(rocket)
     wind_model = wind if wind is not None else rocket.wind
     field = None
     if wind_model.speed > 0.0 or wind_model.turbulence_w20 > 0.0 or wind_model.table:
         field = WindField(wind_model, rocket.environment.seed if seed is None else seed)
+    if staged and rocket.stages:
+        staging = Staging(stack_spec(rocket))
+        sim = Simulation(staging.model, rocket.recovery, rocket.servo_map(), field)
+        staging.attach(sim)
+        return sim
+    model = build_model(rocket)
     return Simulation(model, rocket.recovery, rocket.servo_map(), field, fallback_hold)
 
 

@@ -21,6 +21,7 @@ from dynamics.rocket import (
     LaunchLug,
     MotorSpec,
     RailButtons,
+    Stage,
     StructureMass,
 )
 from dynamics.wind import WindModel
@@ -49,6 +50,7 @@ class RocketFile:
     hil: hs.HilSpec
     can: CanConfig | None
     raw: dict
+    stages: tuple[Stage, ...] = ()  # a staged rocket's [[stages]], top first; () for one
 
     def servo_map(self) -> dict[int, ServoParams]:
         """Servo parameters for every movable fin, by index in the flat deflection tuple."""
@@ -81,9 +83,18 @@ def rocket_from_data(
     name = rocket.get("name", str, path.stem)
     diameter = rocket.get("diameter", float, lo=0.005, hi=2.0, unit="m")
     rocket.finish()
-    body = _body(top.tables("body", required=True), diameter, top)
+    stages: tuple[Stage, ...] = ()
+    if top.has("stages"):
+        from hil.config.stage_sections import stages as read_stages
+
+        stages = read_stages(top, path, diameter)
+        body = tuple(sec for st in stages for sec in st.body)
+        check_reference_diameter(top, body, diameter)
+        fins = tuple(f for st in stages for f in st.fins)
+    else:
+        body = _body(top.tables("body", required=True), diameter, top)
+        fins = tuple(_fins(t, body) for t in top.tables("fins"))
     length = body[-1].x_aft
-    fins = tuple(_fins(t, body) for t in top.tables("fins"))
     _unique_names(fins, top)
     aero = _aero(top.table("aero"))
     launch = fs.launch_site(top.table("launch"), length)
@@ -102,11 +113,14 @@ def rocket_from_data(
         lugs=lugs,
         rail_buttons=buttons,
     )
-    structure = _structure(top.table("mass", required=True), length, diameter)
-    motor = _motor(top.table("motor", required=True), path, length)
-    _check_lift_off(top, structure, motor, launch)
-    recovery = fs.recovery(top.table("recovery"))
-    _check_chutes(top, recovery, structure.mass + motor.dry_mass)
+    if stages:
+        structure, motor, recovery = _stack_parts(top, stages, launch)
+    else:
+        structure = _structure(top.table("mass", required=True), length, diameter)
+        motor = _motor(top.table("motor", required=True), path, length)
+        _check_lift_off(top, structure, motor, launch)
+        recovery = fs.recovery(top.table("recovery"))
+        _check_chutes(top, recovery, structure.mass + motor.dry_mass)
     servo = fs.servo(top.table("servo"))
     control = fs.control(top.table("control"), airframe)
     wind = fs.wind(top.table("wind"))
@@ -128,7 +142,23 @@ def rocket_from_data(
         hil=hil,
         can=can,
         raw=data,
+        stages=stages,
     )
+
+
+def _stack_parts(top: Table, stages: tuple[Stage, ...], launch: LaunchSite):
+    """A staged rocket's stand-ins for the one-stage fields: the structures of all stages
+    as one (parallel-axis sum), the bottom stage's first motor, the top stage's chutes;
+    its lift-off checked on the whole stack."""
+    from dynamics.propulsion import Propulsion, StackMass, parallel_axis_sum
+
+    parts = [(st.structure.mass, st.structure.cg, 0.0, 0.0, st.structure.inertia) for st in stages]
+    m, x_cg, ixx, iyy, izz, ixy, ixz, iyz = parallel_axis_sum(parts)
+    inertia = ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+    riding = tuple(c for st in stages[:-1] for c in st.motors)
+    mass = StackMass(tuple(st.structure for st in stages), Propulsion(stages[-1].motors, riding))
+    check_lift_off(top, mass, launch)
+    return StructureMass(m, x_cg, inertia), stages[-1].motors[0].motor, stages[0].recovery
 
 
 def rocket_data(path: str | Path) -> dict:
@@ -143,14 +173,39 @@ def rocket_data(path: str | Path) -> dict:
 
 
 def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection, ...]:
+    sections = body_sections(tables, diameter, top)
+    check_reference_diameter(top, sections, diameter)
+    return sections
+
+
+def check_reference_diameter(
+    top: Table, sections: tuple[BodySection, ...], diameter: float
+) -> None:
+    """Refuse a rocket.diameter no body section reaches (it is the maximum diameter)."""
+    if max(s.d_aft for s in sections) < diameter - 1e-9:
+        raise top.error(
+            "rocket.diameter",
+            "no body section reaches the reference diameter",
+            diameter,
+            "the maximum body diameter",
+        )
+
+
+def body_sections(
+    tables: list[Table], diameter: float, top: Table, d_start: float = 0.0, nose: bool = True
+) -> tuple[BodySection, ...]:
+    """The [[body]] sections from station 0: the nose first when ``nose`` (the top of
+    the rocket), else a stage below whose first section meets ``d_start``."""
     if not tables:
         raise top.error("body", "at least one [[body]] section is required")
     sections: list[BodySection] = []
     x = 0.0
-    d_prev = 0.0
+    d_prev = d_start
     for i, t in enumerate(tables):
         kind = t.get("kind", str, choices=("nose", "tube", "transition"))
-        if (kind == "nose") != (i == 0):
+        if not nose and kind == "nose":
+            raise t.error("kind", "only the top stage has a nose", kind, "tube or transition")
+        if nose and (kind == "nose") != (i == 0):
             raise t.error("kind", "the first section must be the nose, and only the first", kind)
         length = t.get("length", float, positive=True, lo=0.001, hi=20.0, unit="m")
         param = 0.0
@@ -189,13 +244,6 @@ def _body(tables: list[Table], diameter: float, top: Table) -> tuple[BodySection
         sections.append(BodySection(kind, shape, x, length, d_fore, d_aft, param))
         x += length
         d_prev = d_aft
-    if max(s.d_aft for s in sections) < diameter - 1e-9:
-        raise top.error(
-            "rocket.diameter",
-            "no body section reaches the reference diameter",
-            diameter,
-            "the maximum body diameter",
-        )
     return tuple(sections)
 
 
@@ -484,7 +532,11 @@ def _check_lift_off(top: Table, structure: StructureMass, motor: MotorSpec, site
     on the pad for the whole flight time."""
     from dynamics.mass import MassModel
 
-    mass = MassModel(structure, motor)
+    check_lift_off(top, MassModel(structure, motor), site)
+
+
+def check_lift_off(top: Table, mass, site) -> None:
+    """``_check_lift_off`` for a mass model (``MassModel`` or a stack's ``StackMass``)."""
     m = mass.motor
     along = math.sin(math.radians(site.elevation_deg))
     pts = sorted(set(m.breakpoints))
