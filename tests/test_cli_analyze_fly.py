@@ -90,7 +90,8 @@ def test_analyze_json(capsys, name):
         assert {"name", "kind", "cn_alpha", "x_cp_m"} <= set(c)
     # the total is the sum of the components (eq 53) and the margin follows from (57)
     assert out["cn_alpha"] == pytest.approx(sum(c["cn_alpha"] for c in out["components"]))
-    d = 0.102 if "highpower" in name else (0.025 if "model" in name else 0.080)
+    diameters = {"highpower": 0.102, "model": 0.025, "two": 0.054}  # the files' own
+    d = diameters.get(name.split("-")[0], 0.080)
     assert out["static_margin_cal"] == pytest.approx((out["x_cp_m"] - out["x_cg_m"]) / d)
     assert out["static_margin_cal"] > 1.0  # every shipped rocket is stable
     if "canard" in name:
@@ -167,7 +168,7 @@ def test_fly_apogee_agrees_with_a_fixed_fine_step(capsys, name):
     path = configs_dir() / name
     own = run_json(capsys, "fly", str(path), "--json", "--until", "apogee", "--turbulence", "none")
     rocket = load_rocket(path)
-    sim = build_simulation(rocket, wind=replace(rocket.wind, turbulence_w20=0.0))
+    sim = build_simulation(rocket, wind=replace(rocket.wind, turbulence_w20=0.0), staged=True)
     controller = build_controller(rocket)
     fly(sim, "apogee", 0.001, free_dt=None, descent_dt=None, controller=controller, record=False)
     assert own["apogee_m"] == pytest.approx(sim.record.apogee_m, rel=5e-4)

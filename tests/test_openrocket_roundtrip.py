@@ -14,7 +14,8 @@ from hil.openrocket.rocket_source import load_rocket
 from hil.reports.analysis_report import analysis
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-SHIPPED = sorted(p.name for p in CONFIGS.glob("*.toml"))
+# every shipped one-stage rocket (export does not write [[stages]] yet: test_staging.py)
+SHIPPED = sorted(p.name for p in CONFIGS.glob("*.toml") if "[[stages]]" not in p.read_text())
 
 
 def _same_drag(a, b) -> None:

@@ -186,7 +186,7 @@ def exercise(rocket) -> None:
         assert math.isfinite(result[key]), (key, result[key])
     check = stability_check(rocket.airframe, MassModel(rocket.structure, rocket.motor))
     assert math.isfinite(check.margin_cal)
-    sim = build_simulation(rocket)
+    sim = build_simulation(rocket, staged=True)  # a staged rocket as fly flies it
     for _ in range(25):
         sim.step(0.01)
     assert all(math.isfinite(x) for x in sim.s), sim.s

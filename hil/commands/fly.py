@@ -96,8 +96,13 @@ def run(args: argparse.Namespace) -> int:
     law = args.control
     if law and law != "none" and not any(f.movable for f in rocket.airframe.fins):
         raise UserError(f"--control {law}: {args.config} has no movable fins")
-    sim = build_simulation(rocket, seed=args.seed, wind=wind)
-    controller = build_controller(rocket, law)
+    if rocket.stages and (rocket.control.law != "none" or (law and law != "none")):
+        raise UserError(
+            f"{args.config}: a staged rocket flies without a control law for now "
+            '(give --control none, or [control] law = "none")'
+        )
+    sim = build_simulation(rocket, seed=args.seed, wind=wind, staged=True)
+    controller = build_controller(rocket, law) if not rocket.stages else None
     wall0 = time.perf_counter()
 
     def progress(s) -> None:
@@ -180,6 +185,15 @@ def format_summary(s: dict) -> str:
         f"  min margin     {f('min_static_margin_cal', '.2f', ' cal')}",
         f"  landing        {_landing(s)}",
     ]
+    for e in s.get("stage_events", []):
+        lines.append(
+            f"  {e['stage'] + ' ' + e['event']:22s} {e['t_s']:.2f} s by the {e['by']}: "
+            f"{e['altitude_m']:.1f} m, {e['speed_mps']:.1f} m/s, tilt {e['tilt_deg']:.1f} deg"
+        )
+    for d in s.get("dropped_stages", []):
+        lines.append(
+            f"  {d['stage']:14s} apogee {_opt(d['apogee_m'], '.1f', ' m')}, landing {_landing(d)}"
+        )
     by = s.get("chutes_fired_by") or {}
     for name, t in (s.get("chutes_deployed_s") or {}).items():
         lines.append(f"  {name:14s} {t:.2f} s, {_fired_by(by.get(name))}")
@@ -196,6 +210,10 @@ def format_summary(s: dict) -> str:
             f"({', '.join(s['outside_envelope']['by_condition_s'])})"
         )
     return "\n".join(lines)
+
+
+def _opt(v, fmt: str, unit: str = "") -> str:
+    return "n/a" if v is None else f"{v:{fmt}}{unit}"
 
 
 def _landing(s: dict) -> str:

@@ -66,6 +66,12 @@ def _finish(roughness: float) -> str:
 
 def export_design(rocket, warnings: list[str]) -> bytes:
     """The ``.ork`` ZIP bytes for a loaded ``RocketFile``."""
+    if rocket.stages:
+        from hil.errors import UserError
+
+        raise UserError(
+            f"{rocket.path}: a staged rocket ([[stages]]): export does not write stages yet"
+        )
     af = rocket.airframe
     root = ET.Element("openrocket", version=VERSION, creator="rocket-hil export")
     rk = _sub(root, "rocket")

@@ -33,7 +33,13 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
     from dynamics.mass import MassModel
     from dynamics.stability import StabilityCheck
 
-    mass, x_cg, inertia = MassModel(rocket.structure, rocket.motor).at(t)
+    if rocket.stages:  # the whole stack, its bottom stage lit at 0
+        from dynamics.staging import stack_model
+        from hil.config.flight_setup import stack_spec
+
+        mass, x_cg, inertia = stack_model(stack_spec(rocket), len(rocket.stages), 0.0).mass.at(t)
+    else:
+        mass, x_cg, inertia = MassModel(rocket.structure, rocket.motor).at(t)
     out = analyze_airframe(rocket.airframe, mach, x_cg, alpha)
     env = rocket.environment  # the site's air: the run's atmosphere, not the standard day
     h_msl = rocket.launch.altitude + altitude
@@ -68,7 +74,52 @@ def analysis(rocket: RocketFile, mach: float, altitude: float, t: float, alpha: 
     # stability first: the warning a user must not miss
     result["warnings"] = check.warnings() + list(result["warnings"])
     result["static_margin_negative"] = check.negative
+    if rocket.stages:
+        result["configurations"] = configurations(rocket, mach, t)
+        for c in result["configurations"]:
+            if min(c["static_margin_cal"], c["static_margin_burnout_cal"]) < 0.0:
+                result["warnings"].append(
+                    f"{c['configuration']}: negative static margin "
+                    f"{min(c['static_margin_cal'], c['static_margin_burnout_cal']):.2f} cal "
+                    f"at Mach {mach:g}: statically unstable"
+                )
+                result["static_margin_negative"] = True
     return result
+
+
+def configurations(rocket: RocketFile, mach: float, t: float) -> list[dict]:
+    """A staged rocket's configurations at ``mach``: the stack at ``t`` s, then after each
+    separation the stack that flies on (full at its ignition, and at its burnout) and
+    the stage that dropped (burnt out): mass, CG, CN_alpha, CP and static margin."""
+    from dynamics.staging import dropped_model, stack_model, stage_label
+    from hil.config.flight_setup import stack_spec
+
+    spec = stack_spec(rocket)
+    n = len(rocket.stages)
+
+    def row(name: str, model, t0: float, t1: float) -> dict:
+        m, x_cg = model.mass.state(t0)[:2]
+        aero = model.aero
+        return {
+            "configuration": name,
+            "mass_kg": m,
+            "x_cg_m": x_cg,
+            "cn_alpha": aero.cn_alpha_total(mach),
+            "x_cp_m": aero.x_cp(mach),
+            "static_margin_cal": aero.static_margin(mach, x_cg),
+            "static_margin_burnout_cal": aero.static_margin(mach, model.mass.state(t1)[1]),
+        }
+
+    stack = stack_model(spec, n, 0.0)
+    out = [row(stage_label(rocket.stages), stack, t, stack.motor.burnout_time)]
+    for k in range(n - 1, 0, -1):
+        # stations: a sub-stack keeps the stack's; a dropped stage's from its own fore end
+        upper = stack_model(spec, k, 0.0)
+        out.append(row(stage_label(rocket.stages[:k]), upper, 0.0, upper.motor.burnout_time))
+        low = dropped_model(spec, k, 0.0)
+        end = low.motor.burnout_time
+        out.append(row(rocket.stages[k].name + " (dropped)", low, end, end))
+    return out
 
 
 def format_report(r: dict) -> str:
@@ -99,6 +150,19 @@ def format_report(r: dict) -> str:
         "",
         "derivatives (body FRD, moments about the CG, reference S and d):",
     ]
+    if r.get("configurations"):
+        at = lines.index("derivatives (body FRD, moments about the CG, reference S and d):")
+        block = [
+            "configurations (a dropped stage's stations from its own fore end):",
+            f"{'':<24} {'mass kg':>8} {'CG m':>7} {'CP m':>7} {'SM cal':>7} {'at burnout':>10}",
+        ]
+        for c in r["configurations"]:
+            block.append(
+                f"{c['configuration']:<24} {c['mass_kg']:8.3f} {c['x_cg_m']:7.4f} "
+                f"{c['x_cp_m']:7.4f} {c['static_margin_cal']:7.3f} "
+                f"{c['static_margin_burnout_cal']:10.3f}"
+            )
+        lines[at:at] = [*block, ""]
     control = r.get("control") or []
     for key, value in r["derivatives"].items():
         if control and key in _CONTROL_KEYS:

@@ -132,7 +132,13 @@ def plot_flight(rows, sim, path: str) -> None:
         else nan
         for r, f in zip(rows, free, strict=True)
     ]
-    sm = [aero.static_margin(r.mach, r.x_cg) if f else nan for r, f in zip(rows, free, strict=True)]
+    staging = sim.staging
+    sm = [
+        (aero if staging is None else staging.model_at(r.t).aero).static_margin(r.mach, r.x_cg)
+        if f
+        else nan
+        for r, f in zip(rows, free, strict=True)
+    ]
     fig = plt.figure(figsize=(8, 12))
     grid = fig.add_gridspec(6, 1, height_ratios=(1, 1, 1, 0.02, 1, 1))
     whole = [fig.add_subplot(grid[0])]
@@ -155,6 +161,16 @@ def plot_flight(rows, sim, path: str) -> None:
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     events = flight_events((e.t, e.name) for e in sim.events)
+    if staging is not None:  # a staged flight: its separations and ignitions, the drops' altitude
+        events += [(e["t_s"], f"{e['stage']} {e['event']}") for e in staging.events]
+        for body in staging.dropped:
+            if body.rows:
+                whole[0].plot(
+                    [r.t for r in body.rows], [-r.s[sv.D] for r in body.rows], "--", lw=1.0
+                )
+                whole[0].annotate(
+                    body.name, (body.rows[-1].t, 0.0), fontsize=7, ha="right", va="bottom"
+                )
     whole[-1].set_xlabel("flight time (s)")
     mark_events(whole, events)
     span = free_flight_span(t, free)
@@ -166,6 +182,6 @@ def plot_flight(rows, sim, path: str) -> None:
     mark_events(boost, events)
     for ax in (whole[0], whole[1], boost[0]):
         ax.tick_params(labelbottom=False)
-    fig.suptitle(sim.model.airframe.name)
+    fig.suptitle(sim.model.airframe.name if staging is None else staging.spec.name)
     fig.tight_layout()
     _save(fig, path)
