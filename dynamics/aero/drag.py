@@ -12,7 +12,8 @@ OpenRocket technical documentation (Niskanen, 2009):
   surface of revolution times ``1 + 1/(2 f_B)`` (f_B = L/d); each fin set uses Re on its
   mean aerodynamic chord c and its wetted area (2 planforms per fin) times ``1 + 2 t/c``.
 * Pressure. Nose (and shoulder) forebody pressure drag ``0.8 sin^2(phi_j)`` at low
-  speed, phi_j the surface angle at the joint (zero for tangent shapes). Fin leading
+  speed, phi_j the surface angle at the joint (zero for tangent shapes); a body with
+  no nose (a booster flying alone) has its flat fore face as a forebody at 90 deg. Fin leading
   edge by profile on the fins' frontal area, times cos^2 of the leading-edge sweep:
   square ``0.85 q0/q`` (flat face, q0 the stagnation pressure rise, isentropic below
   M 1 and behind a normal shock above); rounded the same times a weight rising from
