@@ -54,3 +54,8 @@ def test_counts_take_their_plural():
     assert _count(0, "wind overlay") == "no wind overlays"
     assert _count(1, "chute command") == "1 chute command"
     assert _count(2, "chute command") == "2 chute commands"
+
+
+def test_a_flight_to_apogee_does_not_say_it_failed_to_land():
+    text = format_summary({**BASE, "t_end_s": 21.9}, until="apogee")
+    assert _line(text, "landing") == "  landing        not flown (--until apogee)"

@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
         json.dump(summary, sys.stdout, indent=2, allow_nan=False)
         print()
     else:
-        print(format_summary(summary))
+        print(format_summary(summary, until=args.until))
     return 0
 
 
@@ -161,8 +161,8 @@ def warn(warnings: list[str], command: str) -> None:
         print(f"rocket-hil {command}: WARNING: {w}", file=sys.stderr, flush=True)
 
 
-def format_summary(s: dict) -> str:
-    """The printed summary of a flight."""
+def format_summary(s: dict, until: str = "ground") -> str:
+    """The printed summary of a flight (``until`` "apogee": flown to apogee only)."""
 
     def f(key: str, fmt: str, unit: str = "") -> str:
         v = s.get(key)
@@ -178,7 +178,7 @@ def format_summary(s: dict) -> str:
         f"  max accel      {f('max_accel_mps2', '.1f', ' m/s^2')}",
         f"  max alpha      {f('max_alpha_deg', '.2f', ' deg')}",
         f"  min margin     {f('min_static_margin_cal', '.2f', ' cal')}",
-        f"  landing        {_landing(s)}",
+        f"  landing        {_landing(s, until)}",
     ]
     by = s.get("chutes_fired_by") or {}
     for name, t in (s.get("chutes_deployed_s") or {}).items():
@@ -198,7 +198,9 @@ def format_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
-def _landing(s: dict) -> str:
+def _landing(s: dict, until: str = "ground") -> str:
+    if until == "apogee" and s.get("t_landing_s") is None:
+        return "not flown (--until apogee)"
     if s.get("t_landing_s") is not None and s.get("landing_north_m") is not None:
         return (
             f"{s['t_landing_s']:.1f} s, {s['landing_north_m']:.1f} m N "
