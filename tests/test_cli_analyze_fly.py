@@ -146,6 +146,10 @@ def test_fly_json_csv_plot(capsys, tmp_path, name):
         rows = list(csv.DictReader(fh))
     assert CSV_COLUMNS <= set(rows[0])
     assert any(k.startswith("delta_") for k in rows[0])
+    # alpha is undefined at zero airspeed: the pad row leaves it empty, not -90 deg of wind
+    assert rows[0]["alpha_deg"] == "" and rows[0]["beta_deg"] == ""
+    fast = [r for r in rows if float(r["speed_mps"]) > 50.0]
+    assert fast and all(r["alpha_deg"] != "" for r in fast)
     # the CSV's highest altitude is within one step of the located apogee
     assert max(float(r["altitude_m"]) for r in rows) == pytest.approx(out["apogee_m"], rel=2e-3)
     assert png.read_bytes()[:4] == b"\x89PNG"

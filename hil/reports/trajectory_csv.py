@@ -1,4 +1,9 @@
-"""The trajectory as CSV: one row per step, SI units, column names carry the unit."""
+"""The trajectory as CSV: one row per step, SI units, column names carry the unit.
+
+``alpha_deg`` and ``beta_deg`` are empty below 20 m/s of airspeed (on the pad, early on
+the rail, near a vertical apogee): there the angle is the wind's, not the flight's, and
+at zero airspeed it is undefined (the summary's ``max_alpha_deg`` uses the same cut).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ import math
 from dynamics import state as sv
 from dynamics.quaternion import to_euler
 from dynamics.simulation import Sample, Simulation
+from dynamics.summary import ALPHA_MIN_AIRSPEED
 from hil.errors import UserError
 
 BASE_COLUMNS = [
@@ -50,6 +56,7 @@ def row_values(row: Sample, sim: Simulation) -> list:
     speed = math.sqrt(s[sv.U] ** 2 + s[sv.V] ** 2 + s[sv.W] ** 2)
     deg = math.degrees
     sm = sim.model.aero.static_margin(row.mach, row.x_cg)
+    defined = row.airspeed > ALPHA_MIN_AIRSPEED
     return [
         row.t,
         s[sv.N],
@@ -57,8 +64,8 @@ def row_values(row: Sample, sim: Simulation) -> list:
         -s[sv.D],
         speed,
         row.mach,
-        deg(row.alpha),
-        deg(row.beta),
+        deg(row.alpha) if defined else "",
+        deg(row.beta) if defined else "",
         deg(s[sv.P]),
         deg(s[sv.Q]),
         deg(s[sv.R]),
