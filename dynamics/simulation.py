@@ -82,6 +82,7 @@ class FlightRecord:
     landing_ne: tuple[float, float] = (0.0, 0.0)
     chute_fired: dict[str, float] = field(default_factory=dict)
     chute_fired_by: dict[str, str] = field(default_factory=dict)  # see Simulation.fire_chute
+    chute_climb_mps: dict[str, float] = field(default_factory=dict)  # climb rate at opening
 
 
 class Simulation:
@@ -155,6 +156,7 @@ class Simulation:
             return False
         self._chute_t[name] = self.t
         self.record.chute_fired[name] = self.t
+        self.record.chute_climb_mps[name] = -self.velocity_ned()[2]
         self.record.chute_fired_by[name] = by
         self.events.append(Event(self.t, f"{name}_deploy", reason))
         if self.phase == FREE:

@@ -13,6 +13,7 @@ from dynamics.simulation import Sample, Simulation
 from dynamics.stability import stability_check
 
 ALPHA_MIN_AIRSPEED = 20.0  # m/s: below this (near a vertical apogee) alpha is not meaningful
+CHUTE_CLIMB_WARN = 10.0  # m/s: a chute opened climbing faster than this is warned of
 
 
 class FlightStats:
@@ -118,7 +119,8 @@ class FlightStats:
         }
 
     def flight_warnings(self, min_sm: float | None) -> list[str]:
-        """What the user must not miss: instability, no fins, a flight cut short."""
+        """What the user must not miss: instability, no fins, a chute opened in a fast
+        climb (over 10 m/s up), a flight cut short."""
         out = self.stability.warnings()
         if min_sm is not None and min_sm < 0.0 and not self.stability.negative:
             out.append(f"the static margin went negative in flight (min {min_sm:.2f} cal)")
@@ -131,6 +133,20 @@ class FlightStats:
         audit = self.sim.audit.warning()
         if audit:
             out.append(audit)
+        rec = self.sim.record
+        for name, climb in rec.chute_climb_mps.items():
+            if climb > CHUTE_CLIMB_WARN:
+                t = rec.chute_fired[name]
+                ahead = (
+                    f", {rec.t_apogee - t:.1f} s before apogee"
+                    if rec.t_apogee is not None and rec.t_apogee > t
+                    else ""
+                )
+                out.append(
+                    f"the {name} opened at {t:.2f} s flight time while the rocket still "
+                    f"climbed at {climb:.1f} m/s{ahead}: time it to apogee (a later "
+                    "delay or trigger = \"apogee\")"
+                )
         for e in self.sim.events:
             if e.name in ("rail_stuck", "step_limit"):
                 out.append(f"the flight ended at {e.t:.1f} s: {e.name} ({e.detail})")

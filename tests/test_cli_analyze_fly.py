@@ -254,3 +254,18 @@ def test_fly_fixed_step_samples_free_flight_at_dt(tmp_path, capsys):
         gaps[label] = max(b - a for a, b in zip(times, times[1:], strict=False))
     assert gaps["fixed"] <= 0.02 + 1e-9
     assert gaps["grown"] > 0.2
+
+
+def test_a_chute_opened_in_a_fast_climb_is_warned_of(capsys):
+    import re
+
+    model = run_json(capsys, "fly", str(configs_dir() / "model-subsonic.toml"), "--json")
+    hits = [w for w in model["warnings"] if w.startswith("the drogue opened")]
+    assert len(hits) == 1, model["warnings"]
+    climb = float(re.search(r"climbed at ([\d.]+) m/s", hits[0]).group(1))
+    # coasting up, gravity and drag both slow the climb: dt before apogee it is at least g dt
+    ahead = model["t_apogee_s"] - model["chutes_deployed_s"]["drogue"]
+    assert climb >= 9.80665 * ahead > 0.0
+    # a drogue 1 s after apogee opens falling: no warning
+    hp = run_json(capsys, "fly", str(configs_dir() / "highpower-transonic.toml"), "--json")
+    assert not any("opened at" in w for w in hp["warnings"])
