@@ -269,3 +269,14 @@ def test_a_chute_opened_in_a_fast_climb_is_warned_of(capsys):
     # a drogue 1 s after apogee opens falling: no warning
     hp = run_json(capsys, "fly", str(configs_dir() / "highpower-transonic.toml"), "--json")
     assert not any("opened at" in w for w in hp["warnings"])
+
+
+def test_fly_json_warnings_hold_every_warning_the_text_shows(capsys):
+    path = str(configs_dir() / "highpower-transonic.toml")
+    out = run_json(capsys, "fly", path, "--json", "--until", "apogee")
+    assert main(["fly", path, "--until", "apogee"]) == 0
+    text = capsys.readouterr().out
+    shown = [ln.split("WARNING: ", 1)[1] for ln in text.splitlines() if "WARNING: " in ln]
+    # the transonic rocket passes M 0.9 on the way up: one validity warning, in both
+    assert out["validity_warnings"] and shown == out["warnings"]
+    assert any("transonic blend" in w and "s flight time" in w for w in out["warnings"])

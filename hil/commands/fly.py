@@ -124,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{args.config}: {diverged(sim, exc, stats)}") from None
     summary = stats.result()
     summary["wall_time_s"] = time.perf_counter() - wall0
+    summary["warnings"] += [validity_line(w) for w in summary["validity_warnings"]]
     warn(summary["warnings"], "fly")
     if args.csv:
         write_csv(args.csv, rows, sim)
@@ -161,6 +162,11 @@ def warn(warnings: list[str], command: str) -> None:
         print(f"rocket-hil {command}: WARNING: {w}", file=sys.stderr, flush=True)
 
 
+def validity_line(w: dict) -> str:
+    """A validity warning ({t_s, warning}) as one line of the ``warnings`` list."""
+    return f"at {w['t_s']:.2f} s flight time: {w['warning']}"
+
+
 def format_summary(s: dict, until: str = "ground") -> str:
     """The printed summary of a flight (``until`` "apogee": flown to apogee only)."""
 
@@ -188,7 +194,8 @@ def format_summary(s: dict, until: str = "ground") -> str:
     for w in s.get("warnings", []):
         lines.append(f"  WARNING: {w}")
     for w in s.get("validity_warnings", []):
-        lines.append(f"  warning at {w['t_s']:.2f} s: {w['warning']}")
+        if validity_line(w) not in s.get("warnings", []):
+            lines.append(f"  WARNING: {validity_line(w)}")
     outside = (s.get("outside_envelope") or {}).get("time_outside_s")
     if outside:
         lines.append(
