@@ -236,4 +236,15 @@ def test_servo_check_against_mock_servos(capsys):
     lines = [ln for ln in out.splitlines() if ln.startswith("fin[")]
     assert len(lines) == 6  # two servos x (+5, -5, 0)
     assert all(ln.rstrip().endswith("ok") for ln in lines)
-    assert "+5.00d" in lines[0] and "-5.00d" in lines[1]
+    assert "+5.00 deg" in lines[0] and "-5.00 deg" in lines[1]
+
+
+def test_servo_check_help_gives_defaults_and_units(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit):
+        main(["servo-check", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "deg, comma-separated (default 5,-5,0)" in text
+    assert "time at each angle, s (default 0.6)" in text
+    assert "deg (default 1.0)" in text

@@ -20,16 +20,39 @@ _STEP_S = 0.005
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The command's options."""
     add_can_servo_arguments(parser, "servo-check")
-    parser.add_argument("--bitrate", type=int, default=1_000_000)
-    parser.add_argument("--node-id", type=int, default=100, help="our DroneCAN node ID")
-    parser.add_argument("--angles", default="5,-5,0", help="deflections to visit, deg")
-    parser.add_argument("--dwell", type=float, default=0.6, help="seconds at each angle")
-    parser.add_argument("--rate", type=float, default=50.0, help="command rate, Hz")
+    parser.add_argument(
+        "--bitrate", type=int, default=1_000_000, help="bus bitrate, bit/s (default 1000000)"
+    )
+    parser.add_argument(
+        "--node-id", type=int, default=100, help="our DroneCAN node ID (default 100)"
+    )
+    parser.add_argument(
+        "--angles",
+        default="5,-5,0",
+        metavar="DEG[,DEG...]",
+        help="fin deflections to visit in turn, deg, comma-separated (default 5,-5,0)",
+    )
+    parser.add_argument(
+        "--dwell", type=float, default=0.6, metavar="S", help="time at each angle, s (default 0.6)"
+    )
+    parser.add_argument(
+        "--rate", type=float, default=50.0, metavar="HZ", help="command rate, Hz (default 50)"
+    )
     parser.add_argument("--command-type", choices=("position", "unitless"), default="position")
     parser.add_argument(
-        "--max-deflection", type=float, default=20.0, help="UNITLESS full scale (with --servo)"
+        "--max-deflection",
+        type=float,
+        default=20.0,
+        metavar="DEG",
+        help="UNITLESS full scale, deg (with --servo; default 20)",
     )
-    parser.add_argument("--tolerance", type=float, default=1.0, help="pass band, deg")
+    parser.add_argument(
+        "--tolerance",
+        type=float,
+        default=1.0,
+        metavar="DEG",
+        help="pass band: |measured - commanded| within it is ok, deg (default 1.0)",
+    )
     parser.add_argument("--capture", metavar="FILE", help="write the bus to a .log/.blf file")
     parser.add_argument(
         "--with-mock",
@@ -138,9 +161,9 @@ def run(args: argparse.Namespace) -> int:
                 meas = math.degrees(r.deflection) if fresh else math.nan
                 verdict = _verdict(a, meas, args.tolerance)
                 verdicts[i].append(verdict)
-                shown = f"{meas:>+9.2f}d" if math.isfinite(meas) else f"{'--':>10}"
+                shown = f"{meas:>+6.2f} deg" if math.isfinite(meas) else f"{'--':>10}"
                 print(
-                    f"{s.name:10} {s.node_id:>4}:{s.actuator_id:<3} {a:>+9.2f}d {shown}  {verdict}",
+                    f"{s.name:10} {s.node_id:>4}:{s.actuator_id:<3} {a:>+6.2f} deg {shown}  {verdict}",
                     flush=True,
                 )
         for e in link.events:
