@@ -240,8 +240,6 @@ def test_servo_check_against_mock_servos(capsys):
 
 
 def test_servo_check_help_gives_defaults_and_units(capsys):
-    import pytest
-
     with pytest.raises(SystemExit):
         main(["servo-check", "--help"])
     text = " ".join(capsys.readouterr().out.split())
