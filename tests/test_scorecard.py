@@ -2,6 +2,7 @@
 telemetry (with a known altitude bias), scored against the state log; the clear errors."""
 
 import json
+import re
 import math
 import shutil
 from pathlib import Path
@@ -142,6 +143,12 @@ def test_cli_json_and_plots(biased_run, tmp_path, capsys):
     assert main(["scorecard", str(biased_run)]) == 0
     text = capsys.readouterr().out
     assert "altitude (m)" in text and "lockstep_time_usec" in text
+    # event times are flight time with the session time beside: launched on the FC's arm,
+    # ARM_S s of sensor time in, so the two differ by the launch's session time
+    assert r["t_launch_s"] == pytest.approx(ARM_S, abs=0.05)
+    m = re.search(r"FC drogue at ([\d.]+) s flight time \(([\d.]+) s session time\)", text)
+    assert m, text
+    assert float(m[2]) - float(m[1]) == pytest.approx(r["t_launch_s"], abs=2e-3)
 
 
 def test_run_without_telemetry_is_a_clear_error(biased_run, tmp_path, capsys):

@@ -201,6 +201,7 @@ def _report(d: Path, truth: Truth, track: FcTrack, events: list[dict]) -> dict:
     out["fc_attitude_error_deg"] = error_stats(ang, t, tr["phase"])
     out["fc_nose_direction_error_deg"] = error_stats(tilt, t, tr["phase"])
     t0 = truth.t_launch_s
+    out["t_launch_s"] = t0  # session time of the launch: flight time = t_s - t_launch_s
     landed = truth.t[truth.phase == LANDED]
     t1 = float(landed[0]) if len(landed) else t_end
     if t0 is None:
@@ -311,8 +312,16 @@ def _fmt(x, unit: str) -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g} {unit}"
 
 
+def _when(t: float, t_launch: float | None) -> str:
+    """An event time as flight time, with the session time the logs carry beside it."""
+    if t_launch is None:
+        return f"{t:.3f} s session time"
+    return f"{t - t_launch:.3f} s flight time ({t:.3f} s session time)"
+
+
 def text_report(r: dict) -> str:
-    """The scorecard for a terminal."""
+    """The scorecard for a terminal (event times in flight time, session time beside)."""
+    t0 = r.get("t_launch_s")
     a = r["time_alignment"]
     lines = [
         f"scorecard of {r['run_dir']}",
@@ -355,15 +364,16 @@ def text_report(r: dict) -> str:
     if r["fc_apogee_detected_s"] is not None:
         d = r["fc_apogee_detect_delay_s"]
         lines.append(
-            f"  FC apogee detected at t={r['fc_apogee_detected_s']:.3f} s"
+            f"  FC apogee detected at {_when(r['fc_apogee_detected_s'], t0)}"
             + ("" if d is None else f", {d:+.3f} s from the true apogee")
         )
     for e in r["fc_events"]:
         src = "" if e.get("source") in (None, "run") else f" [{e['source']}]"
         lines.append(
-            f"  FC {e['what']} at t={e['t_s']:.3f} s: true altitude {e['true_altitude_m']:.1f} m, "
+            f"  FC {e['what']} at {_when(e['t_s'], t0)}: true altitude "
+            f"{e['true_altitude_m']:.1f} m, "
             f"vertical speed {e['true_vertical_speed_mps']:.1f} m/s ({e['true_phase']}){src}"
         )
     for w in r["fc_warnings"]:
-        lines.append(f"  FC warning at t={w['t_s']:.3f} s: {w['text']}")
+        lines.append(f"  FC warning at {_when(w['t_s'], t0)}: {w['text']}")
     return "\n".join(lines)
