@@ -146,6 +146,10 @@ def test_fly_json_csv_plot(capsys, tmp_path, name):
         rows = list(csv.DictReader(fh))
     assert CSV_COLUMNS <= set(rows[0])
     assert any(k.startswith("delta_") for k in rows[0])
+    if "canard" in name:  # fins numbered from 0, as canards[0] in the rocket file
+        assert [k for k in rows[0] if k.startswith("delta_canards_")] == [
+            f"delta_canards_{k}_deg" for k in range(4)
+        ]
     # alpha is undefined at zero airspeed: the pad row leaves it empty, not -90 deg of wind
     assert rows[0]["alpha_deg"] == "" and rows[0]["beta_deg"] == ""
     fast = [r for r in rows if float(r["speed_mps"]) > 50.0]

@@ -175,9 +175,11 @@ def _against(args, rec) -> int:
     }
     if args.plot:
         from hil.reports.replay_plots import open_loop_labels, plot_two, run_trace
+        from hil.reports.run_plots import fin_names
 
         la, lb, title = open_loop_labels(rec, rocket2, Path(args.against).name)
-        plot_two(run_trace(rec), res.trace, (la, lb), args.plot, title)
+        names = fin_names(rec.dir, rec.n_fins)
+        plot_two(run_trace(rec), res.trace, (la, lb), args.plot, title, names)
         out["plot"] = args.plot
     if args.json:
         _dump(out)
@@ -229,9 +231,11 @@ def _compare(args, a, b, closed_loop: bool | None = None) -> int:
         out["closed_loop"] = closed_loop
     if args.plot:
         from hil.reports.replay_plots import compare_labels, plot_two, run_trace
+        from hil.reports.run_plots import fin_names
 
         la, lb, title = compare_labels(a, b, closed_loop=bool(closed_loop))
-        plot_two(run_trace(a), run_trace(b), (la, lb), args.plot, title)
+        names = fin_names(a.dir, a.n_fins)
+        plot_two(run_trace(a), run_trace(b), (la, lb), args.plot, title, names)
         out["plot"] = args.plot
     if args.json:
         _dump(out)

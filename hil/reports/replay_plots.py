@@ -114,19 +114,34 @@ def _speeds(tr: Trace) -> list[float]:
 
 def _fin_groups(tr: Trace) -> list[tuple[list[int], list[float]]]:
     """The moving fins of a flight, those with identical histories as one line:
-    ([fin numbers from 1], deflections)."""
+    ([fin indices from 0, the state log's defl_k], deflections)."""
     groups: dict[tuple[float, ...], list[int]] = {}
     n = len(tr.defl_deg[0]) if tr.defl_deg else 0
     for i in range(n):
         ys = tuple(d[i] for d in tr.defl_deg)
         if any(y != 0.0 for y in ys):
-            groups.setdefault(ys, []).append(i + 1)
+            groups.setdefault(ys, []).append(i)
     return [(fins, list(ys)) for ys, fins in groups.items()]
 
 
-def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str) -> list[str]:
+def _fins_label(fins: list[int], names: list[str] | None) -> str:
+    """``canards[0], canards[2]`` (or ``fin 0`` / ``fins 0, 2`` with no names)."""
+    if names is not None and all(i < len(names) for i in fins):
+        return ", ".join(names[i] for i in fins)
+    return f"fin {fins[0]}" if len(fins) == 1 else f"fins {', '.join(map(str, fins))}"
+
+
+def plot_two(
+    a: Trace,
+    b: Trace,
+    labels: tuple[str, str],
+    path: str,
+    title: str,
+    fin_names: list[str] | None = None,
+) -> list[str]:
     """Both flights on shared-time panels, the first solid, the second dashed; returns
-    the names of the panels drawn (a fin panel only if a fin moved in either flight)."""
+    the names of the panels drawn (a fin panel only if a fin moved in either flight).
+    ``fin_names``: each fin as ``set[k]`` (else ``fin k``, k from 0)."""
     plt = _pyplot()
     fins_moved = any(any(x != 0.0 for x in d) for tr in (a, b) for d in tr.defl_deg)
     has_free = any(a.free) or any(b.free)
@@ -156,7 +171,7 @@ def plot_two(a: Trace, b: Trace, labels: tuple[str, str], path: str, title: str)
             if not _fin_groups(tr):
                 still.append(label)
             for j, (fins, ys) in enumerate(_fin_groups(tr)):
-                name = f"fin {fins[0]}" if len(fins) == 1 else f"fins {', '.join(map(str, fins))}"
+                name = _fins_label(fins, fin_names)
                 ax["fins"].plot(tr.t, ys, style, lw=0.9, color=f"C{(j + 2) % 10}", label=name)
     ax["altitude"].set_ylabel("altitude (m)")
     ax["Mach"].set_ylabel("Mach")

@@ -18,8 +18,9 @@ _QUIET_KINDS = ("policy", "recovered")  # servo_health kinds that are not a faul
 
 def fin_names(run_dir: Path, n_fins: int) -> list[str]:
     """The name of every fin, ``set[k]`` as the servos are named, from the rocket-file
-    snapshot in the run folder (``fin k+1`` where it cannot be read)."""
-    fallback = [f"fin {k + 1}" for k in range(n_fins)]
+    snapshot in the run folder (``fin k``, the state log's ``defl_k``, where it cannot be
+    read)."""
+    fallback = [f"fin {k}" for k in range(n_fins)]
     try:
         meta = json.loads((run_dir / "run.json").read_text())
         snap = meta.get("effective_rocket")

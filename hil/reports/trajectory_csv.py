@@ -41,11 +41,12 @@ BASE_COLUMNS = [
 
 
 def fin_columns(sim: Simulation) -> list[str]:
-    """The trajectory CSV's per-fin column names."""
+    """The trajectory CSV's per-fin column names: ``delta_<set>_<k>_deg``, k from 0 as
+    the fin is ``<set>[k]`` everywhere (docs/vocabulary.md)."""
     cols = []
     for fins in sim.model.airframe.fins:
         for k in range(fins.count):
-            cols.append(f"delta_{fins.name}_{k + 1}_deg")
+            cols.append(f"delta_{fins.name}_{k}_deg")
     return cols
 
 
