@@ -381,3 +381,29 @@ def test_hold_for_gcs_sends_no_heartbeat_until_a_ground_station_reaches_its_port
     assert main(["mock-fc", "tcp:127.0.0.1:1", "--hold-for-gcs"]) == 2
     err = capsys.readouterr().err
     assert "--hold-for-gcs" in err and "--telemetry-port" in err and "Traceback" not in err
+
+
+def test_waiting_for_a_simulator_says_what_for_and_retries_visibly():
+    import itertools
+    import socket
+
+    import pytest
+
+    from hil.errors import UserError
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # bound, never listening: every connect is refused
+    ticks = itertools.count()
+    notes: list[str] = []
+    with pytest.raises(UserError):
+        MockFlightController(
+            f"tcp:127.0.0.1:{port}",
+            connect_timeout_s=12.0,
+            clock=lambda: float(next(ticks)),  # a second a reading: the 12 s pass at once
+            on_wait=notes.append,
+        )
+    assert notes[0].startswith(f"waiting for a simulator to listen at tcp:127.0.0.1:{port}")
+    assert "retrying every" in notes[0]
+    assert len(notes) >= 2 and all(n.startswith("still waiting") for n in notes[1:])

@@ -321,14 +321,16 @@ def _sessions(args: argparse.Namespace, cfg, t_end: float | None) -> int:
     while True:
         session += 1
         left = None if t_end is None else max(0.0, t_end - time.monotonic())
-        fc = MockFlightController(args.url, cfg, connect_timeout_s=left or 3600.0)
+        fc = MockFlightController(
+            args.url, cfg, connect_timeout_s=left or 3600.0, on_wait=_say_waiting
+        )
         try:
             why = _serve(fc, t_end, args.quiet_end)
         finally:
             print(fc.status_line(), flush=True)
             fc.close()
         for ev in fc.events:
-            print(f"  t={ev.sim_t:.3f}s {ev.text}")
+            print(f"  {ev.sim_t:.3f} s session time: {ev.text}{_event_note(fc, ev.text)}")
         if why is None:
             return 0  # --duration
         if not args.persist:
@@ -339,6 +341,21 @@ def _sessions(args: argparse.Namespace, cfg, t_end: float | None) -> int:
             "simulator (--persist)",
             flush=True,
         )
+
+
+def _say_waiting(text: str) -> None:
+    print(f"mock-fc: {text}", file=sys.stderr, flush=True)
+
+
+def _event_note(fc, text: str) -> str:
+    """Why the apogee is announced later than the status line's apogee_peak."""
+    a = fc.apogee
+    if text != "apogee detected" or a.apogee_time is None:
+        return ""
+    return (
+        f" (the baro peak was at {a.apogee_time:.3f} s; confirmed once {a.hysteresis_m:g} m "
+        "below it)"
+    )
 
 
 def _serve(fc, t_end: float | None, quiet_s: float) -> str | None:

@@ -124,6 +124,7 @@ class MockFlightController:
         *,
         clock: Callable[[], float] = time.monotonic,
         connect_timeout_s: float = 10.0,
+        on_wait: Callable[[str], None] | None = None,
     ) -> None:
         self.cfg = config or MockFcConfig()
         self.url = url
@@ -131,6 +132,7 @@ class MockFlightController:
         self.counters = LinkCounters()
         self._mav = new_codec(self.cfg.source_system, self.cfg.source_component)
         self._parser = new_codec(self.cfg.source_system, self.cfg.source_component)
+        self._on_wait = on_wait  # told what it waits for, and every 5 s that it still does
         self.conn = self._open(url, connect_timeout_s)
         self.mixer = FinMixer(self.cfg.fins, self.cfg.placement)
         self.mixers = [self.mixer] + [FinMixer(list(f), p) for f, p in self.cfg.extra_surfaces]
@@ -174,14 +176,28 @@ class MockFlightController:
                 raise
 
     def _open(self, url: str, timeout_s: float) -> Connection:
-        deadline = self._clock() + timeout_s
+        t0 = self._clock()
+        deadline, next_note = t0 + timeout_s, t0
         while True:
             try:
-                return Connection(url, retry_interval_s=0.2, clock=self._clock)
+                conn = Connection(url, retry_interval_s=0.2, clock=self._clock)
+                if self._on_wait is not None and next_note > t0:
+                    self._on_wait(f"connected to the simulator at {url}")
+                return conn
             except UserError:
                 # like PX4: retry until the simulator is listening
-                if self._clock() >= deadline:
+                now = self._clock()
+                if now >= deadline:
                     raise
+                if self._on_wait is not None and now >= next_note:
+                    self._on_wait(
+                        f"waiting for a simulator to listen at {url} (nothing accepts the "
+                        "connection yet: start `rocket-hil run ROCKET --fc tcpin:...` there); "
+                        "retrying every 0.05 s, a note every 5 s"
+                        if next_note == t0
+                        else f"still waiting for a simulator at {url} ({now - t0:.0f} s)"
+                    )
+                    next_note = now + 5.0
                 time.sleep(0.05)
 
     @property
@@ -474,16 +490,17 @@ class MockFlightController:
         return None
 
     def status_line(self) -> str:
-        """One line for a console: link, arming, sim time, sensors in, outputs out."""
+        """One line for a console: link, arming, session time (its sensor clock), sensors
+        in, outputs out, the barometric altitude above sea level, the baro apogee peak."""
         alt = self.last_pressure_alt
         apo = self.apogee.apogee_time
         return (
             f"mock-fc {self.url}: {'up' if self.conn.connected else 'waiting'}"
-            f" {'ARMED' if self.armed else 'disarmed'} sim_t={self.sim_time_s:.2f}s"
+            f" {'ARMED' if self.armed else 'disarmed'} session_t={self.sim_time_s:.2f}s"
             f" sensors={self.sensors_received} outputs={self.actuators_sent}"
-            f" baro_alt={'-' if alt is None else f'{alt:.1f}'}m"
+            f" baro_alt_msl={'-' if alt is None else f'{alt:.1f}'}m"
             f" malformed={self.counters.malformed}"
-            f" apogee={'-' if apo is None else f'{apo:.2f}s'}"
+            f" apogee_peak={'-' if apo is None else f'{apo:.2f}s'}"
         )
 
     def close(self) -> None:
