@@ -145,7 +145,7 @@ class FlightStats:
                 out.append(
                     f"the {name} opened at {t:.2f} s flight time while the rocket still "
                     f"climbed at {climb:.1f} m/s{ahead}: time it to apogee (a later "
-                    "delay or trigger = \"apogee\")"
+                    'delay or trigger = "apogee")'
                 )
         for e in self.sim.events:
             if e.name in ("rail_stuck", "step_limit"):

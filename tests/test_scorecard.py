@@ -2,8 +2,8 @@
 telemetry (with a known altitude bias), scored against the state log; the clear errors."""
 
 import json
-import re
 import math
+import re
 import shutil
 from pathlib import Path
 

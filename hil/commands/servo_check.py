@@ -162,10 +162,8 @@ def run(args: argparse.Namespace) -> int:
                 verdict = _verdict(a, meas, args.tolerance)
                 verdicts[i].append(verdict)
                 shown = f"{meas:>+6.2f} deg" if math.isfinite(meas) else f"{'--':>10}"
-                print(
-                    f"{s.name:10} {s.node_id:>4}:{s.actuator_id:<3} {a:>+6.2f} deg {shown}  {verdict}",
-                    flush=True,
-                )
+                node = f"{s.node_id:>4}:{s.actuator_id:<3}"
+                print(f"{s.name:10} {node} {a:>+6.2f} deg {shown}  {verdict}", flush=True)
         for e in link.events:
             if e.kind != "policy":  # what a run would fly on: nothing flies here
                 print(f"  health: {e}")
