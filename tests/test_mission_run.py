@@ -4,6 +4,7 @@ reports, exit codes, bad mission files, and exact replays of mission runs."""
 import contextlib
 import io
 import json
+import re
 import xml.etree.ElementTree as ET
 from itertools import count
 from pathlib import Path
@@ -303,11 +304,18 @@ max = 0
 """
     path = write_mission(tmp_path, body, rocket="model-subsonic.toml", can=False)
     capsys.readouterr()
-    rc = main(["mission", str(path), "--out", str(tmp_path / "runs")])
+    png = tmp_path / "flight.png"
+    rc = main(["mission", str(path), "--out", str(tmp_path / "runs"), "--plot", str(png)])
     text = capsys.readouterr().out
     assert rc == 0
+    assert png.read_bytes()[:4] == b"\x89PNG" and f"plot: {png}" in text
     assert "PASS  landing_distance_m:" in text and text.rstrip().endswith("passed")
+    # every number with its unit: the value and the bounds of a key in m
+    line = next(ln for ln in text.splitlines() if "PASS  landing_distance_m:" in ln)
+    assert re.search(r": [\d.]+ m  \(expected >= 1 m and <= 2000 m\)$", line), line
+    assert "PASS  overruns: 0  (expected <= 0)" in text
     run = [ln for ln in text.splitlines() if ln.startswith("logs: ")][0][6:]
+    assert f"-{path.stem}-" in Path(run).name  # the folder is named after the mission
     s = json.loads((Path(run) / "summary.json").read_text())
     assert s["landing_distance_m"] == pytest.approx(
         (s["landing_north_m"] ** 2 + s["landing_east_m"] ** 2) ** 0.5, rel=1e-12

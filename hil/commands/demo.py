@@ -31,10 +31,11 @@ def run(args: argparse.Namespace) -> int:
     print(
         "rocket-hil demo: the canard rocket, the loopback flight controller over MAVLink "
         "(TCP, lockstep), loopback DroneCAN servos (sim-drives), a canard servo sticks "
-        "after burnout",
+        "after burnout; about 30 s, a progress line every 5 s",
         file=sys.stderr,
+        flush=True,
     )
-    runner = MissionRunner(mission, args.out)
+    runner = MissionRunner(mission, args.out, progress=True)
     outcomes, summary = runner.run()
     try:
         from hil.reports.run_plots import plot_run
@@ -54,8 +55,6 @@ def run(args: argparse.Namespace) -> int:
 
             print(text_report(runner.scorecard.report))
             print(f"(in full: rocket-hil scorecard {summary['run_dir']} [--json] [--plot DIR])")
-        if summary.get("plot"):
-            print(f"plot: {summary['plot']}")
         print(
             "the run folder holds: telemetry.tlog (MAVLink, with the FC's estimate), can.log "
             "(CAN capture), state.f64 (true state), events.jsonl, summary.json"

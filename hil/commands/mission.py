@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 
 
@@ -13,7 +14,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--junit", metavar="FILE.xml", help="write a JUnit XML report")
     p.add_argument("--out", default="runs", metavar="DIR", help="folder for the run folder")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    p.add_argument("--status", action="store_true", help="show the live status line")
+    p.add_argument(
+        "--status",
+        action="store_true",
+        help="show the live status line (else a short progress line every 5 s on stderr)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="plot the run: altitude, Mach, alpha, each moving fin (as the demo does)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -23,13 +33,53 @@ def run(args: argparse.Namespace) -> int:
     from hil.process.stop_signals import Stop
 
     mission = load_mission(args.mission)
+    print(
+        f"rocket-hil mission {mission.name}: flying {mission.rocket.name} ({mission.clock} clock)",
+        file=sys.stderr,
+        flush=True,
+    )
+    runner = MissionRunner(mission, args.out, status=args.status, progress=not args.status)
     try:
-        outcomes, summary = MissionRunner(mission, args.out, status=args.status).run()
+        outcomes, summary = runner.run()
     except Stop as exc:
         how = exc.signal_name or "SIGTERM"
         print(f"rocket-hil mission: terminated ({how}) before the flight", file=sys.stderr)
         return exc.exit_code
+    if args.plot and summary.get("flew") and summary.get("run_dir"):
+        plot_mission(summary, args.plot, f"mission {mission.name}")
     return report(mission, outcomes, summary, args.json, args.junit)
+
+
+def plot_mission(summary: dict, path: str, title: str) -> None:
+    """The run's plot into ``path`` (its name in ``summary["plot"]``), or why not."""
+    from hil.errors import UserError
+    from hil.reports.run_plots import plot_run
+
+    try:
+        summary["plot"] = str(plot_run(summary["run_dir"], path, title))
+    except UserError as exc:  # no matplotlib: everything else is still there
+        print(f"rocket-hil mission: no plot ({exc})", file=sys.stderr)
+
+
+def outcome_line(o) -> str:
+    """``name: key = value unit  (expected >= N unit)``: every number with its unit."""
+    from hil.missions.units import unit_of, with_unit
+
+    unit = unit_of(o.key)
+
+    def num(x) -> str:
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            return repr(x)
+        return with_unit(f"{x:.4g}", unit)
+
+    value = (
+        f"{num(o.value[0])} .. {num(o.value[1])}"
+        if isinstance(o.value, list) and len(o.value) == 2
+        else num(o.value)
+    )
+    expected = re.sub(r"(?<=[<>]= )(-?[\d.e+-]+)", lambda m: with_unit(m[1], unit), o.detail)
+    key = f"{o.key} = " if o.key and o.key != o.name else ""
+    return f"{o.name}: {key}{value}  (expected {expected})"
 
 
 EXIT_CODES = {"interrupted": 130, "terminated": 143}  # SIGHUP: 129 (hil.process.exit_codes)
@@ -80,15 +130,16 @@ def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -
                 "the values so far:"
             )
         for o in outcomes:
-            value = f"{o.value:.4g}" if isinstance(o.value, float) else repr(o.value)
             verdict = "----" if cut is not None else ("PASS" if o.passed else "FAIL")
-            print(f"  {verdict}  {o.name}: {value}  (expected {o.detail})")
+            print(f"  {verdict}  {outcome_line(o)}")
         print(format_summary(summary))
         if summary.get("realtime_held") is False:
             from hil.commands.run import realtime_line
 
             print(realtime_line(summary["realtime"]))
         print(f"logs: {summary['run_dir']}")
+        if summary.get("plot"):
+            print(f"plot: {summary['plot']}")
         print("interrupted" if cut is not None else ("passed" if passed else "FAILED"))
     if write_failed is not None:
         print(f"rocket-hil mission: error: {write_failed}", file=sys.stderr)

@@ -46,6 +46,7 @@ class Outcome:
     passed: bool
     value: object
     detail: str
+    key: str = ""  # the summary key judged (its unit: hil.missions.units)
 
 
 def effective_rocket(mission: Mission, folder: Path) -> Path:
@@ -242,11 +243,19 @@ class MissionRunner:
     """Builds and runs one mission; ``run()`` returns (outcomes, summary). ``scorecard``
     then holds the flight computer's scorecard when an expectation named one of its keys."""
 
-    def __init__(self, mission: Mission, log_dir: str, out=None, status: bool = False):
+    def __init__(
+        self,
+        mission: Mission,
+        log_dir: str,
+        out=None,
+        status: bool = False,
+        progress: bool = False,
+    ):
         self.mission = mission
         self.log_dir = log_dir
         self.out = out if out is not None else sys.stderr
         self.status = status
+        self.progress = progress  # a short line every 5 s (without the status line)
         self.fired: list[dict] = []
         self.scorecard = None
 
@@ -260,6 +269,7 @@ class MissionRunner:
             log_dir=self.log_dir,
             seed=m.seed,
             status=self.status,
+            progress=self.progress,
             **({"rate_hz": m.rate_hz} if m.rate_hz else {}),
             **({"sensor_rate_hz": m.sensor_rate_hz} if m.sensor_rate_hz else {}),
         )
@@ -274,7 +284,7 @@ class MissionRunner:
                 hil=replace(rocket.hil, options=replace(rocket.hil.options, ground_truth=True)),
             )
         url = self._preflight(rocket, options, rocket_path)
-        log = open_run_log(rocket, options, extra=[Path(m.path)])
+        log = open_run_log(rocket, options, extra=[Path(m.path)], name=m.name)
         _move_effective(rocket_path, log)
         shutil.rmtree(staging, ignore_errors=True)
         for w in self._exposure:
@@ -327,7 +337,9 @@ class MissionRunner:
                         summary.update(_fc_fate(fc_proc, "refused"))
                         log.close(summary)
                         outcomes = [
-                            Outcome(e.name, False, None, "not flown: the flight computer refused")
+                            Outcome(
+                                e.name, False, None, "not flown: the flight computer refused", e.key
+                            )
                             if e.continuous
                             else self._check(e, summary, None)
                             for e in m.expectations
@@ -628,7 +640,9 @@ class MissionRunner:
             if e.max is not None and e.min is not None:
                 value = None if hi is None else [lo, hi]
                 ok = hi is not None and e.min <= lo and hi <= e.max
-                return Outcome(e.name, ok, value, f">= {e.min:g} and <= {e.max:g} every tick")
+                return Outcome(
+                    e.name, ok, value, f">= {e.min:g} and <= {e.max:g} every tick", e.key
+                )
             value = hi if e.max is not None else lo
         else:
             value = summary
@@ -645,7 +659,7 @@ class MissionRunner:
         if e.max is not None:
             ok = ok and isinstance(value, int | float) and value <= e.max
             detail.append(f"<= {e.max:g}")
-        return Outcome(e.name, bool(ok), value, " and ".join(detail))
+        return Outcome(e.name, bool(ok), value, " and ".join(detail), e.key)
 
 
 def _scorecard(mission: Mission, run_dir: Path):

@@ -58,6 +58,7 @@ if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not b
     from links.mavlink.link import FlightControllerLink, LinkEvent
 
 CLOCKS = ("realtime", "lockstep", "fast")
+PROGRESS_S = 5.0  # wall seconds between progress lines (SessionOptions.progress)
 PHASE_CODE = {"pad": -1.0, RAIL: 0.0, FREE: 1.0, DESCENT: 2.0, LANDED: 3.0}
 
 
@@ -74,6 +75,7 @@ class SessionOptions:
     seed: int = 1
     hardware: bool = False  # a serial link: real time only
     status: bool = True
+    progress: bool = False  # without the status line: a short progress line every 5 s
     after_landing_s: float = 1.0
     rt_priority: bool = True  # realtime clock: SCHED_FIFO, locked memory, a pinned core
 
@@ -92,8 +94,11 @@ def parse_launch(text: str) -> tuple[str, float]:
     raise UserError(f"--launch-on {text!r}: expected arm, now or time:T (T in s)")
 
 
-def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] = ()) -> RunLog:
-    """The run's folder, with a snapshot of the rocket file and its motor file."""
+def open_run_log(
+    rocket: RocketFile, options: SessionOptions, extra: list[Path] = (), name: str | None = None
+) -> RunLog:
+    """The run's folder, with a snapshot of the rocket file and its motor file; named
+    ``<time>-<name>-<pid>``, ``name`` the rocket's unless given (a mission's)."""
     configs = [Path(rocket.path), *extra]
     motor_rel = rocket.raw.get("motor", {}).get("thrust_curve")
     if motor_rel:
@@ -110,7 +115,9 @@ def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] 
         # replays hold the chute fallbacks as the run did (absent in older runs: none)
         "chute_fallback_delay_s": fallback_holds(rocket),
     }
-    return RunLog(options.log_dir, rocket.airframe.name, state_columns(n_fins), meta, configs)
+    return RunLog(
+        options.log_dir, name or rocket.airframe.name, state_columns(n_fins), meta, configs
+    )
 
 
 def check_options(options: SessionOptions, real_time_servos: bool = False) -> None:
@@ -240,10 +247,13 @@ class Session:
         self.chores = ClockChores(
             self._flush,
             self.floor,
-            self._status_line if options.status else None,
+            self._status_line
+            if options.status
+            else (self._progress_line if options.progress else None),
             flush_every_ticks=max(1, round(0.5 / self.dt)),
         )
         self._status_prev = (0.0, 0)  # (t, FC messages) at the last status line
+        self._progress_at = time.perf_counter()
         self.wall0 = time.perf_counter()
         self._sim_events_logged = 0
         fc.set_event_handler(self._link_event)
@@ -570,6 +580,20 @@ class Session:
                 time.monotonic(),
             )
         )
+
+    def _progress_line(self, now: float) -> None:
+        """A short line every PROGRESS_S of wall time: how far the flight has got."""
+        if now - self._progress_at < PROGRESS_S:
+            return
+        self._progress_at = now
+        t = self.session_time()
+        where = (
+            f"flight time {t - self.t_launch:.1f} s (session {t:.1f} s), altitude "
+            f"{self.sim.altitude():.0f} m, {self.sim.phase}"
+            if self.launched and self.t_launch is not None
+            else f"session {t:.1f} s, on the pad"
+        )
+        print(f"  ... {where}", file=self.out, flush=True)
 
     def _status_line(self, now: float) -> None:
         """Print the live status line (``now``: perf_counter)."""
