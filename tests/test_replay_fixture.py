@@ -74,3 +74,13 @@ def test_the_same_run_flown_again_logs_the_same_states(tmp_path):
     assert _events(run) == _events(FIXTURE)
     first = [e["tick"] for e in load_run(run).events if e["event"] == "peer_answering"]
     assert first == [2]
+
+
+def test_replay_reports_its_progress_and_stays_bit_identical():
+    from hil.replays.replay import replay
+
+    calls: list[tuple[int, int]] = []
+    res = replay(load_run(FIXTURE), progress=lambda done, total: calls.append((done, total)))
+    # every 1000 rows from the first: 600 rows give one call, at row 0
+    assert calls == [(0, 600)]
+    assert res.identical and res.rows_replayed == 600

@@ -91,6 +91,27 @@ def run(args: argparse.Namespace) -> int:
     return _exact(args, rec)
 
 
+def progress_line(first_s: float = 2.0, every_s: float = 3.0):
+    """A ``replay`` progress callback: a line on stderr after ``first_s`` of wall time,
+    then every ``every_s`` (a short replay prints none)."""
+    import time
+
+    t0 = time.perf_counter()
+    due = [t0 + first_s]
+
+    def say(done: int, total: int) -> None:
+        now = time.perf_counter()
+        if now >= due[0]:
+            due[0] = now + every_s
+            print(
+                f"  ... replayed {done:,} of {total:,} rows ({100 * done / total:.0f} %)",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    return say
+
+
 # -- the exact replay ----------------------------------------------------------------------
 
 
@@ -100,7 +121,7 @@ def _exact(args, rec) -> int:
     from hil.runs.run_rocket import recorded_rocket
 
     rocket = recorded_rocket(rec)
-    res = replay(rec)
+    res = replay(rec, progress=None if args.json else progress_line())
     out = {
         "run_dir": str(rec.dir),
         "rocket": rocket.airframe.name,
@@ -157,7 +178,9 @@ def _against(args, rec) -> int:
     rocket2 = load_rocket(args.against)
     if args.with_mock_fc:
         return _refly(args, rec, rocket2)
-    res = replay(rec, rocket2, to_landing=args.to_landing)
+    res = replay(
+        rec, rocket2, to_landing=args.to_landing, progress=None if args.json else progress_line()
+    )
     base = recorded_figures(rec)
     diff = _differences(base, res.summary)
     diff["max_position_difference_m"] = res.max_position_error_m

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -121,12 +122,16 @@ def _inputs_by_tick(rec: RunRecord) -> tuple[dict[int, list[str]], list[tuple[in
 
 
 def replay(
-    rec: RunRecord, rocket: RocketFile | None = None, to_landing: bool = False
+    rec: RunRecord,
+    rocket: RocketFile | None = None,
+    to_landing: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> ReplayResult:
     """Fly the recorded inputs through the physics; compare with the recorded states.
 
     ``rocket``: fly another rocket open loop on the same inputs (default: the recorded
     one). ``to_landing``: past the end of the record, hold the last inputs until landing.
+    ``progress(rows done, rows recorded)`` is called every 1000 rows.
     """
     rocket = rocket if rocket is not None else recorded_rocket(rec)
     n = sum(f.count for f in rocket.airframe.fins)
@@ -152,7 +157,10 @@ def replay(
     next_overlay = 0
     row = None
     dt = rec.dt
-    for row in rec.rows:
+    total = len(rec.rows)
+    for k, row in enumerate(rec.rows):
+        if progress is not None and k % 1000 == 0:
+            progress(k, total)
         if row[i_launched] != 1.0:
             continue
         tick = int(row[i_tick])
