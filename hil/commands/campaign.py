@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -177,6 +178,11 @@ def run(args: argparse.Namespace) -> int:
         flown_now=flown,
         resumed=len([i for i in done if i < end]),
         stopped_by_ci=stopped_by_ci,
+        **(
+            _ci_target(args.until_ci, _ci_width(campaign, results, end), end)
+            if args.until_ci
+            else {}
+        ),
         workers=None if args.scheduler else _workers(args, campaign),
         scheduler=args.scheduler,
     )
@@ -198,6 +204,8 @@ def run(args: argparse.Namespace) -> int:
 
         plot_campaign(summary, rows, args.plot)
     if args.json:
+        if summary.get("until_ci_met") is False:  # the text says it; so does stderr here
+            print(f"rocket-hil campaign: WARNING:{_ci_line(summary)[1:]}", file=sys.stderr)
         json.dump(summary, sys.stdout, indent=2, allow_nan=False)
         print()
     else:
@@ -293,6 +301,19 @@ def _runner(args: argparse.Namespace):
     return lambda campaign, todo: run_local(campaign, todo, n)
 
 
+def _ci_target(target: float, width: float, flights: int) -> dict:
+    """The --until-ci keys: the target, the width reached, met or not, and if not about
+    how many flights would meet it (the width falls as 1 / sqrt(flights))."""
+    met = width < target
+    need = None if met or not math.isfinite(width) else math.ceil(flights * (width / target) ** 2)
+    return {
+        "until_ci_m": target,
+        "ci_width_m": width if math.isfinite(width) else None,
+        "until_ci_met": met,
+        "until_ci_flights_needed": need,
+    }
+
+
 def _ci_width(campaign, results: dict[int, dict], end: int) -> float:
     """The width of the apogee's interval over the first ``end`` flights, as the summary
     would give it (without the failed and suspect flights)."""
@@ -377,6 +398,21 @@ def _distribution(v) -> dict:
     return {v.kind: value, "base": v.base}
 
 
+def _ci_line(s: dict) -> str:
+    """Whether --until-ci's target was met, and if not what would meet it."""
+    target, width = s["until_ci_m"], s["ci_width_m"]
+    if s["until_ci_met"]:
+        how = "stopped early" if s["stopped_by_ci"] else "at the last flight"
+        return f"  --until-ci {target:g} m: met after {s['flights']} flights ({how})"
+    shown = "no interval (too few flights ok)" if width is None else f"still {width:.2f} m"
+    need = s["until_ci_flights_needed"]
+    more = f"; about {need} flights would meet it (--flights {need})" if need else ""
+    return (
+        f"  --until-ci {target:g} m: NOT met: all {s['flights']} flights flown, the apogee "
+        f"interval is {shown} wide{more}"
+    )
+
+
 def format_summary(s: dict) -> str:
     """The campaign's result as text (what --json gives as one object)."""
     n_suspect = len(s["suspect"])
@@ -405,6 +441,8 @@ def format_summary(s: dict) -> str:
     ci = s["apogee_ci95_m"]
     if ci:
         lines.append(f"  apogee mean 95 % CI {ci[0]:.2f} .. {ci[1]:.2f} m ({ci[1] - ci[0]:.2f} m)")
+    if "until_ci_met" in s:
+        lines.append(_ci_line(s))
     for e in s["landing_ellipses"] or []:
         lines.append(
             f"  landing {e['sigma']:.0f}-sigma ellipse ({100 * e['probability']:.2f} %): "
