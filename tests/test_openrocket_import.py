@@ -443,6 +443,30 @@ def test_a_missing_motor_names_the_designation_and_both_ways(tmp_path, capsys):
     assert rc == 0 and _data(out)["motor"]["thrust_curve"] == "sub/c.eng"
 
 
+def test_fly_takes_motor_and_the_search_looks_in_a_motors_folder(tmp_path, capsys):
+    import json
+
+    ork = write(tmp_path / "design.ork", model_subsonic())
+    # no curve anywhere: fly says how to give one, and --motor is an option of fly
+    assert main(["fly", str(ork), "--until", "apogee"]) == 2
+    err = capsys.readouterr().err
+    assert "give --motor FILE.eng" in err and str(tmp_path / "motors") in err
+    elsewhere = tmp_path / "curves" / "c6.eng"
+    elsewhere.parent.mkdir()
+    shutil.copy(CONFIGS / "motors" / "rh-c6.eng", elsewhere)
+    argv = ["fly", str(ork), "--until", "apogee", "--json"]
+    assert main([*argv, "--motor", str(elsewhere)]) == 0
+    given = json.loads(capsys.readouterr().out)["apogee_m"]
+    # the same curve in motors/ beside the design is found without --motor
+    (tmp_path / "motors").mkdir()
+    shutil.copy(CONFIGS / "motors" / "rh-c6.eng", tmp_path / "motors" / "rh-c6.eng")
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["apogee_m"] == given > 50.0
+    # a rocket file names its own motor: --motor with one is refused in one line
+    assert main(["analyze", str(CONFIGS / "model-subsonic.toml"), "--motor", str(elsewhere)]) == 2
+    assert "goes with an OpenRocket design (.ork)" in capsys.readouterr().err
+
+
 def test_simulation_out_of_range(tmp_path, capsys):
     rc, _ = _import(tmp_path, model_subsonic(), extra=["--simulation", "3"])
     assert "holds simulations 1..1" in _error(capsys, rc)

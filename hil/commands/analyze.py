@@ -7,12 +7,14 @@ import json
 import math
 import sys
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
-    p.add_argument("config", help="rocket file (TOML)")
+    p.add_argument("config", help="rocket file (TOML) or OpenRocket design (.ork)")
+    add_motor_argument(p)
     p.add_argument(
         "--mach", default="0.3", help="Mach number, or a sweep START:STOP:STEP (default 0.3)"
     )
@@ -69,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--alpha {args.alpha}: expected degrees in -90..90")
     if args.time < 0:
         raise UserError(f"--time {args.time}: expected a time >= 0 s")
-    rocket = load_rocket(args.config)
+    rocket = load_rocket(args.config, args.motor)
     pad = rocket.launch.altitude
     if not -5000.0 <= pad + args.altitude <= 86000.0:
         raise UserError(

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from hil.commands.motor_option import add_motor_argument
+
 # per command: what --config does with the rocket file, and the --servo list's form
 _SERVOS = {
     "mock-servos": (
@@ -26,4 +28,5 @@ def add_can_servo_arguments(parser: argparse.ArgumentParser, command: str) -> No
         "--can", metavar="URL", help="INTERFACE:CHANNEL (default: the rocket file's [can])"
     )
     parser.add_argument("--config", metavar="ROCKET", help=config_help)
+    add_motor_argument(parser)
     parser.add_argument("--servo", metavar=servo_metavar, help=servo_help)

@@ -9,12 +9,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
-    p.add_argument("config", help="rocket file (TOML)")
+    p.add_argument("config", help="rocket file (TOML) or OpenRocket design (.ork)")
+    add_motor_argument(p)
     p.add_argument("-o", "--output", required=True, metavar="DESIGN.ork", help="file to write")
 
 
@@ -24,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.openrocket.export import export_design
     from hil.openrocket.rocket_source import load_rocket
 
-    rocket = load_rocket(args.config)
+    rocket = load_rocket(args.config, args.motor)
     warnings: list[str] = []
     data = export_design(rocket, warnings)
     try:

@@ -7,6 +7,8 @@ import json
 import sys
 from contextlib import suppress
 
+from hil.commands.motor_option import add_motor_argument
+
 BUILTIN = "model-subsonic.toml"  # a short flight: apogee about 245 m at 6.6 s
 BUILTIN_DROGUE_CHANNEL = 8  # the built-in flight takes the drogue on channel 8 or a command
 
@@ -22,6 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="fly this rocket file (its [events] map) instead of the built-in short flight "
         f"(drogue on channel {BUILTIN_DROGUE_CHANNEL} or DO_PARACHUTE)",
     )
+    add_motor_argument(p)
     p.add_argument("--duration", type=float, default=8.0, metavar="S", help="flight length")
     p.add_argument("--wait-peer", type=float, default=10.0, metavar="S", help="HEARTBEAT wait")
     p.add_argument("--log", default="runs", metavar="DIR", help="folder for the run folder")
@@ -50,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     url = parse_url(args.url)
     if args.duration <= 0:
         raise UserError(f"--duration {args.duration}: expected a time > 0 s")
-    rocket = load_rocket(args.rocket or shipped_config(BUILTIN))
+    rocket = load_rocket(args.rocket or shipped_config(BUILTIN), args.motor)
     if not args.rocket:
         drogue = FcEventMap("drogue", channel=BUILTIN_DROGUE_CHANNEL, command="parachute")
         rocket = replace(rocket, hil=replace(rocket.hil, events=(drogue,)))

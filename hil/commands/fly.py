@@ -8,12 +8,14 @@ import sys
 import time
 from dataclasses import replace
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
-    p.add_argument("config", help="rocket file (TOML)")
+    p.add_argument("config", help="rocket file (TOML) or OpenRocket design (.ork)")
+    add_motor_argument(p)
     p.add_argument("--until", choices=("apogee", "ground"), default="ground")
     p.add_argument(
         "--dt",
@@ -87,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--rtol {args.rtol}: expected a relative tolerance in 1e-10..0.01")
     if args.rtol is not None and args.fixed_step:
         raise UserError("--rtol and --fixed-step: a fixed step has no tolerance; give one")
-    rocket = load_rocket(args.config)
+    rocket = load_rocket(args.config, args.motor)
     wind = rocket.wind
     if args.wind:
         wind = parse_wind(args.wind, wind)

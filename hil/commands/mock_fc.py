@@ -19,6 +19,7 @@ import sys
 import time
 from dataclasses import dataclass
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError
 from hil.process.stop_signals import stop_on_signals
 
@@ -159,6 +160,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "height from [recovery.main] altitude) from this rocket file; the flags below "
         "override it",
     )
+    add_motor_argument(parser)
     parser.add_argument(
         "--fins",
         default=None,
@@ -387,7 +389,7 @@ def _mapping(args: argparse.Namespace) -> dict:
     if getattr(args, "config", None):
         from hil.openrocket.rocket_source import load_rocket
 
-        m = fc_map_from_rocket(load_rocket(args.config))
+        m = fc_map_from_rocket(load_rocket(args.config, args.motor))
         if m.surfaces:
             out["fins"] = list(m.surfaces[0][0])
             out["placement"] = m.surfaces[0][1]

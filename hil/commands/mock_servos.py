@@ -52,7 +52,7 @@ def servo_set(args: argparse.Namespace):
     if args.config:
         from hil.openrocket.rocket_source import load_rocket
 
-        rocket = load_rocket(args.config)
+        rocket = load_rocket(args.config, args.motor)
         cfg = rocket.can
         if cfg is None or not cfg.servos:
             raise UserError(f"--config {args.config}: no [[can.servos]] in the rocket file")

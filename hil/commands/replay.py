@@ -13,6 +13,7 @@ import math
 import sys
 from pathlib import Path
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError
 
 CLOSED_LOOP_NOTE = (
@@ -56,6 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compare", metavar="RUN_DIR2", help="put a second run beside this one")
     p.add_argument("--plot", metavar="FILE.png", help="altitude, Mach, alpha, fins of both")
     p.add_argument("--config", metavar="ROCKET", help=".tlog replay: the rocket file to fly")
+    add_motor_argument(p)
     p.add_argument(
         "--launch-at",
         type=float,
@@ -175,7 +177,7 @@ def _against(args, rec) -> int:
     from hil.openrocket.rocket_source import load_rocket
     from hil.replays.replay import recorded_figures, replay
 
-    rocket2 = load_rocket(args.against)
+    rocket2 = load_rocket(args.against, args.motor)
     if args.with_mock_fc:
         return _refly(args, rec, rocket2)
     res = replay(
@@ -322,7 +324,7 @@ def _tlog(args, path: Path) -> int:
             raise UserError(f"--{opt} is for run folders, not .tlog replays")
     if not 10.0 <= args.rate <= 5000.0:
         raise UserError(f"--rate {args.rate}: expected 10..5000 Hz")
-    rocket = load_rocket(args.config)
+    rocket = load_rocket(args.config, args.motor)
     log = read_controls(path)
     flight = fly_tlog(log, rocket, args.launch_at, args.rate, args.seed)
     out = {

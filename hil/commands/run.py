@@ -7,6 +7,7 @@ import json
 import sys
 from contextlib import suppress
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError, WriteFailed
 from hil.process.exit_codes import ended_exit_code
 from hil.process.stop_signals import Stop
@@ -15,7 +16,8 @@ from hil.session.run_start import FC_EXPOSES, NoPeer, sigterm_as_stop, unflown_r
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
-    p.add_argument("config", help="rocket file (TOML)")
+    p.add_argument("config", help="rocket file (TOML) or OpenRocket design (.ork)")
+    add_motor_argument(p)
     p.add_argument(
         "--fc",
         required=True,
@@ -111,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     from links.mavlink.urls import parse_url
 
     # everything that can be checked is checked here, before a folder or a wait
-    rocket = load_rocket(args.config)
+    rocket = load_rocket(args.config, args.motor)
     preflight_warnings(rocket)
     url = parse_url(args.fc)
     gcs = parse_url(args.gcs, "ground-station link (--gcs)") if args.gcs else None

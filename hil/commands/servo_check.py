@@ -79,7 +79,7 @@ def check_config(args: argparse.Namespace):
 
         if args.servo:
             raise UserError("--servo and --config: give one of them")
-        rocket = load_rocket(args.config)
+        rocket = load_rocket(args.config, args.motor)
         if rocket.can is None or not rocket.can.servos:
             raise UserError(f"--config {args.config}: no [[can.servos]] in the rocket file")
         cfg = dataclasses.replace(

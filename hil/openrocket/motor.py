@@ -1,8 +1,9 @@
 """The motor of the chosen flight configuration, and its RASP ``.eng`` curve.
 
 An ``.ork`` names its motor (manufacturer, designation, delay, a digest of the curve) but
-does not carry the curve: ``--motor FILE.eng``, else an ``.eng`` file beside the design
-whose header names the designation (loosely: "L540" matches "2800CC172L-L540").
+does not carry the curve: ``--motor FILE.eng``, else an ``.eng`` file beside the design or
+in a ``motors/`` folder there whose header names the designation (loosely: "L540" matches
+"2800CC172L-L540").
 """
 
 from __future__ import annotations
@@ -135,13 +136,20 @@ def find_motor(choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: 
         else:
             _, eng_file, eng = best
     else:
-        files = sorted(p for p in ork.parent.iterdir() if p.suffix.lower() == ".eng")
+        files = [
+            p
+            for d in (ork.parent, ork.parent / "motors")
+            if d.is_dir()
+            for p in sorted(d.iterdir())
+            if p.suffix.lower() == ".eng"
+        ]
         best = _pick(des, files) if des else None
         if best is None:
+            who = " ".join(x for x in (choice.manufacturer, repr(des)) if x)
             raise UserError(
-                f"{ork}: the motor {choice.manufacturer} {des!r} has no thrust curve here: "
-                f"give --motor FILE.eng, or put a RASP .eng file whose header names {des!r} "
-                f"beside the design ({ork.parent})"
+                f"{ork}: the motor {who} has no thrust curve here: give --motor FILE.eng, "
+                f"or put a RASP .eng file whose header names {des!r} beside the design "
+                f"({ork.parent}) or in {ork.parent / 'motors'}"
             )
         _, eng_file, eng = best
     several = len(_candidates(eng_file)) > 1
