@@ -86,7 +86,7 @@ def _import_design(
         "no tabs, fillets or glue), with OpenRocket's overrides where set; inertia estimated"
     )
     sims = doc.root.findall("simulations/simulation")
-    sim = _simulation(sims, simulation, ork)
+    sim = _simulation(sims, simulation, ork, tree)
     choice = motor_choice(tree, sim)
     data["motor"] = find_motor(choice, tree, Path(ork), Path(out), motor, w)
     data["aero"] = _aero(tree, w)
@@ -123,14 +123,26 @@ def _isnum(x: str) -> bool:
         return False
 
 
-def _simulation(sims: list[ET.Element], n: int, ork) -> ET.Element | None:
+def _simulation(sims: list[ET.Element], n: int, ork, tree: Tree) -> ET.Element | None:
     if not sims:
         if n != 1:
             raise UserError(f"--simulation {n}: {ork} holds no simulations")
         return None
     if not 1 <= n <= len(sims):
-        raise UserError(f"--simulation {n}: {ork} holds simulations 1..{len(sims)}")
+        listed = "; ".join(_sim_entry(tree, k, s) for k, s in enumerate(sims, 1))
+        raise UserError(f"--simulation {n}: {ork} holds simulations 1..{len(sims)}: {listed}")
     return sims[n - 1]
+
+
+def _sim_entry(tree: Tree, k: int, sim: ET.Element) -> str:
+    """``2 'Windy day' (AeroTech J350W)``: a simulation's number, name and motor."""
+    name = v.text(sim, "name", "") or ""
+    try:
+        c = motor_choice(tree, sim)
+        motor = " ".join(x for x in (c.manufacturer, c.designation) if x) or "unnamed motor"
+    except UserError:
+        motor = "no motor"
+    return f"{k}" + (f" {name!r}" if name else "") + f" ({motor})"
 
 
 def _bodies(tree: Tree, w: list[str]) -> list[dict]:
