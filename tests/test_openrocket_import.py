@@ -469,7 +469,8 @@ def test_fly_takes_motor_and_the_search_looks_in_a_motors_folder(tmp_path, capsy
 
 def test_simulation_out_of_range(tmp_path, capsys):
     rc, _ = _import(tmp_path, model_subsonic(), extra=["--simulation", "3"])
-    assert "holds simulations 1..1" in _error(capsys, rc)
+    err = _error(capsys, rc)
+    assert "holds simulations 1..1: 1 " in err and "C6-3)" in err  # each with its motor
 
 
 def test_compare_prints_openrockets_stored_figures_beside_ours(tmp_path, capsys):
@@ -488,10 +489,13 @@ def test_compare_prints_openrockets_stored_figures_beside_ours(tmp_path, capsys)
     assert float(diff.rstrip("%")) == pytest.approx(100 * (apogee - 150) / 150, abs=0.06)
 
 
-def test_compare_without_stored_results_is_an_error(tmp_path, capsys):
+def test_compare_without_stored_results_imports_and_says_so(tmp_path, capsys):
     xml = re.sub(rb"<flightdata[^>]*/>", b"", model_subsonic())
-    rc, _ = _import(tmp_path, xml, extra=["--compare"])
-    assert "holds no stored results" in _error(capsys, rc)
+    rc, out = _import(tmp_path, xml, extra=["--compare"])
+    text = capsys.readouterr().out
+    assert rc == 0 and out.exists()
+    assert "--compare: nothing to compare" in text and "holds no stored results" in text
+    assert "(1 warning)" in text or "warnings)" in text  # the plural follows the count
 
 
 def test_a_design_our_loader_refuses_is_named_against_the_design(tmp_path, capsys):
@@ -867,3 +871,12 @@ def test_lug_instances_and_cd_overrides_on_lugs_and_buttons(tmp_path, capsys):
     assert "launchlug 'loud': OpenRocket's CD override is not carried over" in err
     assert "'quiet'" not in err
     load_rocket(out)
+
+
+def test_export_says_when_openrocket_does_not_know_the_motor(tmp_path, capsys):
+    # the shipped motors are synthetic (manufacturer "rocket-hil" in their .eng header)
+    out = tmp_path / "m.ork"
+    assert main(["export", str(CONFIGS / "model-subsonic.toml"), "-o", str(out)]) == 0
+    got = capsys.readouterr()
+    assert "OpenRocket does not know the motor 'RH-C6' (manufacturer 'rocket-hil'" in got.err
+    assert "user-defined thrust curves" in got.err and "(2 warnings)" in got.out

@@ -75,6 +75,11 @@ def fly_to_apogee(path: Path) -> dict:
     return stats.result()
 
 
+def plural(n: int, word: str) -> str:
+    """``1 warning``, ``2 warnings``, ``no warnings``."""
+    return f"no {word}s" if n == 0 else f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def render(imported, source: str) -> str:
     """The TOML text: a header naming the source, the warnings as comments, the tables."""
     from hil.config.toml_write import dumps
@@ -99,11 +104,6 @@ def run(args: argparse.Namespace) -> int:
     if args.simulation < 1:
         raise UserError(f"--simulation {args.simulation}: expected a simulation number >= 1")
     imported = import_design(args.design, out, args.motor, args.simulation)
-    if args.compare and not imported.flightdata:
-        raise UserError(
-            f"--compare: simulation {args.simulation} of {args.design} holds no stored "
-            "results (run it in OpenRocket and save the design)"
-        )
     text = render(imported, Path(args.design).name)
     tmp = out.with_name(out.name + ".tmp")
     try:
@@ -121,7 +121,12 @@ def run(args: argparse.Namespace) -> int:
     finally:
         tmp.unlink(missing_ok=True)
     warn(imported.warnings, "import")
-    print(f"{out} written from {args.design} ({len(imported.warnings)} warnings)")
-    if args.compare:
+    print(f"{out} written from {args.design} ({plural(len(imported.warnings), 'warning')})")
+    if args.compare and not imported.flightdata:
+        print(
+            f"--compare: nothing to compare: simulation {args.simulation} of {args.design} "
+            "holds no stored results (run it in OpenRocket, save the design, import again)"
+        )
+    elif args.compare:
         print(compare_table(imported.flightdata, fly_to_apogee(out)))
     return 0
