@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from hil.commands.fly import warn
+    from hil.commands.import_ork import plural
     from hil.openrocket.export import export_design
     from hil.openrocket.rocket_source import load_rocket
 
@@ -34,5 +35,5 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"-o {args.output}: cannot write ({exc.strerror})") from None
     warn(warnings, "export")
-    print(f"{args.output} written from {args.config} ({len(warnings)} warnings)")
+    print(f"{args.output} written from {args.config} ({plural(len(warnings), 'warning')})")
     return 0

@@ -14,6 +14,7 @@ import io
 import math
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 from hil.openrocket.design import FINISH_ROUGHNESS, PARACHUTE_AUTO_CD
 
@@ -173,8 +174,16 @@ def _motor(rocket, holder, warnings: list[str]) -> None:
     _sub(mm, "overhang", 0.0)
     mo = _sub(mm, "motor", configid=CONFIG_ID)
     _sub(mo, "type", "single")
-    _sub(mo, "manufacturer", "")
+    maker = _manufacturer(rocket)
+    _sub(mo, "manufacturer", maker)
     _sub(mo, "designation", m.name)
+    if _norm(maker) not in _OPENROCKET_MAKERS:
+        whose = f"manufacturer {maker!r}" if maker else "no manufacturer"
+        warnings.append(
+            f"OpenRocket does not know the motor {m.name!r} ({whose}, not one of its "
+            "built-in motor database's): it opens the design without a motor until the "
+            ".eng file is added to its user-defined thrust curves"
+        )
     _sub(mo, "diameter", m.diameter)
     _sub(mo, "length", m.length)
     delays = [
@@ -187,6 +196,52 @@ def _motor(rocket, holder, warnings: list[str]) -> None:
         warnings.append(
             "the nozzle station is not written (OpenRocket's nozzle is the motor's aft end)"
         )
+
+
+# the manufacturers of OpenRocket's built-in motor database (thrustcurve.org's), normalised
+_OPENROCKET_MAKERS = {
+    "AEROTECH",
+    "AMW",
+    "ANIMALMOTORWORKS",
+    "APOGEE",
+    "CESARONI",
+    "CESARONITECHNOLOGY",
+    "CTI",
+    "CONTRAIL",
+    "ELLISMOUNTAIN",
+    "ESTES",
+    "GORILLA",
+    "HYPERTEK",
+    "KLIMA",
+    "KOSDON",
+    "LOKI",
+    "LOKIRESEARCH",
+    "PUBLICMISSILES",
+    "QUEST",
+    "RATTWORKS",
+    "ROADRUNNER",
+    "SKYRIPPER",
+    "WESTCOASTHYBRIDS",
+}
+
+
+def _norm(s: str) -> str:
+    return "".join(c for c in s.upper() if c.isalnum())
+
+
+def _manufacturer(rocket) -> str:
+    """The manufacturer the rocket's .eng header names ("" for a thrust table)."""
+    from hil.config.motor_file import load_eng
+    from hil.errors import ConfigError
+
+    t = rocket.raw.get("motor", {})
+    rel = t.get("thrust_curve")
+    if not rel:
+        return ""
+    try:
+        return load_eng(Path(rocket.path).parent / rel, t.get("motor_name")).manufacturer
+    except (ConfigError, OSError):
+        return ""
 
 
 def _rail_buttons(rocket, holder, warnings: list[str]) -> None:
