@@ -83,3 +83,15 @@ def test_bench_json_has_each_figure_once():
     # no figure under two names: the nested tables hold only what the top level does not
     names = [k for k in leaves({k: v for k, v in d.items() if k not in ("aims", "machine")})]
     assert len(names) == len(set(names))
+
+
+def test_bench_check_exits_1_only_when_an_aim_is_missed(capsys):
+    from hil.commands.bench import check_exit
+
+    met = {"rk4_step_us": {"aim": "< 100 us", "met": True}}
+    missed = {**met, "fly_apogee_s": {"aim": "< 0.1 s", "met": False}}
+    assert check_exit(missed, check=False) == 0  # a measurement says, and exits 0
+    assert check_exit(met, check=True) == 0
+    assert capsys.readouterr().err == ""
+    assert check_exit(missed, check=True) == 1
+    assert capsys.readouterr().err.strip().endswith("aims not met: fly_apogee_s")

@@ -62,6 +62,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object (keys as above)")
     p.add_argument(
+        "--check",
+        action="store_true",
+        help="exit 1 when an aim is not met (without it bench is a measurement: exit 0)",
+    )
+    p.add_argument(
         "--can-duration",
         type=float,
         default=None,
@@ -452,7 +457,16 @@ def run(args: argparse.Namespace) -> int:
         print()
     else:
         print(format_report(out))
-    return 0
+    return check_exit(out["aims"], args.check)
+
+
+def check_exit(aim_table: dict, check: bool) -> int:
+    """0 for a measurement; with ``check``, 1 (and why on stderr) when an aim is missed."""
+    missed = [k for k, v in aim_table.items() if not v["met"]]
+    if not check or not missed:
+        return 0
+    print(f"rocket-hil bench: --check: aims not met: {', '.join(missed)}", file=sys.stderr)
+    return 1
 
 
 def format_report(out: dict) -> str:
