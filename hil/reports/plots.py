@@ -69,8 +69,8 @@ def mark_events(
     axes, events: list[tuple[float, str]], color: str = "0.35", ls: str = ":", labels: bool = True
 ) -> None:
     """A vertical line at each event inside the panels' time range, on every panel, and
-    the labels along the top of the first panel (events closer than 1.5 % of the range
-    share one label: "apogee, drogue")."""
+    the labels along the top of the first panel (events closer than a label's width,
+    about 14 px, share one label: "apogee, drogue", so no two labels overlap)."""
     lo, hi = axes[0].get_xlim()
     inside = sorted((t, label) for t, label in events if lo <= t <= hi)
     if not inside:
@@ -81,9 +81,12 @@ def mark_events(
         ax.set_xlim(lo, hi)
     if not labels:
         return
+    fig = axes[0].figure
+    width_px = axes[0].get_position().width * fig.get_figwidth() * fig.dpi
+    gap = max(0.015, 14.0 / max(width_px, 1.0)) * (hi - lo)
     groups: list[tuple[float, list[str]]] = []
     for t, label in inside:
-        if groups and t - groups[-1][0] < 0.015 * (hi - lo):
+        if groups and t - groups[-1][0] < gap:
             groups[-1][1].append(label)
         else:
             groups.append((t, [label]))
@@ -111,8 +114,10 @@ def free_flight_span(t: list[float], free: list[bool]) -> tuple[float, float] | 
 
 
 def plot_flight(rows, sim, path: str) -> None:
-    """Altitude, speed and Mach against time; total alpha and static margin in free flight
-    only (on the rail and under a chute they say nothing of the airframe); events marked."""
+    """The ascent on one time axis (altitude, speed, Mach; total alpha and static margin
+    in free flight only: on the rail and under a chute they say nothing of the airframe),
+    launch to just past the first chute or apogee; above it, when the flight goes on to
+    the ground, the altitude of the whole flight with the ascent shaded. Events marked."""
     import math
 
     from dynamics.flight import FREE
@@ -133,39 +138,64 @@ def plot_flight(rows, sim, path: str) -> None:
         for r, f in zip(rows, free, strict=True)
     ]
     sm = [aero.static_margin(r.mach, r.x_cg) if f else nan for r, f in zip(rows, free, strict=True)]
-    fig = plt.figure(figsize=(8, 12))
-    grid = fig.add_gridspec(6, 1, height_ratios=(1, 1, 1, 0.02, 1, 1))
-    whole = [fig.add_subplot(grid[0])]
-    whole += [fig.add_subplot(grid[k], sharex=whole[0]) for k in (1, 2)]
-    boost = [fig.add_subplot(grid[4])]
-    boost.append(fig.add_subplot(grid[5], sharex=boost[0]))
+    rec = sim.record
+    first_chute = min(rec.chute_fired.values(), default=None)
+    ends = [x for x in (rec.t_apogee, first_chute) if x is not None]
+    ascent_end = min(t[-1], 1.08 * max(ends)) if ends else t[-1]
+    whole = t[-1] > 1.3 * ascent_end  # the flight goes on well past the ascent
+    n = 5 + whole
+    fig = plt.figure(figsize=(8, 1.9 * n + 0.8))
+    grid = fig.add_gridspec(n, 1, height_ratios=(1.2, *[1] * (n - 1)) if whole else None)
+    events = flight_events((e.t, e.name) for e in sim.events)
+    k0 = 0
+    if whole:
+        top = fig.add_subplot(grid[0])
+        top.plot(t, alt)
+        top.set_ylabel("altitude (m)")
+        top.set_xlabel("flight time (s)", fontsize=8)
+        top.grid(True, alpha=0.3)
+        top.axvspan(0.0, ascent_end, color="tab:orange", alpha=0.12, lw=0)
+        top.annotate(
+            "ascent (below)",
+            (ascent_end, 0.04),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, 0),
+            textcoords="offset points",
+            fontsize=7,
+            color="tab:orange",
+        )
+        top.set_title("the whole flight", fontsize=9)
+        top.set_xlim(0.0, t[-1] * 1.01)
+        mark_events([top], [(x, lab) for x, lab in events if x > ascent_end])
+        k0 = 1
+    axes = [fig.add_subplot(grid[k0])]
+    axes += [fig.add_subplot(grid[k], sharex=axes[0]) for k in range(k0 + 1, n)]
     for ax, y, label in zip(
-        whole + boost,
+        axes,
         (alt, speed, mach, alpha, sm),
         (
             "altitude (m)",
             "speed (m/s)",
             "Mach",
-            f"total alpha (deg)\nabove {ALPHA_MIN_AIRSPEED:g} m/s",
-            "static margin (cal)",
+            f"total alpha (deg)\nfree flight, > {ALPHA_MIN_AIRSPEED:g} m/s",
+            "static margin (cal)\nfree flight",
         ),
         strict=True,
     ):
         ax.plot(t, y)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-    events = flight_events((e.t, e.name) for e in sim.events)
-    whole[-1].set_xlabel("flight time (s)")
-    mark_events(whole, events)
-    span = free_flight_span(t, free)
-    if span is not None:
-        pad = 0.02 * (span[1] - span[0])
-        boost[0].set_xlim(span[0] - pad, span[1] + pad)
-    boost[0].set_title("free flight: rail exit to the first chute", fontsize=9)
-    boost[-1].set_xlabel("flight time (s)")
-    mark_events(boost, events)
-    for ax in (whole[0], whole[1], boost[0]):
+    axes[0].set_xlim(0.0, ascent_end)
+    past = "apogee and the first chute" if rec.chute_fired else "apogee"
+    axes[0].set_title(f"the ascent, one time axis: launch to just past {past}", fontsize=9)
+    for y_ax, y in ((axes[0], alt), (axes[1], speed), (axes[2], mach)):
+        shown = [v for x, v in zip(t, y, strict=True) if x <= ascent_end]
+        if shown:  # scaled to the ascent, not to what follows it
+            y_ax.set_ylim(min(0.0, min(shown)), 1.08 * max(shown))
+    axes[-1].set_xlabel("flight time (s)")
+    for ax in axes[:-1]:
         ax.tick_params(labelbottom=False)
+    mark_events(axes, events)
     fig.suptitle(sim.model.airframe.name)
-    fig.tight_layout()
+    fig.tight_layout(h_pad=0.3)
     _save(fig, path)
