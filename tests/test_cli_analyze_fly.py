@@ -284,3 +284,14 @@ def test_fly_json_warnings_hold_every_warning_the_text_shows(capsys):
     # the transonic rocket passes M 0.9 on the way up: one validity warning, in both
     assert out["validity_warnings"] and shown == out["warnings"]
     assert any("transonic blend" in w and "s flight time" in w for w in out["warnings"])
+
+
+def test_a_mach_sweep_warns_of_the_transonic_blend_once(capsys, tmp_path):
+    path = str(configs_dir() / "highpower-transonic.toml")
+    png = tmp_path / "sweep.png"
+    argv = ["analyze", path, "--mach", "0.5:2.0:0.1", "--plot", str(png)]
+    assert main(argv) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "transonic blend" in ln]
+    # Mach 1.0 .. 1.4 lie inside the open blend 0.9..1.5: five points, one line
+    assert len(err) == 1 and "so are 4 more points of the sweep, to Mach 1.40" in err[0], err
+    assert png.read_bytes()[:4] == b"\x89PNG"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 
 from hil.commands.motor_option import add_motor_argument
@@ -83,14 +84,14 @@ def run(args: argparse.Namespace) -> int:
     ]
     from hil.commands.fly import warn
 
-    seen: list[str] = []
-    for r in results:
-        seen += [w for w in r["warnings"] if w not in seen]
-    warn(seen, "analyze")
+    warn(sweep_warnings(results), "analyze")
     if args.plot:
         from hil.reports.plots import plot_mach_sweep
 
-        plot_mach_sweep(results, args.plot, rocket.airframe.name)
+        aero = rocket.airframe.aero
+        plot_mach_sweep(
+            results, args.plot, rocket.airframe.name, transonic=(aero.mach_lo, aero.mach_hi)
+        )
     if args.json:
         out = results[0] if len(results) == 1 else {"sweep": results}
         json.dump(out, sys.stdout, indent=2, allow_nan=False, default=float)
@@ -103,6 +104,24 @@ def run(args: argparse.Namespace) -> int:
         if args.plot:
             print(f"plot written to {args.plot}")
     return 0
+
+
+def sweep_warnings(results: list[dict]) -> list[str]:
+    """Each warning of a sweep once: those that differ only in their numbers (one per
+    Mach, "M = 1.10 is in the transonic blend") as one line naming how many points."""
+    groups: dict[str, list[tuple[float, str]]] = {}
+    for r in results:
+        for w in r["warnings"]:
+            key = re.sub(r"[-+]?\d+(\.\d+)?", "#", w)
+            hits = groups.setdefault(key, [])
+            if w not in (x for _, x in hits):
+                hits.append((r["mach"], w))
+    out = []
+    for hits in groups.values():
+        first, n = hits[0][1], len(hits)
+        more = f" (so are {n - 1} more points of the sweep, to Mach {hits[-1][0]:.2f})"
+        out.append(first + (more if n > 1 else ""))
+    return out
 
 
 def format_sweep(results: list[dict]) -> str:

@@ -17,11 +17,28 @@ def _pyplot():
     return plt
 
 
-def plot_mach_sweep(results: list[dict], path: str, title: str) -> None:
-    """CN_alpha, CP and static margin against Mach, one panel each."""
+def plot_mach_sweep(
+    results: list[dict], path: str, title: str, transonic: tuple[float, float] | None = None
+) -> None:
+    """CN_alpha, CP and static margin against Mach, one panel each; the transonic blend
+    (``transonic`` = (lo, hi), where the sub- and supersonic models are blended) shaded."""
     plt = _pyplot()
     mach = [r["mach"] for r in results]
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    if transonic is not None and mach[0] < transonic[1] and mach[-1] > transonic[0]:
+        lo, hi = transonic
+        for ax in axes:
+            ax.axvspan(lo, hi, color="tab:orange", alpha=0.12, lw=0, zorder=0)
+        axes[0].annotate(
+            f"transonic blend {lo:g}..{hi:g}:\nsub- and supersonic models blended",
+            (max(lo, mach[0]), 0.03),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, 0),
+            textcoords="offset points",
+            va="bottom",
+            fontsize=7,
+            color="tab:orange",
+        )
     axes[0].plot(mach, [r["cn_alpha"] for r in results])
     axes[0].set_ylabel("CN_alpha (/rad)")
     axes[1].plot(mach, [r["x_cp_m"] for r in results], label="CP")
