@@ -17,7 +17,7 @@ from hil.config.flight_setup import build_simulation  # noqa: E402
 from hil.replays.replay import RunRecord, Trace  # noqa: E402
 from hil.reports.plots import flight_events, free_flight_span, plot_flight  # noqa: E402
 from hil.reports.replay_plots import compare_labels, plot_two  # noqa: E402
-from hil.reports.run_plots import fault_spans, fin_names, plot_run  # noqa: E402
+from hil.reports.run_plots import bridged, fault_spans, fin_names, plot_run  # noqa: E402
 from links.mocks.fc_mixer import FinChannel  # noqa: E402
 from links.mocks.mock_fc import MockFcConfig  # noqa: E402
 from tests.hil_helpers import CONFIGS, fly_session  # noqa: E402
@@ -92,6 +92,13 @@ def test_fault_spans_follow_the_health_events():
     ]
     assert fault_spans(health, "canards[0]", 9.0) == [(1.0, 3.0), (5.0, 9.0)]
     assert fault_spans(health, "canards[1]", 9.0) == [(4.0, 9.0)]
+
+
+def test_a_fault_that_clears_for_a_moment_is_drawn_as_one_span():
+    # the demo's stuck servo: its tracking fault clears for 0.1 s now and then
+    spans = [(1.0, 3.0), (3.1, 5.0), (5.2, 6.0), (9.0, 10.0)]
+    assert bridged(spans, 2.0) == [(1.0, 6.0), (9.0, 10.0)]
+    assert bridged(spans, 0.05) == spans
 
 
 def test_run_plot_names_each_fin_from_the_rocket_snapshot(tmp_path):

@@ -9,10 +9,11 @@ import tomllib
 from pathlib import Path
 
 from dynamics.summary import ALPHA_MIN_AIRSPEED
-from hil.reports.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
+from hil.reports.plots import _pyplot, _save, flight_events, mark_events
 from hil.runs.run_folder import read_state
 
 MAX_FIN_PANELS = 8
+FLICKER_S = 2.0  # a servo fault that clears for less than this is drawn as continuing
 _QUIET_KINDS = ("policy", "recovered")  # servo_health kinds that are not a fault starting
 
 
@@ -115,27 +116,23 @@ def plot_run(run_dir: str | Path, path: str | Path, title: str = "") -> Path:
     fin_rows = math.ceil(len(moving) / 2)
     fig = plt.figure(figsize=(9, 7.5 + 2.0 * fin_rows))
     grid = fig.add_gridspec(3 + fin_rows, 2, height_ratios=(1, 1, 1) + (0.8,) * fin_rows)
+    # one time axis for every panel: the whole run from the launch
     top = [fig.add_subplot(grid[0, :])]
-    top.append(fig.add_subplot(grid[1, :], sharex=top[0]))
+    top += [fig.add_subplot(grid[k, :], sharex=top[0]) for k in (1, 2)]
     top[0].plot(t, -data[:, c["d"]])
     top[0].set_ylabel("altitude above pad (m)")
     top[1].plot(t, data[:, c["mach"]])
     top[1].set_ylabel("Mach")
-    top[1].set_xlabel("flight time (s)")
-    top[0].tick_params(labelbottom=False)
-    mark_events(top, events)
-    ax_alpha = fig.add_subplot(grid[2, :])
+    ax_alpha = top[2]
     ax_alpha.plot(t, np.where(fast, alpha, np.nan))
-    ax_alpha.set_ylabel(f"total alpha (deg)\nabove {ALPHA_MIN_AIRSPEED:g} m/s")
-    ax_alpha.set_title("free flight: rail exit to the first chute", fontsize=9)
-    span = free_flight_span(list(t), list(free))
-    if span is not None:
-        pad = 0.02 * (span[1] - span[0])
-        ax_alpha.set_xlim(span[0] - pad, span[1] + pad)
+    ax_alpha.set_ylabel(f"total alpha (deg)\nfree flight, > {ALPHA_MIN_AIRSPEED:g} m/s")
     ax_alpha.set_xlabel("flight time (s)")
-    mark_events([ax_alpha], events)
-    fin_axes = _fin_panels(fig, grid, moving, names, data, c, t, health, injected)
-    for ax in [*top, ax_alpha, *fin_axes]:
+    for ax in top[:2]:
+        ax.tick_params(labelbottom=False)
+    top[0].set_xlim(min(0.0, float(t[0])), float(t[-1]))
+    mark_events(top, events)
+    fin_axes = _fin_panels(fig, grid, moving, names, data, c, t, health, injected, top[0])
+    for ax in [*top, *fin_axes]:
         ax.grid(True, alpha=0.3)
     fig.suptitle(title or run_dir.name)
     fig.tight_layout()
@@ -144,8 +141,22 @@ def plot_run(run_dir: str | Path, path: str | Path, title: str = "") -> Path:
     return out
 
 
-def _fin_panels(fig, grid, moving, names, data, c, t, health, injected) -> list:
-    """One panel per moving fin, two per row, one shared deflection axis."""
+def bridged(spans: list[tuple[float, float]], gap_s: float) -> list[tuple[float, float]]:
+    """``spans`` with the gaps shorter than ``gap_s`` closed: a fault that clears and
+    comes back within it (a stuck servo whose error hovers at the threshold) is drawn as
+    one span, not as flicker."""
+    out: list[tuple[float, float]] = []
+    for a, b in spans:
+        if out and a - out[-1][1] < gap_s:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
+
+
+def _fin_panels(fig, grid, moving, names, data, c, t, health, injected, time_ax) -> list:
+    """One panel per moving fin, two per row, one shared deflection axis, on the time
+    axis of ``time_ax``."""
     import numpy as np
 
     # what the physics flew: the servos' measured positions, or the simulator's servo model
@@ -153,9 +164,9 @@ def _fin_panels(fig, grid, moving, names, data, c, t, health, injected) -> list:
     axes = []
     for j, k in enumerate(moving):
         share = axes[0] if axes else None
-        ax = fig.add_subplot(grid[3 + j // 2, j % 2], sharex=share, sharey=share)
+        ax = fig.add_subplot(grid[3 + j // 2, j % 2], sharex=time_ax, sharey=share)
         axes.append(ax)
-        for a, b in fault_spans(health, names[k], float(t[-1])):
+        for a, b in bridged(fault_spans(health, names[k], float(t[-1])), FLICKER_S):
             ax.axvspan(a, b, color="tab:red", alpha=0.12, lw=0)
         ax.plot(t, np.degrees(data[:, c[f"cmd_{k}"]]), "--", color="0.3", lw=0.9, label="commanded")
         ax.plot(t, np.degrees(data[:, c[f"defl_{k}"]]), color="tab:blue", lw=1.3, label=flown)
@@ -183,7 +194,13 @@ def _fin_panels(fig, grid, moving, names, data, c, t, health, injected) -> list:
 
         handles, _ = axes[0].get_legend_handles_labels()
         if health:
-            handles.append(Patch(color="tab:red", alpha=0.12, label="servo fault active"))
+            handles.append(
+                Patch(
+                    color="tab:red",
+                    alpha=0.12,
+                    label=f"servo fault active (gaps < {FLICKER_S:g} s bridged)",
+                )
+            )
         # on a quieter panel than the first, where there is one
         axes[min(1, len(axes) - 1)].legend(handles=handles, fontsize=7, loc="upper right")
     return axes
