@@ -5,10 +5,11 @@ differs between the two runs. Panels with nothing to show (no fin moved) are lef
 from __future__ import annotations
 
 import math
+import textwrap
 
 from dynamics.summary import ALPHA_MIN_AIRSPEED
 from hil.replays.replay import RunRecord, Trace
-from hil.reports.plots import _pyplot, _save, flight_events, free_flight_span, mark_events
+from hil.reports.plots import _pyplot, _save, flight_events, mark_events
 
 # run settings that tell two runs apart, in the order they are named (run.json keys)
 SETTINGS = (
@@ -87,7 +88,12 @@ def compare_labels(a: RunRecord, b: RunRecord, closed_loop: bool = False) -> tup
     return (
         la,
         lb,
-        f"{ra}: two runs, " + (f"{' and '.join(keys)} differ" if keys else "same settings"),
+        f"{ra}: two runs, "
+        + (
+            f"{' and '.join(keys)} {'differs' if len(keys) == 1 else 'differ'}"
+            if keys
+            else "same settings"
+        ),
     )
 
 
@@ -151,10 +157,8 @@ def plot_two(
     fig = plt.figure(figsize=(9, 2.6 * len(panels) + 0.8))
     grid = fig.add_gridspec(len(panels), 1)
     axes = []
-    for k, name in enumerate(panels):
-        # alpha on its own time axis (free flight only); the others share the whole flight
-        share = None if name == "alpha" or not axes else axes[0]
-        axes.append(fig.add_subplot(grid[k], sharex=share))
+    for k in range(len(panels)):  # one time axis for every panel
+        axes.append(fig.add_subplot(grid[k], sharex=axes[0] if axes else None))
     ax = dict(zip(panels, axes, strict=True))
     nan = float("nan")
     still: list[str] = []  # flights whose fins never moved
@@ -181,32 +185,27 @@ def plot_two(
         ax["fins"].set_ylabel("fin deflection (deg)")
         handles, names = ax["fins"].get_legend_handles_labels()
         seen = dict(zip(names, handles, strict=True))  # one entry per fin: colour is the fin
-        ax["fins"].legend(seen.values(), seen.keys(), fontsize=7, ncol=4, loc="upper right")
+        ax["fins"].legend(seen.values(), seen.keys(), fontsize=7, ncol=4, loc="best")
         for k, label in enumerate(still):
             ax["fins"].text(
                 0.01, 0.04 + 0.08 * k, f"{label}: no fin moved", transform=ax["fins"].transAxes,
                 fontsize=7, color="0.3", bbox={"fc": "white", "ec": "none", "alpha": 0.8},
             )  # fmt: skip
-    for a_ in axes:
-        a_.set_xlabel("flight time (s)")
-    ax["altitude"].legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("flight time (s)")
+    for a_ in axes[:-1]:
+        a_.tick_params(labelbottom=False)
+    # low in the middle, where a flight's altitude curve is high and no event label sits
+    ax["altitude"].legend(fontsize=8, loc="lower center")
     for a_ in axes:
         a_.grid(True, alpha=0.3)
-    whole = [a_ for name, a_ in ax.items() if name != "alpha"]
     ev_a, ev_b = flight_events(a.events), flight_events(b.events)
     only_b = [e for e in ev_b if e[1] not in {label for _, label in ev_a}]
-    if has_free:
-        spans = [free_flight_span(tr.t, tr.free) for tr in (a, b)]
-        spans = [sp for sp in spans if sp is not None]
-        lo, hi = min(sp[0] for sp in spans), max(sp[1] for sp in spans)
-        ax["alpha"].set_xlim(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
-    for group in (whole, [ax["alpha"]] if has_free else []):
-        if group:
-            # A's events labelled; B's too where A has no such event (B flew on, say)
-            mark_events(group, ev_a, color="C0")
-            mark_events(group, [e for e in ev_b if e not in only_b], color="C1", labels=False)
-            mark_events(group, only_b, color="C1")
-    fig.suptitle(title)
+    # each flight's lines in its colour; one set of labels (A's events, and B's where A
+    # has no such event: B flew on, say), so the two never print over each other
+    mark_events(axes, ev_a, color="C0", labels=False)
+    mark_events(axes, ev_b, color="C1", labels=False)
+    mark_events(axes[:1], sorted(ev_a + only_b), color="0.25", ls="none")
+    fig.suptitle(textwrap.fill(title, 100), fontsize=10)
     fig.tight_layout()
     _save(fig, path)
     return panels
