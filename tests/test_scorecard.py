@@ -639,3 +639,30 @@ def test_realtime_ulog_without_fc_answers_is_a_clear_error(biased_run, tmp_path,
     assert main(["scorecard", str(copy), "--ulog", str(ulg)]) == 2
     err = capsys.readouterr().err
     assert "too few to pair" in err and "Traceback" not in err
+
+
+def test_the_error_panel_is_scaled_to_the_flight_not_the_landing_impact():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hil.scorecard.plots import _fit_in_flight
+    from hil.scorecard.truth import LANDED, Truth
+
+    # 10 s of flight, landed from 8 s: the estimate is within 1 m in flight and 132 m off
+    # at the impact (a lagging estimator against a truth that stopped)
+    t = np.linspace(0.0, 10.0, 101)
+    zeros = np.zeros_like(t)
+    phase = np.where(t < 8.0, 3, LANDED)
+    truth = Truth(t, zeros, zeros, zeros, zeros, np.tile([1.0, 0, 0, 0], (101, 1)), phase,
+                  0.0, 1.0, 4.0)  # fmt: skip
+    err = np.where(t < 8.0, np.sin(t), 0.0)
+    err[t >= 8.5] = 132.0
+    fig, ax = plt.subplots()
+    ax.plot(t, err)
+    _fit_in_flight(ax, [(t, err)], truth)
+    lo, hi = ax.get_ylim()
+    plt.close(fig)
+    # sin spans -1..1 in flight: the scale is that with 10 % either side, not 132 m
+    assert -1.3 < lo < -1.0 and 1.0 < hi < 1.3

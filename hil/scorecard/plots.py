@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UserError
-from hil.reports.plots import _pyplot
-from hil.scorecard.truth import PHASES
+from hil.reports.plots import _pyplot, mark_events
+from hil.scorecard.truth import LANDED, PHASES
 
 PHASE_COLOURS = ("0.85", "#fde0c5", "#d5e8f7", "#dcefd8", "0.92")
 
@@ -20,14 +20,6 @@ def _shade(ax, truth, fc_events=(), names: bool = True) -> None:
         t = truth.t[truth.phase == i]
         if len(t):
             ax.axvspan(t[0], t[-1], color=PHASE_COLOURS[i], alpha=0.6, lw=0)
-    for t, label in (
-        (truth.t_launch_s, "launch"),
-        (truth.t_burnout_s, "burnout"),
-        (truth.t_apogee_s, "apogee"),
-    ):
-        if t is not None:
-            ax.axvline(t, color="0.3", lw=0.8, ls=":")
-            ax.text(t, 1.0, f" {label}", transform=ax.get_xaxis_transform(), fontsize=7, va="top")
     for e in fc_events:
         ax.axvline(e["t_s"], color="C4", lw=0.8, ls="--")
         if names:
@@ -41,6 +33,73 @@ def _shade(ax, truth, fc_events=(), names: bool = True) -> None:
                 rotation=90,
                 va="bottom",
             )
+
+
+def _flight_events(truth) -> list[tuple[float, str]]:
+    return [
+        (t, label)
+        for t, label in (
+            (truth.t_launch_s, "launch"),
+            (truth.t_burnout_s, "burnout"),
+            (truth.t_apogee_s, "apogee"),
+        )
+        if t is not None
+    ]
+
+
+def _phase_legend(fig, truth) -> None:
+    """A legend of the phase colours (those the flight had), under the title."""
+    from matplotlib.patches import Patch
+
+    handles = [
+        Patch(color=PHASE_COLOURS[i], alpha=0.6, label=name)
+        for i, name in enumerate(PHASES)
+        if np.any(truth.phase == i)
+    ]
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.975),
+        ncol=len(handles),
+        fontsize=8,
+        frameon=False,
+        title="phase (truth)",
+        title_fontsize=8,
+    )
+
+
+def _fit_in_flight(ax, series: list[tuple[np.ndarray, np.ndarray]], truth) -> None:
+    """Scale ``ax`` to the errors before landing: the impact spike at touchdown (the
+    estimate lags a stop from descent speed) would flatten the in-flight error to a line.
+    What lies off scale after landing is said in the panel."""
+    inside, outside = [], []
+    for t, v in series:
+        if not len(t):
+            continue
+        landed = truth.at(t)["phase"] == LANDED
+        inside.append(v[~landed & np.isfinite(v)])
+        outside.append(v[landed & np.isfinite(v)])
+    inside = [x for x in inside if len(x)]
+    if not inside:
+        return
+    lo = min(float(x.min()) for x in inside)
+    hi = max(float(x.max()) for x in inside)
+    pad = 0.1 * (hi - lo) or 0.1
+    lo, hi = min(lo - pad, 0.0), max(hi + pad, 0.0)
+    after = [x for x in outside if len(x)]
+    worst = max((float(np.abs(x).max()) for x in after), default=0.0)
+    if worst > max(abs(lo), abs(hi)):
+        ax.set_ylim(lo, hi)
+        ax.text(
+            0.99,
+            0.04,
+            f"after landing off scale (to {worst:.3g}): scaled to the flight",
+            transform=ax.transAxes,
+            ha="right",
+            fontsize=7,
+            color="0.3",
+            bbox={"fc": "white", "ec": "none", "alpha": 0.8},
+        )
 
 
 def write_plots(sc, out_dir: Path) -> list[str]:
@@ -80,6 +139,13 @@ def write_plots(sc, out_dir: Path) -> list[str]:
             label="vertical speed",
         )
     ax.axhline(0.0, color="0.5", lw=0.6)
+    series = []
+    if len(track.altitude):
+        series.append((track.altitude.t, track.altitude.v - truth.at(track.altitude.t)["alt"]))
+    if len(track.vertical_speed):
+        vs = track.vertical_speed
+        series.append((vs.t, vs.v - truth.at(vs.t)["vz_up"]))
+    _fit_in_flight(ax, series, truth)
     ax.set_ylabel("error, estimate - truth\n(m, m/s)")
     ax.legend(loc="upper right", fontsize=8)
     ax = axes[3]
@@ -88,13 +154,22 @@ def write_plots(sc, out_dir: Path) -> list[str]:
         from hil.scorecard.score import quat_angle_deg
 
         q = track.attitude.v / np.linalg.norm(track.attitude.v, axis=1, keepdims=True)
-        ax.plot(track.attitude.t, quat_angle_deg(q, truth.at(track.attitude.t)["q"]), "C2", lw=1.0)
+        err = quat_angle_deg(q, truth.at(track.attitude.t)["q"])
+        ax.plot(track.attitude.t, err, "C2", lw=1.0)
+        _fit_in_flight(ax, [(track.attitude.t, err)], truth)
     ax.set_ylabel("attitude error (deg)")
     ax.set_xlabel("session time (s)")
     for a in axes:
         a.grid(True, alpha=0.3)
+    mark_events(list(axes), _flight_events(truth), color="0.3")
+    t0 = truth.t_launch_s
+    if t0 is not None:  # the flight-time scale beside the session time of the logs
+        top = axes[0].secondary_xaxis("top", functions=(lambda x: x - t0, lambda x: x + t0))
+        top.set_xlabel("flight time (s)", fontsize=8)
+        top.tick_params(labelsize=7)
     fig.suptitle(f"flight computer against truth ({r['time_alignment']['method']})", fontsize=10)
-    fig.tight_layout()
+    _phase_legend(fig, truth)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     p1 = out_dir / "scorecard.png"
     fig.savefig(p1, dpi=110)
     plt.close(fig)
