@@ -59,3 +59,9 @@ def test_counts_take_their_plural():
 def test_a_flight_to_apogee_does_not_say_it_failed_to_land():
     text = format_summary({**BASE, "t_end_s": 21.9}, until="apogee")
     assert _line(text, "landing") == "  landing        not flown (--until apogee)"
+
+
+def test_the_summary_says_its_times_are_flight_time():
+    assert format_summary(BASE).splitlines()[0] == (
+        "Canard Controlled (times: flight time from the launch)"
+    )

@@ -177,7 +177,7 @@ def format_summary(s: dict, until: str = "ground") -> str:
         return "n/a" if v is None else f"{v:{fmt}}{unit}"
 
     lines = [
-        f"{s['rocket']}",
+        f"{s['rocket']} (times: flight time from the launch)",
         f"  rail exit      {f('rail_exit_speed_mps', '.1f', ' m/s')} "
         f"at {f('t_rail_exit_s', '.3f', ' s')}",
         f"  burnout        {f('burnout_time_s', '.2f', ' s')}",
