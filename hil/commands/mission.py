@@ -122,7 +122,7 @@ def report(mission, outcomes, summary: dict, as_json: bool, junit: str | None) -
             f"{summary['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.1f} s"
         )
         for ev in summary.get("mission_events", []):
-            print(f"  event  {ev['t_flight_s']:8.2f} s  {ev['do']}  ({ev['when']})")
+            print(f"  event  {ev['t_flight_s']:8.2f} s flight time  {ev['do']}  ({ev['when']})")
         if cut is not None:
             print(
                 f"  INTERRUPTED ({'Ctrl-C' if cut == 'interrupted' else signal_name}) at "
