@@ -114,3 +114,17 @@ def test_run_plot_names_each_fin_from_the_rocket_snapshot(tmp_path):
     assert names == [f"canards[{k}]" for k in range(4)] + [f"tail[{k}]" for k in range(4)]
     out = plot_run(run, tmp_path / "flight.png")
     assert out.stat().st_size > 10_000
+
+
+def test_the_ascent_axis_holds_apogee_and_the_first_chute():
+    from dynamics.simulation import FlightRecord
+    from hil.reports.plots import ascent_window_end
+
+    # the model's drogue opens 0.66 s before apogee (burnout + 3 s): both inside
+    rec = FlightRecord(t_apogee=5.46, chute_fired={"drogue": 4.80})
+    assert ascent_window_end(rec, 82.0) == pytest.approx(1.08 * 5.46)
+    # a dual deploy: the main (206 s) is not the first chute; the drogue 1 s after apogee
+    rec = FlightRecord(t_apogee=30.47, chute_fired={"drogue": 31.47, "main": 206.4})
+    assert ascent_window_end(rec, 263.5) == pytest.approx(1.08 * 31.47)
+    # flown to apogee only: the axis ends with the flight
+    assert ascent_window_end(FlightRecord(t_apogee=5.46), 5.46) == 5.46

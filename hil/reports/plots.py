@@ -130,6 +130,15 @@ def free_flight_span(t: list[float], free: list[bool]) -> tuple[float, float] | 
     return (ts[0], ts[-1]) if len(ts) > 1 else None
 
 
+def ascent_window_end(rec, t_last: float) -> float:
+    """The end of the ascent panels' time axis: 8 % past the later of apogee and the first
+    chute, so both markers lie inside it (a drogue timed off burnout can open before
+    apogee), and no later than the flight's end."""
+    first_chute = min(rec.chute_fired.values(), default=None)
+    ends = [x for x in (rec.t_apogee, first_chute) if x is not None]
+    return min(t_last, 1.08 * max(ends)) if ends else t_last
+
+
 def plot_flight(rows, sim, path: str) -> None:
     """The ascent on one time axis (altitude, speed, Mach; total alpha and static margin
     in free flight only: on the rail and under a chute they say nothing of the airframe),
@@ -156,9 +165,7 @@ def plot_flight(rows, sim, path: str) -> None:
     ]
     sm = [aero.static_margin(r.mach, r.x_cg) if f else nan for r, f in zip(rows, free, strict=True)]
     rec = sim.record
-    first_chute = min(rec.chute_fired.values(), default=None)
-    ends = [x for x in (rec.t_apogee, first_chute) if x is not None]
-    ascent_end = min(t[-1], 1.08 * max(ends)) if ends else t[-1]
+    ascent_end = ascent_window_end(rec, t[-1])
     whole = t[-1] > 1.3 * ascent_end  # the flight goes on well past the ascent
     n = 5 + whole
     fig = plt.figure(figsize=(8, 1.9 * n + 0.8))
