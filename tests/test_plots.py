@@ -126,5 +126,5 @@ def test_the_ascent_axis_holds_apogee_and_the_first_chute():
     # a dual deploy: the main (206 s) is not the first chute; the drogue 1 s after apogee
     rec = FlightRecord(t_apogee=30.47, chute_fired={"drogue": 31.47, "main": 206.4})
     assert ascent_window_end(rec, 263.5) == pytest.approx(1.08 * 31.47)
-    # flown to apogee only: the axis ends with the flight
-    assert ascent_window_end(FlightRecord(t_apogee=5.46), 5.46) == 5.46
+    # flown to apogee only: the axis ends with the flight, just past its apogee marker
+    assert ascent_window_end(FlightRecord(t_apogee=5.46), 5.455) == pytest.approx(1.01 * 5.46)

@@ -133,10 +133,13 @@ def free_flight_span(t: list[float], free: list[bool]) -> tuple[float, float] | 
 def ascent_window_end(rec, t_last: float) -> float:
     """The end of the ascent panels' time axis: 8 % past the later of apogee and the first
     chute, so both markers lie inside it (a drogue timed off burnout can open before
-    apogee), and no later than the flight's end."""
+    apogee), and no later than the flight's end (1 % past it: a flight flown to apogee
+    ends on the apogee marker, which must still show)."""
     first_chute = min(rec.chute_fired.values(), default=None)
     ends = [x for x in (rec.t_apogee, first_chute) if x is not None]
-    return min(t_last, 1.08 * max(ends)) if ends else t_last
+    if not ends:
+        return t_last
+    return min(1.08 * max(ends), 1.01 * max(t_last, *ends))
 
 
 def plot_flight(rows, sim, path: str) -> None:
