@@ -147,6 +147,14 @@ def test_fly_json_csv_plot(capsys, tmp_path, name):
         rows = list(csv.DictReader(fh))
     assert CSV_COLUMNS <= set(rows[0])
     assert any(k.startswith("delta_") for k in rows[0])
+    if "canard" in name:  # fins numbered from 0, as canards[0] in the rocket file
+        assert [k for k in rows[0] if k.startswith("delta_canards_")] == [
+            f"delta_canards_{k}_deg" for k in range(4)
+        ]
+    # alpha is undefined at zero airspeed: the pad row leaves it empty, not -90 deg of wind
+    assert rows[0]["alpha_deg"] == "" and rows[0]["beta_deg"] == ""
+    fast = [r for r in rows if float(r["speed_mps"]) > 50.0]
+    assert fast and all(r["alpha_deg"] != "" for r in fast)
     # the CSV's highest altitude is within one step of the located apogee
     assert max(float(r["altitude_m"]) for r in rows) == pytest.approx(out["apogee_m"], rel=2e-3)
     assert png.read_bytes()[:4] == b"\x89PNG"
@@ -251,3 +259,40 @@ def test_fly_fixed_step_samples_free_flight_at_dt(tmp_path, capsys):
         gaps[label] = max(b - a for a, b in zip(times, times[1:], strict=False))
     assert gaps["fixed"] <= 0.02 + 1e-9
     assert gaps["grown"] > 0.2
+
+
+def test_a_chute_opened_in_a_fast_climb_is_warned_of(capsys):
+    import re
+
+    model = run_json(capsys, "fly", str(configs_dir() / "model-subsonic.toml"), "--json")
+    hits = [w for w in model["warnings"] if w.startswith("the drogue opened")]
+    assert len(hits) == 1, model["warnings"]
+    climb = float(re.search(r"climbed at ([\d.]+) m/s", hits[0]).group(1))
+    # coasting up, gravity and drag both slow the climb: dt before apogee it is at least g dt
+    ahead = model["t_apogee_s"] - model["chutes_deployed_s"]["drogue"]
+    assert climb >= 9.80665 * ahead > 0.0
+    # a drogue 1 s after apogee opens falling: no warning
+    hp = run_json(capsys, "fly", str(configs_dir() / "highpower-transonic.toml"), "--json")
+    assert not any("opened at" in w for w in hp["warnings"])
+
+
+def test_fly_json_warnings_hold_every_warning_the_text_shows(capsys):
+    path = str(configs_dir() / "highpower-transonic.toml")
+    out = run_json(capsys, "fly", path, "--json", "--until", "apogee")
+    assert main(["fly", path, "--until", "apogee"]) == 0
+    text = capsys.readouterr().out
+    shown = [ln.split("WARNING: ", 1)[1] for ln in text.splitlines() if "WARNING: " in ln]
+    # the transonic rocket passes M 0.9 on the way up: one validity warning, in both
+    assert out["validity_warnings"] and shown == out["warnings"]
+    assert any("transonic blend" in w and "s flight time" in w for w in out["warnings"])
+
+
+def test_a_mach_sweep_warns_of_the_transonic_blend_once(capsys, tmp_path):
+    path = str(configs_dir() / "highpower-transonic.toml")
+    png = tmp_path / "sweep.png"
+    argv = ["analyze", path, "--mach", "0.5:2.0:0.1", "--plot", str(png)]
+    assert main(argv) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "transonic blend" in ln]
+    # Mach 1.0 .. 1.4 lie inside the open blend 0.9..1.5: five points, one line
+    assert len(err) == 1 and "so are 4 more points of the sweep, to Mach 1.40" in err[0], err
+    assert png.read_bytes()[:4] == b"\x89PNG"

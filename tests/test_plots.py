@@ -17,7 +17,7 @@ from hil.config.flight_setup import build_simulation  # noqa: E402
 from hil.replays.replay import RunRecord, Trace  # noqa: E402
 from hil.reports.plots import flight_events, free_flight_span, plot_flight  # noqa: E402
 from hil.reports.replay_plots import compare_labels, plot_two  # noqa: E402
-from hil.reports.run_plots import fault_spans, fin_names, plot_run  # noqa: E402
+from hil.reports.run_plots import bridged, fault_spans, fin_names, plot_run  # noqa: E402
 from links.mocks.fc_mixer import FinChannel  # noqa: E402
 from links.mocks.mock_fc import MockFcConfig  # noqa: E402
 from tests.hil_helpers import CONFIGS, fly_session  # noqa: E402
@@ -94,6 +94,13 @@ def test_fault_spans_follow_the_health_events():
     assert fault_spans(health, "canards[1]", 9.0) == [(4.0, 9.0)]
 
 
+def test_a_fault_that_clears_for_a_moment_is_drawn_as_one_span():
+    # the demo's stuck servo: its tracking fault clears for 0.1 s now and then
+    spans = [(1.0, 3.0), (3.1, 5.0), (5.2, 6.0), (9.0, 10.0)]
+    assert bridged(spans, 2.0) == [(1.0, 6.0), (9.0, 10.0)]
+    assert bridged(spans, 0.05) == spans
+
+
 def test_run_plot_names_each_fin_from_the_rocket_snapshot(tmp_path):
     fc = MockFcConfig(
         fins=[FinChannel(k, math.radians(90.0 * k), 1) for k in range(4)],
@@ -107,3 +114,17 @@ def test_run_plot_names_each_fin_from_the_rocket_snapshot(tmp_path):
     assert names == [f"canards[{k}]" for k in range(4)] + [f"tail[{k}]" for k in range(4)]
     out = plot_run(run, tmp_path / "flight.png")
     assert out.stat().st_size > 10_000
+
+
+def test_the_ascent_axis_holds_apogee_and_the_first_chute():
+    from dynamics.simulation import FlightRecord
+    from hil.reports.plots import ascent_window_end
+
+    # the model's drogue opens 0.66 s before apogee (burnout + 3 s): both inside
+    rec = FlightRecord(t_apogee=5.46, chute_fired={"drogue": 4.80})
+    assert ascent_window_end(rec, 82.0) == pytest.approx(1.08 * 5.46)
+    # a dual deploy: the main (206 s) is not the first chute; the drogue 1 s after apogee
+    rec = FlightRecord(t_apogee=30.47, chute_fired={"drogue": 31.47, "main": 206.4})
+    assert ascent_window_end(rec, 263.5) == pytest.approx(1.08 * 31.47)
+    # flown to apogee only: the axis ends with the flight, just past its apogee marker
+    assert ascent_window_end(FlightRecord(t_apogee=5.46), 5.455) == pytest.approx(1.01 * 5.46)

@@ -8,12 +8,14 @@ import sys
 import time
 from dataclasses import replace
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The command's options."""
-    p.add_argument("config", help="rocket file (TOML)")
+    p.add_argument("config", help="rocket file (TOML) or OpenRocket design (.ork)")
+    add_motor_argument(p)
     p.add_argument("--until", choices=("apogee", "ground"), default="ground")
     p.add_argument(
         "--dt",
@@ -87,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--rtol {args.rtol}: expected a relative tolerance in 1e-10..0.01")
     if args.rtol is not None and args.fixed_step:
         raise UserError("--rtol and --fixed-step: a fixed step has no tolerance; give one")
-    rocket = load_rocket(args.config)
+    rocket = load_rocket(args.config, args.motor)
     wind = rocket.wind
     if args.wind:
         wind = parse_wind(args.wind, wind)
@@ -129,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{args.config}: {diverged(sim, exc, stats)}") from None
     summary = stats.result()
     summary["wall_time_s"] = time.perf_counter() - wall0
+    summary["warnings"] += [validity_line(w) for w in summary["validity_warnings"]]
     warn(summary["warnings"], "fly")
     if args.csv:
         write_csv(args.csv, rows, sim)
@@ -140,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
         json.dump(summary, sys.stdout, indent=2, allow_nan=False)
         print()
     else:
-        print(format_summary(summary))
+        print(format_summary(summary, until=args.until))
     return 0
 
 
@@ -166,15 +169,20 @@ def warn(warnings: list[str], command: str) -> None:
         print(f"rocket-hil {command}: WARNING: {w}", file=sys.stderr, flush=True)
 
 
-def format_summary(s: dict) -> str:
-    """The printed summary of a flight."""
+def validity_line(w: dict) -> str:
+    """A validity warning ({t_s, warning}) as one line of the ``warnings`` list."""
+    return f"at {w['t_s']:.2f} s flight time: {w['warning']}"
+
+
+def format_summary(s: dict, until: str = "ground") -> str:
+    """The printed summary of a flight (``until`` "apogee": flown to apogee only)."""
 
     def f(key: str, fmt: str, unit: str = "") -> str:
         v = s.get(key)
         return "n/a" if v is None else f"{v:{fmt}}{unit}"
 
     lines = [
-        f"{s['rocket']}",
+        f"{s['rocket']} (times: flight time from the launch)",
         f"  rail exit      {f('rail_exit_speed_mps', '.1f', ' m/s')} "
         f"at {f('t_rail_exit_s', '.3f', ' s')}",
         f"  burnout        {f('burnout_time_s', '.2f', ' s')}",
@@ -183,7 +191,7 @@ def format_summary(s: dict) -> str:
         f"  max accel      {f('max_accel_mps2', '.1f', ' m/s^2')}",
         f"  max alpha      {f('max_alpha_deg', '.2f', ' deg')}",
         f"  min margin     {f('min_static_margin_cal', '.2f', ' cal')}",
-        f"  landing        {_landing(s)}",
+        f"  landing        {_landing(s, until)}",
     ]
     for e in s.get("stage_events", []):
         lines.append(
@@ -202,7 +210,8 @@ def format_summary(s: dict) -> str:
     for w in s.get("warnings", []):
         lines.append(f"  WARNING: {w}")
     for w in s.get("validity_warnings", []):
-        lines.append(f"  warning at {w['t_s']:.2f} s: {w['warning']}")
+        if validity_line(w) not in s.get("warnings", []):
+            lines.append(f"  WARNING: {validity_line(w)}")
     outside = (s.get("outside_envelope") or {}).get("time_outside_s")
     if outside:
         lines.append(
@@ -216,7 +225,9 @@ def _opt(v, fmt: str, unit: str = "") -> str:
     return "n/a" if v is None else f"{v:{fmt}}{unit}"
 
 
-def _landing(s: dict) -> str:
+def _landing(s: dict, until: str = "ground") -> str:
+    if until == "apogee" and s.get("t_landing_s") is None:
+        return "not flown (--until apogee)"
     if s.get("t_landing_s") is not None and s.get("landing_north_m") is not None:
         return (
             f"{s['t_landing_s']:.1f} s, {s['landing_north_m']:.1f} m N "

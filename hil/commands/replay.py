@@ -13,6 +13,7 @@ import math
 import sys
 from pathlib import Path
 
+from hil.commands.motor_option import add_motor_argument
 from hil.errors import UserError
 
 CLOSED_LOOP_NOTE = (
@@ -56,6 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compare", metavar="RUN_DIR2", help="put a second run beside this one")
     p.add_argument("--plot", metavar="FILE.png", help="altitude, Mach, alpha, fins of both")
     p.add_argument("--config", metavar="ROCKET", help=".tlog replay: the rocket file to fly")
+    add_motor_argument(p)
     p.add_argument(
         "--launch-at",
         type=float,
@@ -91,6 +93,27 @@ def run(args: argparse.Namespace) -> int:
     return _exact(args, rec)
 
 
+def progress_line(first_s: float = 2.0, every_s: float = 3.0):
+    """A ``replay`` progress callback: a line on stderr after ``first_s`` of wall time,
+    then every ``every_s`` (a short replay prints none)."""
+    import time
+
+    t0 = time.perf_counter()
+    due = [t0 + first_s]
+
+    def say(done: int, total: int) -> None:
+        now = time.perf_counter()
+        if now >= due[0]:
+            due[0] = now + every_s
+            print(
+                f"  ... replayed {done:,} of {total:,} rows ({100 * done / total:.0f} %)",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    return say
+
+
 # -- the exact replay ----------------------------------------------------------------------
 
 
@@ -100,7 +123,7 @@ def _exact(args, rec) -> int:
     from hil.runs.run_rocket import recorded_rocket
 
     rocket = recorded_rocket(rec)
-    res = replay(rec)
+    res = replay(rec, progress=None if args.json else progress_line())
     out = {
         "run_dir": str(rec.dir),
         "rocket": rocket.airframe.name,
@@ -154,10 +177,12 @@ def _against(args, rec) -> int:
     from hil.openrocket.rocket_source import load_rocket
     from hil.replays.replay import recorded_figures, replay
 
-    rocket2 = load_rocket(args.against)
+    rocket2 = load_rocket(args.against, args.motor)
     if args.with_mock_fc:
         return _refly(args, rec, rocket2)
-    res = replay(rec, rocket2, to_landing=args.to_landing)
+    res = replay(
+        rec, rocket2, to_landing=args.to_landing, progress=None if args.json else progress_line()
+    )
     base = recorded_figures(rec)
     diff = _differences(base, res.summary)
     diff["max_position_difference_m"] = res.max_position_error_m
@@ -175,9 +200,11 @@ def _against(args, rec) -> int:
     }
     if args.plot:
         from hil.reports.replay_plots import open_loop_labels, plot_two, run_trace
+        from hil.reports.run_plots import fin_names
 
         la, lb, title = open_loop_labels(rec, rocket2, Path(args.against).name)
-        plot_two(run_trace(rec), res.trace, (la, lb), args.plot, title)
+        names = fin_names(rec.dir, rec.n_fins)
+        plot_two(run_trace(rec), res.trace, (la, lb), args.plot, title, names)
         out["plot"] = args.plot
     if args.json:
         _dump(out)
@@ -229,9 +256,11 @@ def _compare(args, a, b, closed_loop: bool | None = None) -> int:
         out["closed_loop"] = closed_loop
     if args.plot:
         from hil.reports.replay_plots import compare_labels, plot_two, run_trace
+        from hil.reports.run_plots import fin_names
 
         la, lb, title = compare_labels(a, b, closed_loop=bool(closed_loop))
-        plot_two(run_trace(a), run_trace(b), (la, lb), args.plot, title)
+        names = fin_names(a.dir, a.n_fins)
+        plot_two(run_trace(a), run_trace(b), (la, lb), args.plot, title, names)
         out["plot"] = args.plot
     if args.json:
         _dump(out)
@@ -295,7 +324,7 @@ def _tlog(args, path: Path) -> int:
             raise UserError(f"--{opt} is for run folders, not .tlog replays")
     if not 10.0 <= args.rate <= 5000.0:
         raise UserError(f"--rate {args.rate}: expected 10..5000 Hz")
-    rocket = load_rocket(args.config)
+    rocket = load_rocket(args.config, args.motor)
     log = read_controls(path)
     flight = fly_tlog(log, rocket, args.launch_at, args.rate, args.seed)
     out = {

@@ -17,11 +17,28 @@ def _pyplot():
     return plt
 
 
-def plot_mach_sweep(results: list[dict], path: str, title: str) -> None:
-    """CN_alpha, CP and static margin against Mach, one panel each."""
+def plot_mach_sweep(
+    results: list[dict], path: str, title: str, transonic: tuple[float, float] | None = None
+) -> None:
+    """CN_alpha, CP and static margin against Mach, one panel each; the transonic blend
+    (``transonic`` = (lo, hi), where the sub- and supersonic models are blended) shaded."""
     plt = _pyplot()
     mach = [r["mach"] for r in results]
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    if transonic is not None and mach[0] < transonic[1] and mach[-1] > transonic[0]:
+        lo, hi = transonic
+        for ax in axes:
+            ax.axvspan(lo, hi, color="tab:orange", alpha=0.12, lw=0, zorder=0)
+        axes[0].annotate(
+            f"transonic blend {lo:g}..{hi:g}:\nsub- and supersonic models blended",
+            (max(lo, mach[0]), 0.03),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, 0),
+            textcoords="offset points",
+            va="bottom",
+            fontsize=7,
+            color="tab:orange",
+        )
     axes[0].plot(mach, [r["cn_alpha"] for r in results])
     axes[0].set_ylabel("CN_alpha (/rad)")
     axes[1].plot(mach, [r["x_cp_m"] for r in results], label="CP")
@@ -69,8 +86,8 @@ def mark_events(
     axes, events: list[tuple[float, str]], color: str = "0.35", ls: str = ":", labels: bool = True
 ) -> None:
     """A vertical line at each event inside the panels' time range, on every panel, and
-    the labels along the top of the first panel (events closer than 1.5 % of the range
-    share one label: "apogee, drogue")."""
+    the labels along the top of the first panel (events closer than a label's width,
+    about 14 px, share one label: "apogee, drogue", so no two labels overlap)."""
     lo, hi = axes[0].get_xlim()
     inside = sorted((t, label) for t, label in events if lo <= t <= hi)
     if not inside:
@@ -81,9 +98,12 @@ def mark_events(
         ax.set_xlim(lo, hi)
     if not labels:
         return
+    fig = axes[0].figure
+    width_px = axes[0].get_position().width * fig.get_figwidth() * fig.dpi
+    gap = max(0.015, 14.0 / max(width_px, 1.0)) * (hi - lo)
     groups: list[tuple[float, list[str]]] = []
     for t, label in inside:
-        if groups and t - groups[-1][0] < 0.015 * (hi - lo):
+        if groups and t - groups[-1][0] < gap:
             groups[-1][1].append(label)
         else:
             groups.append((t, [label]))
@@ -110,9 +130,23 @@ def free_flight_span(t: list[float], free: list[bool]) -> tuple[float, float] | 
     return (ts[0], ts[-1]) if len(ts) > 1 else None
 
 
+def ascent_window_end(rec, t_last: float) -> float:
+    """The end of the ascent panels' time axis: 8 % past the later of apogee and the first
+    chute, so both markers lie inside it (a drogue timed off burnout can open before
+    apogee), and no later than the flight's end (1 % past it: a flight flown to apogee
+    ends on the apogee marker, which must still show)."""
+    first_chute = min(rec.chute_fired.values(), default=None)
+    ends = [x for x in (rec.t_apogee, first_chute) if x is not None]
+    if not ends:
+        return t_last
+    return min(1.08 * max(ends), 1.01 * max(t_last, *ends))
+
+
 def plot_flight(rows, sim, path: str) -> None:
-    """Altitude, speed and Mach against time; total alpha and static margin in free flight
-    only (on the rail and under a chute they say nothing of the airframe); events marked."""
+    """The ascent on one time axis (altitude, speed, Mach; total alpha and static margin
+    in free flight only: on the rail and under a chute they say nothing of the airframe),
+    launch to just past the first chute or apogee; above it, when the flight goes on to
+    the ground, the altitude of the whole flight with the ascent shaded. Events marked."""
     import math
 
     from dynamics.flight import FREE
@@ -139,49 +173,70 @@ def plot_flight(rows, sim, path: str) -> None:
         else nan
         for r, f in zip(rows, free, strict=True)
     ]
-    fig = plt.figure(figsize=(8, 12))
-    grid = fig.add_gridspec(6, 1, height_ratios=(1, 1, 1, 0.02, 1, 1))
-    whole = [fig.add_subplot(grid[0])]
-    whole += [fig.add_subplot(grid[k], sharex=whole[0]) for k in (1, 2)]
-    boost = [fig.add_subplot(grid[4])]
-    boost.append(fig.add_subplot(grid[5], sharex=boost[0]))
+    rec = sim.record
+    ascent_end = ascent_window_end(rec, t[-1])
+    whole = t[-1] > 1.3 * ascent_end  # the flight goes on well past the ascent
+    n = 5 + whole
+    fig = plt.figure(figsize=(8, 1.9 * n + 0.8))
+    grid = fig.add_gridspec(n, 1, height_ratios=(1.2, *[1] * (n - 1)) if whole else None)
+    events = flight_events((e.t, e.name) for e in sim.events)
+    if staging is not None:  # a staged flight: its separations and ignitions
+        events += [(e["t_s"], f"{e['stage']} {e['event']}") for e in staging.events]
+    k0 = 0
+    if whole:
+        top = fig.add_subplot(grid[0])
+        top.plot(t, alt)
+        top.set_ylabel("altitude (m)")
+        top.set_xlabel("flight time (s)", fontsize=8)
+        top.grid(True, alpha=0.3)
+        top.axvspan(0.0, ascent_end, color="tab:orange", alpha=0.12, lw=0)
+        top.annotate(
+            "ascent (below)",
+            (ascent_end, 0.04),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, 0),
+            textcoords="offset points",
+            fontsize=7,
+            color="tab:orange",
+        )
+        top.set_title("the whole flight", fontsize=9)
+        top.set_xlim(0.0, t[-1] * 1.01)
+        mark_events([top], [(x, lab) for x, lab in events if x > ascent_end])
+        k0 = 1
+    axes = [fig.add_subplot(grid[k0])]
+    axes += [fig.add_subplot(grid[k], sharex=axes[0]) for k in range(k0 + 1, n)]
     for ax, y, label in zip(
-        whole + boost,
+        axes,
         (alt, speed, mach, alpha, sm),
         (
             "altitude (m)",
             "speed (m/s)",
             "Mach",
-            f"total alpha (deg)\nabove {ALPHA_MIN_AIRSPEED:g} m/s",
-            "static margin (cal)",
+            f"total alpha (deg)\nfree flight, > {ALPHA_MIN_AIRSPEED:g} m/s",
+            "static margin (cal)\nfree flight",
         ),
         strict=True,
     ):
         ax.plot(t, y)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-    events = flight_events((e.t, e.name) for e in sim.events)
-    if staging is not None:  # a staged flight: its separations and ignitions, the drops' altitude
-        events += [(e["t_s"], f"{e['stage']} {e['event']}") for e in staging.events]
+    axes[0].set_xlim(0.0, ascent_end)
+    past = "apogee and the first chute" if rec.chute_fired else "apogee"
+    axes[0].set_title(f"the ascent, one time axis: launch to just past {past}", fontsize=9)
+    for y_ax, y in ((axes[0], alt), (axes[1], speed), (axes[2], mach)):
+        shown = [v for x, v in zip(t, y, strict=True) if x <= ascent_end]
+        if shown:  # scaled to the ascent, not to what follows it
+            y_ax.set_ylim(min(0.0, min(shown)), 1.08 * max(shown))
+    axes[-1].set_xlabel("flight time (s)")
+    for ax in axes[:-1]:
+        ax.tick_params(labelbottom=False)
+    mark_events(axes, events)
+    if staging is not None:  # the dropped stages' altitude, on the whole flight's panel
+        ax = top if whole else axes[0]
         for body in staging.dropped:
             if body.rows:
-                whole[0].plot(
-                    [r.t for r in body.rows], [-r.s[sv.D] for r in body.rows], "--", lw=1.0
-                )
-                whole[0].annotate(
-                    body.name, (body.rows[-1].t, 0.0), fontsize=7, ha="right", va="bottom"
-                )
-    whole[-1].set_xlabel("flight time (s)")
-    mark_events(whole, events)
-    span = free_flight_span(t, free)
-    if span is not None:
-        pad = 0.02 * (span[1] - span[0])
-        boost[0].set_xlim(span[0] - pad, span[1] + pad)
-    boost[0].set_title("free flight: rail exit to the first chute", fontsize=9)
-    boost[-1].set_xlabel("flight time (s)")
-    mark_events(boost, events)
-    for ax in (whole[0], whole[1], boost[0]):
-        ax.tick_params(labelbottom=False)
+                ax.plot([r.t for r in body.rows], [-r.s[sv.D] for r in body.rows], "--", lw=1.0)
+                ax.annotate(body.name, (body.rows[-1].t, 0.0), fontsize=7, ha="right", va="bottom")
     fig.suptitle(sim.model.airframe.name if staging is None else staging.spec.name)
-    fig.tight_layout()
+    fig.tight_layout(h_pad=0.3)
     _save(fig, path)

@@ -1,4 +1,9 @@
-"""The trajectory as CSV: one row per step, SI units, column names carry the unit."""
+"""The trajectory as CSV: one row per step, SI units, column names carry the unit.
+
+``alpha_deg`` and ``beta_deg`` are empty below 20 m/s of airspeed (on the pad, early on
+the rail, near a vertical apogee): there the angle is the wind's, not the flight's, and
+at zero airspeed it is undefined (the summary's ``max_alpha_deg`` uses the same cut).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ import math
 from dynamics import state as sv
 from dynamics.quaternion import to_euler
 from dynamics.simulation import Sample, Simulation
+from dynamics.summary import ALPHA_MIN_AIRSPEED
 from hil.errors import UserError
 
 BASE_COLUMNS = [
@@ -35,11 +41,12 @@ BASE_COLUMNS = [
 
 
 def fin_columns(sim: Simulation) -> list[str]:
-    """The trajectory CSV's per-fin column names."""
+    """The trajectory CSV's per-fin column names: ``delta_<set>_<k>_deg``, k from 0 as
+    the fin is ``<set>[k]`` everywhere (docs/vocabulary.md)."""
     cols = []
     for fins in sim.model.airframe.fins:
         for k in range(fins.count):
-            cols.append(f"delta_{fins.name}_{k + 1}_deg")
+            cols.append(f"delta_{fins.name}_{k}_deg")
     return cols
 
 
@@ -50,6 +57,7 @@ def row_values(row: Sample, sim: Simulation) -> list:
     speed = math.sqrt(s[sv.U] ** 2 + s[sv.V] ** 2 + s[sv.W] ** 2)
     deg = math.degrees
     sm = sim.model.aero.static_margin(row.mach, row.x_cg)
+    defined = row.airspeed > ALPHA_MIN_AIRSPEED
     return [
         row.t,
         s[sv.N],
@@ -57,8 +65,8 @@ def row_values(row: Sample, sim: Simulation) -> list:
         -s[sv.D],
         speed,
         row.mach,
-        deg(row.alpha),
-        deg(row.beta),
+        deg(row.alpha) if defined else "",
+        deg(row.beta) if defined else "",
         deg(s[sv.P]),
         deg(s[sv.Q]),
         deg(s[sv.R]),
