@@ -235,8 +235,10 @@ def plot_flight(rows, sim, path: str) -> None:
         ax = top if whole else axes[0]
         for body in staging.dropped:
             if body.rows:
-                ax.plot([r.t for r in body.rows], [-r.s[sv.D] for r in body.rows], "--", lw=1.0)
-                ax.annotate(body.name, (body.rows[-1].t, 0.0), fontsize=7, ha="right", va="bottom")
+                bt, balt = [r.t for r in body.rows], [-r.s[sv.D] for r in body.rows]
+                ax.plot(bt, balt, "--", lw=1.0)
+                k = max(range(len(balt)), key=balt.__getitem__)  # named at its own apogee
+                ax.annotate(body.name, (bt[k], balt[k]), fontsize=7, ha="left", va="bottom")
     fig.suptitle(sim.model.airframe.name if staging is None else staging.spec.name)
     fig.tight_layout(h_pad=0.3)
     _save(fig, path)
