@@ -305,11 +305,13 @@ class Simulation:
         measured: tuple[float, ...] | None,
         tvc: tuple[float, float],
     ) -> Inputs:
-        """What the step holds: the servos advanced over ``dt``, the gust sampled."""
+        """What the step holds: the servos advanced over ``dt``, the gust sampled. A
+        longer command tuple than the fins flown (a stage dropped away with its fins)
+        flies its first ``n_fins``."""
         if commands is not None:
-            self.commands = commands
+            self.commands = commands[: self.n_fins]
         if measured is not None:
-            self.deflections = measured
+            self.deflections = measured[: self.n_fins]
         elif self.servo_models:
             cmd = self.commands
             defl = list(self.deflections)

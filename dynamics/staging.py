@@ -20,6 +20,15 @@ of the remaining body E_u differs from the stack's E (its CG is higher, it moves
 own point of the rotating stack). The audit follows the remaining body: its reference
 is rebased to E_u at the instant of separation (the residual, the integration's own
 error, carries over), plus the separation impulse's work per kg, du (u + du / 2).
+
+A flight computer stages the rocket in a HIL session (``commanded``): it fires the
+separation and the ignition (``command``), each at the tick its command arrives; the
+simulator's own trigger (burnout + ``separation_delay``; separation +
+``ignition_delay``) then fires only as a fallback, ``commanded[event]`` s later, if the
+flight computer has not. The stage above rides unlit until its ignition fires (its
+motors light then, at that tick). Two faults: ``separation_late`` (the separation
+happens that much later than it fired) and ``ignition_fails`` (the air-start motors do
+not light).
 """
 
 from __future__ import annotations
@@ -165,13 +174,28 @@ class DroppedStage:
     rows: list = field(default_factory=list)
 
 
+SEPARATION, IGNITION = "separation", "ignition"
+BY_FC, BY_FALLBACK, BY_SIMULATOR = "flight computer", "fallback", "simulator"
+
+
 class Staging:
     """The staging of one flight: the stack's models, the separation trigger, the stage
     events and the dropped stages. ``Simulation`` calls ``pending`` (times steps must
-    land on) and ``check`` (after every step)."""
+    land on) and ``check`` (after every step).
 
-    def __init__(self, spec: StackSpec) -> None:
+    ``commanded`` (a HIL session; None offline): the events the flight computer fires
+    (``separation``, ``ignition``) and how long the own trigger of each then waits as a
+    fallback, s; an event not in it fires on the simulator's own trigger.
+    """
+
+    def __init__(self, spec: StackSpec, commanded: dict[str, float] | None = None) -> None:
         self.spec = spec
+        self.hil = commanded is not None
+        self.hold = dict(commanded or {})
+        self.separation_late = 0.0  # fault: a separation happens this long after it fired
+        self.ignition_fails = False  # fault: the next air start does not light
+        self._late: tuple[float, str, float] | None = None  # (due, by, fired at)
+        self._ignition_due = NEVER  # HIL: the own trigger of the waiting stage's ignition
         self.attached = len(spec.stages)
         self.ignite_at = [NEVER] * len(spec.stages)
         self.ignite_at[-1] = 0.0
@@ -207,7 +231,7 @@ class Staging:
 
     def pending(self, t: float) -> list[float]:
         """Stage times after ``t`` a step must end on (the separation)."""
-        return [self.t_separation] if self.t_separation > t else []
+        return [self.t_separation] if self.t_separation > t and not self.hil else []
 
     def check(self, sim) -> None:
         """After a step: log a lower stage's burnout, separate when due (off the rail),
@@ -216,6 +240,9 @@ class Staging:
             stage = self.spec.stages[self.attached - 1].name
             sim.events.append(Event(self._burnout_due, f"{stage}_burnout"))
             self._burnout_due = NEVER
+        if self.hil:
+            self._check_commanded(sim)
+            return
         if sim.t >= self.t_separation and sim.phase not in (RAIL, LANDED):
             self._separate(sim)
         if self.t_ignition is not None and sim.t >= self.t_ignition:
@@ -223,29 +250,100 @@ class Staging:
             self._record(sim, "ignition", stage.name, self.t_ignition)
             self.t_ignition = None
 
-    def _record(self, sim, event: str, stage: str, t: float) -> None:
+    # -- a flight computer stages it (HIL) -----------------------------------------------
+    def _check_commanded(self, sim) -> None:
+        """HIL, after a step: a late separation now due; each own trigger, past its
+        fallback hold, fires what the flight computer has not."""
+        if self._late is not None and sim.t >= self._late[0]:
+            _, by, fired = self._late
+            self._late = None
+            self._separate(sim, by, fired)
+        if (
+            self._late is None
+            and sim.t >= self.t_separation + self.hold.get(SEPARATION, 0.0)
+            and sim.phase not in (RAIL, LANDED)
+        ):
+            self._fire_separation(sim, self._own(SEPARATION))
+        if sim.t >= self._ignition_due + self.hold.get(IGNITION, 0.0) and sim.phase != LANDED:
+            self._ignite(sim, self._own(IGNITION))
+
+    def _own(self, event: str) -> str:
+        return BY_FALLBACK if event in self.hold else BY_SIMULATOR
+
+    def command(self, sim, event: str) -> str | None:
+        """The flight computer fires ``event`` (separation or ignition) now; None when it
+        fires, else why nothing happens."""
+        if event == SEPARATION:
+            if self.attached < 2 or self._late is not None:
+                return "no stage left to separate"
+            if sim.phase in (RAIL, LANDED):
+                return f"the rocket is {'on the rail' if sim.phase == RAIL else 'landed'}"
+            self._fire_separation(sim, BY_FC)
+            return None
+        if self._ignition_due == NEVER:
+            if self.attached > 1:
+                return "the stage below is still attached: no air start to light"
+            return "the last stage has lit already"
+        if sim.phase == LANDED:
+            return "the rocket is landed"
+        self._ignite(sim, BY_FC)
+        return None
+
+    def _fire_separation(self, sim, by: str) -> None:
+        if self.separation_late > 0.0:
+            self._late = (sim.t + self.separation_late, by, sim.t)
+            self.t_separation = NEVER
+            return
+        self._separate(sim, by, sim.t)
+
+    def _ignite(self, sim, by: str) -> None:
+        """Light the bottom stage's motors now (HIL): the same state, a lit model."""
+        k = self.attached
+        self._ignition_due = NEVER
+        stage = self.spec.stages[k - 1]
+        lit = not self.ignition_fails
+        spec = self.spec
+        if not lit:
+            failed = tuple(replace(c, failed=tuple(range(c.count))) for c in stage.motors)
+            stages = list(spec.stages)
+            stages[k - 1] = replace(stage, motors=failed)
+            spec = replace(spec, stages=tuple(stages))
+        new = stack_model(spec, k, sim.t)
+        self.ignite_at[k - 1] = sim.t
+        self.model = new
+        self._models.append((sim.t, new))
+        sim.change_body(new, sim.s, sim.s, 0.0, self._final_burnout(new))
+        self.t_separation = self._separation_due(new)
+        self._burnout_due = new.motor.burnout_time
+        self._record(sim, IGNITION, stage.name, sim.t, by, lit=lit)
+
+    def _record(
+        self, sim, event: str, stage: str, t: float, by: str = BY_SIMULATOR, **extra
+    ) -> None:
         s = sim.s
         u, v, w = s[sv.U], s[sv.V], s[sv.W]
         self.events.append(
             {
                 "event": event,
                 "stage": stage,
-                "by": "simulator",
+                "by": by,
                 "t_s": t,
                 "altitude_m": sim.altitude(),
                 "speed_mps": math.sqrt(u * u + v * v + w * w),
                 "tilt_deg": tilt_deg(s),
+                **extra,
             }
         )
-        sim.events.append(Event(t, f"{stage}_{event}", "simulator"))
+        sim.events.append(Event(t, f"{stage}_{event}", by))
 
-    def _separate(self, sim) -> None:
+    def _separate(self, sim, by: str = BY_SIMULATOR, fired: float | None = None) -> None:
         t, s = sim.t, sim.s
         k = self.attached - 1  # the bottom stage, dropping
         stage, upper = self.spec.stages[k], self.spec.stages[k - 1]
         old = sim.model
         ignite = t + upper.ignition_delay
-        new = stack_model(self.spec, k, ignite)
+        # HIL: the stage above rides unlit until its ignition fires (``_ignite``)
+        new = stack_model(self.spec, k, NEVER if self.hil else ignite)
         low = dropped_model(self.spec, k, self.ignite_at[k])
         m_c, x_c = old.mass.state(t)[:2]
         m_u, x_u = new.mass.state(t)[:2]
@@ -254,7 +352,8 @@ class Staging:
         j = stage.separation_impulse
         s_u = transfer(s, x_c - x_u, j / m_u)
         s_b = transfer(s, x_c - x_b, -j / m_b)
-        self._record(sim, "separation", stage.name, t)
+        late = {} if fired is None or fired == t else {"fired_t_s": fired}
+        self._record(sim, SEPARATION, stage.name, t, by, **late)
         self.separation_split = (m_c, x_c, m_u, x_u, m_b, x_b)  # for the tests and logs
         du = j / m_u
         work = du * (s_u[sv.U] - du) + 0.5 * du * du  # the impulse's work per kg
@@ -262,8 +361,11 @@ class Staging:
         body.resume(t, s_b, sim)
         self.dropped.append(DroppedStage(stage.name, body))
         self.attached = k
-        self.ignite_at[k - 1] = ignite
-        self.t_ignition = ignite
+        if self.hil:
+            self._ignition_due = ignite
+        else:
+            self.ignite_at[k - 1] = ignite
+            self.t_ignition = ignite
         self.model = new
         self._models.append((t, new))
         plain = transfer(s, x_c - x_u, 0.0)

@@ -173,10 +173,32 @@ def staged_result(sim: Simulation) -> dict:
                 "energy_audit": body.sim.audit.result(),
             }
         )
-    out: dict = {"stage_events": [dict(e) for e in sim.staging.events], "dropped_stages": dropped}
+    events = sim.staging.events
+    out: dict = {"stage_events": [dict(e) for e in events], "dropped_stages": dropped}
     if dropped:
         out["booster"] = dropped[0]
+    out.update(stage_figures(events, sim.staging.spec.stages[0].name))
     return out
+
+
+def stage_figures(events: list[dict], top: str) -> dict:
+    """Flat figures of the stage events: who fired each kind (the first of it), when
+    (flight time), and at the top stage's (the sustainer's) ignition its tilt from
+    vertical, altitude and whether it lit; None where it never happened."""
+    first = {}
+    for e in events:
+        first.setdefault(e["event"], e)
+    sep, ign = first.get("separation"), first.get("ignition")
+    top_ign = next((e for e in events if e["event"] == "ignition" and e["stage"] == top), None)
+    return {
+        "stage_fired_by": {k: e["by"] for k, e in first.items()},
+        "separation_t_s": None if sep is None else sep["t_s"],
+        "separation_altitude_m": None if sep is None else sep["altitude_m"],
+        "ignition_t_s": None if ign is None else ign["t_s"],
+        "sustainer_ignition_tilt_deg": None if top_ign is None else top_ign["tilt_deg"],
+        "sustainer_ignition_altitude_m": None if top_ign is None else top_ign["altitude_m"],
+        "sustainer_lit": None if top_ign is None else top_ign.get("lit", True),
+    }
 
 
 def summarize(sim: Simulation, rows: Iterable[Sample]) -> dict:
