@@ -8,7 +8,9 @@ computer (disarmed, no estimate, no apogee, no events).
 Bare, it is a complete reference flight computer for ``fc-check``: it arms on its first
 HIL_SENSOR (as one armed on the pad), drives the drogue channel (8, the shipped rockets'
 and fc-check's) at its barometric apogee, and sends its estimate as telemetry at 20 Hz.
-``--no-arm``, ``--no-drogue`` and ``--telemetry-hz 0`` turn each off.
+``--no-arm``, ``--no-drogue`` and ``--telemetry-hz 0`` turn each off. Given a staged
+rocket (``--config``) it stages it too (``links.mocks.fc_staging``): burnout from its
+accelerometer, separation, the tilt check, ignition or inhibit; ``--no-stage`` not.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ QUIET_END_S = 5.0  # well above any pause of a live simulator (lockstep resends 
 DEFAULT_ARM_AFTER_S = 0.0  # armed from its first HIL_SENSOR on, as a flight computer on the pad
 DEFAULT_DROGUE_CHANNEL = 8  # canard-controlled.toml's [events.drogue] and fc-check's flight
 DEFAULT_TELEMETRY_HZ = 20.0  # enough for the scorecard's phases; ESTIMATOR_STATUS at 1 Hz
+DEFAULT_STAGE_CHANNELS = (10, 11)  # separation, ignition: configs/two-stage.toml's [events]
 
 
 @dataclass(frozen=True)
@@ -42,12 +45,14 @@ class RocketFcMap:
     drogue_channel: int | None
     main_channel: int | None
     main_alt_m: float | None
+    staging: object | None = None  # StagingConfig of a staged rocket, else None
 
 
 def fc_map_from_rocket(rocket) -> RocketFcMap:
     """The fin map and event channels of a loaded rocket file ([[actuators.surface]],
     [events.drogue], [events.main]), as the mock FC needs them."""
     from dynamics.mass import MassModel
+    from hil.config.mock_fc_setup import staging_for_rocket
     from hil.session.actuator_map import ActuatorMap
     from links.mocks.fc_mixer import FinChannel
     from links.mocks.mock_fc import MomentChannels
@@ -84,6 +89,7 @@ def fc_map_from_rocket(rocket) -> RocketFcMap:
         drogue_channel=ev.get("drogue"),
         main_channel=ev.get("main"),
         main_alt_m=main_alt if "main" in ev else None,
+        staging=staging_for_rocket(rocket),
     )
 
 
@@ -204,6 +210,51 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="M",
         help="main deployment height above the first baro sample (m)",
+    )
+    parser.add_argument(
+        "--stage",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="stage the rocket: booster burnout from the accelerometer, the separation "
+        "channel, a tilt check from its attitude estimate, then the ignition channel or an "
+        "inhibit, each said in a STATUSTEXT (default: on for a staged --config rocket, on "
+        "its [events.separation]/[events.ignition] channels and stage delays)",
+    )
+    parser.add_argument(
+        "--separation-channel", type=int, default=None, metavar="N", help="(default 10)"
+    )
+    parser.add_argument(
+        "--ignition-channel", type=int, default=None, metavar="N", help="(default 11)"
+    )
+    parser.add_argument(
+        "--separation-delay",
+        type=float,
+        default=None,
+        metavar="S",
+        help="separation S s after the burnout it detects (default: the rocket's "
+        "separation_delay_s, else 0.3)",
+    )
+    parser.add_argument(
+        "--ignition-delay",
+        type=float,
+        default=None,
+        metavar="S",
+        help="ignition S s after its separation command (default: the rocket's "
+        "ignition_delay_s, else 1)",
+    )
+    parser.add_argument(
+        "--max-tilt",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="inhibit the ignition past DEG from vertical, its estimate (default 20)",
+    )
+    parser.add_argument(
+        "--burnout-accel",
+        type=float,
+        default=None,
+        metavar="M/S2",
+        help="burnout: the axial specific force under this after boost (default 5)",
     )
     parser.add_argument(
         "--telemetry-hz",
@@ -379,7 +430,10 @@ def _mapping(args: argparse.Namespace) -> dict:
             out["fins"] = []
         out["moment_channels"] = m.moment_channels
         out.update(
-            drogue_channel=m.drogue_channel, main_channel=m.main_channel, main_alt_m=m.main_alt_m
+            drogue_channel=m.drogue_channel,
+            main_channel=m.main_channel,
+            main_alt_m=m.main_alt_m,
+            staging=m.staging,
         )
     if args.fins is not None:
         out["fins"] = _parse_fins(args.fins)
@@ -395,12 +449,57 @@ def _mapping(args: argparse.Namespace) -> dict:
         out["main_channel"] = args.main_channel
     if args.main_alt is not None:
         out["main_alt_m"] = args.main_alt
+    out["staging"] = _staging(args, out.get("staging"))
     if (out["main_channel"] is None) != (out["main_alt_m"] is None):
         raise UserError(
             "--main-channel and --main-alt go together (with --config: [events.main] "
             'channel and [recovery.main] trigger = "altitude" with its altitude)'
         )
     return out
+
+
+def _staging(args: argparse.Namespace, from_rocket):
+    """The staging config: --config's (a staged rocket), on or off by --stage, the
+    flags over it; None when it stages nothing."""
+    from dataclasses import replace
+
+    from links.mocks.fc_staging import StagingConfig
+
+    stage = getattr(args, "stage", None)
+    if stage is False or (stage is None and from_rocket is None):
+        return None
+    cfg = from_rocket or StagingConfig(*DEFAULT_STAGE_CHANNELS)
+    if cfg.separation_channel < 0 and cfg.ignition_channel < 0:
+        sep, ign = DEFAULT_STAGE_CHANNELS  # a staged rocket mapping neither on a channel
+        cfg = replace(cfg, separation_channel=sep, ignition_channel=ign)
+    flags = {
+        "separation_channel": getattr(args, "separation_channel", None),
+        "ignition_channel": getattr(args, "ignition_channel", None),
+        "separation_delay_s": getattr(args, "separation_delay", None),
+        "ignition_delay_s": getattr(args, "ignition_delay", None),
+        "max_tilt_deg": getattr(args, "max_tilt", None),
+        "burnout_accel_mps2": getattr(args, "burnout_accel", None),
+    }
+    for name in ("separation_channel", "ignition_channel"):
+        ch = flags[name]
+        if ch is not None and not 0 <= ch < 16:
+            raise UserError(f"--{name.replace('_', '-')}: {ch} out of range; expected 0..15")
+    for name, lo, hi in (
+        ("separation_delay_s", 0.0, 60.0),
+        ("ignition_delay_s", 0.0, 60.0),
+        ("max_tilt_deg", 0.0, 180.0),
+        ("burnout_accel_mps2", -100.0, 100.0),
+    ):
+        v = flags[name]
+        if v is not None and not lo <= v <= hi:
+            flag = {
+                "separation_delay_s": "--separation-delay",
+                "ignition_delay_s": "--ignition-delay",
+                "max_tilt_deg": "--max-tilt",
+                "burnout_accel_mps2": "--burnout-accel",
+            }[name]
+            raise UserError(f"{flag}: {v}; expected {lo:g}..{hi:g}")
+    return replace(cfg, **{k: v for k, v in flags.items() if v is not None})
 
 
 def describe(cfg) -> str:
@@ -421,6 +520,13 @@ def describe(cfg) -> str:
         parts.append(f"drogue channel {cfg.drogue_channel}")
     if cfg.main_channel is not None:
         parts.append(f"main channel {cfg.main_channel} at {cfg.main_alt_m:g} m")
+    st = getattr(cfg, "staging", None)
+    if st is not None:
+        parts.append(
+            f"stages: separation channel {st.separation_channel} {st.separation_delay_s:g} s "
+            f"after burnout, ignition channel {st.ignition_channel} "
+            f"{st.ignition_delay_s:g} s later within {st.max_tilt_deg:g} deg of vertical"
+        )
     parts.append(f"kp {cfg.kp:g} kq {cfg.kq:g} kr {cfg.kr:g}")
     if cfg.arm_after_s is None:
         parts.append("arms on command only")

@@ -49,6 +49,19 @@ def stack_spec(rocket: RocketFile, options: PhysicsOptions = PhysicsOptions()) -
     )
 
 
+def stage_holds(rocket: RocketFile) -> dict[str, float] | None:
+    """A staged rocket's events the flight computer fires ([events.separation], and
+    [events.ignition]: on a staged rocket the air start) and how long the simulator's own
+    trigger of each waits as a fallback; None for a one-stage rocket."""
+    if not rocket.stages:
+        return None
+    return {
+        e.name: e.fallback_delay_s
+        for e in rocket.hil.events
+        if e.name in ("separation", "ignition")
+    }
+
+
 def fallback_holds(rocket: RocketFile) -> dict[str, float]:
     """Chutes the flight computer deploys ([events.drogue]/[events.main]) and how long
     their own trigger waits as a fallback (``fallback_delay_s``)."""
@@ -62,21 +75,24 @@ def build_simulation(
     wind=None,
     fallback_hold: dict[str, float] | None = None,
     staged: bool = False,
+    stage_hold: dict[str, float] | None = None,
 ) -> Simulation:
     """The simulation of a rocket file on its pad, in its (or the given) wind.
 
     ``fallback_hold``: see ``Simulation``; a flight-computer run passes
     ``fallback_holds(rocket)``, an offline flight none (its chutes fire on their own).
     ``staged``: the caller flies a staged rocket's stages (an offline flight); without
-    it a staged rocket is refused (``refuse_staged``).
+    it a staged rocket is refused (``refuse_staged``). ``stage_hold``: a HIL session's
+    staged rocket, staged by its flight computer (``stage_holds``; see
+    ``dynamics.staging.Staging``).
     """
     wind_model = wind if wind is not None else rocket.wind
     field = None
     if wind_model.speed > 0.0 or wind_model.turbulence_w20 > 0.0 or wind_model.table:
         field = WindField(wind_model, rocket.environment.seed if seed is None else seed)
-    if staged and rocket.stages:
-        staging = Staging(stack_spec(rocket))
-        sim = Simulation(staging.model, rocket.recovery, rocket.servo_map(), field)
+    if rocket.stages and (staged or stage_hold is not None):
+        staging = Staging(stack_spec(rocket), stage_hold)
+        sim = Simulation(staging.model, rocket.recovery, rocket.servo_map(), field, fallback_hold)
         staging.attach(sim)
         return sim
     model = build_model(rocket)

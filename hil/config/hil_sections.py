@@ -11,6 +11,7 @@ from hil.config.dataclass_table import from_table
 from hil.config.reader import Table
 
 MIXES = ("direct", "x", "plus", "tri")
+EVENT_NAMES = ("drogue", "main", "ignition", "separation")
 N_CHANNELS = 16
 
 
@@ -42,12 +43,14 @@ class TvcMap:
 class FcEventMap:
     """A flight-computer event: a channel crossing ``threshold`` or a MAVLink command."""
 
-    name: str  # drogue | main | ignition
+    # drogue | main | ignition (launch; on a staged rocket the air start) | separation
+    name: str
     channel: int = -1
     threshold: float = 0.5
     command: str = ""  # "parachute" (MAV_CMD_DO_PARACHUTE) | "servo:N" (DO_SET_SERVO N)
     pwm_threshold: float = 1700.0
-    # a chute's own trigger waits this much longer, so it fires only if the FC has not
+    # a chute's (a stage event's) own trigger waits this much longer, so it fires only if
+    # the FC has not
     fallback_delay_s: float = 5.0
 
 
@@ -258,8 +261,9 @@ def _event(name: str, t: Table) -> FcEventMap:
     return ev
 
 
-def hil_spec(top: Table, airframe: Airframe) -> HilSpec:
-    """Parse the HIL tables of a rocket file (each optional)."""
+def hil_spec(top: Table, airframe: Airframe, staged: bool = False) -> HilSpec:
+    """Parse the HIL tables of a rocket file (each optional); ``staged``: it has
+    [[stages]] (only a staged rocket takes [events.separation])."""
     act = top.table("actuators")
     surfaces = tuple(_surface(t, airframe) for t in act.tables("surface"))
     seen = [s.fins for s in surfaces]
@@ -276,7 +280,14 @@ def hil_spec(top: Table, airframe: Airframe) -> HilSpec:
         tt.finish()
     act.finish()
     ev_t = top.table("events")
-    events = tuple(_event(n, ev_t.table(n)) for n in ("drogue", "main", "ignition") if ev_t.has(n))
+    if ev_t.has("separation") and not staged:
+        raise ev_t.error(
+            "separation",
+            "a one-stage rocket has nothing to separate",
+            None,
+            "[[stages]] (a staged rocket), or no [events.separation]",
+        )
+    events = tuple(_event(n, ev_t.table(n)) for n in EVENT_NAMES if ev_t.has(n))
     ev_t.finish()
     st = top.table("sensors")
     sensors = SensorSpec(

@@ -4,9 +4,11 @@ command, missions (their ``[fc]`` table) and ``replay --with-mock-fc`` (from the
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from hil.config import RocketFile
 from links.mocks.fc_mixer import FinChannel
+from links.mocks.fc_staging import StagingConfig
 from links.mocks.mock_fc import MockFcConfig
 
 
@@ -44,4 +46,23 @@ def mock_fc_for_rocket(rocket: RocketFile, x_cg0: float) -> MockFcConfig:
     for ev in rocket.hil.events:
         if ev.name == "drogue" and ev.channel >= 0:
             cfg.drogue_channel = ev.channel
+    cfg.staging = staging_for_rocket(rocket)
     return cfg
+
+
+def staging_for_rocket(rocket: RocketFile, **overrides) -> StagingConfig | None:
+    """How the loopback FC stages a staged rocket (None for one stage): the channels of
+    its [events.separation] and [events.ignition] (-1 where an event is not on a
+    channel), the bottom stage's separation delay and the next stage's ignition delay
+    (it stages the bottom pair only); ``overrides``: StagingConfig fields given (None:
+    keep)."""
+    if not rocket.stages:
+        return None
+    ch = {e.name: e.channel for e in rocket.hil.events}
+    cfg = StagingConfig(
+        separation_channel=ch.get("separation", -1),
+        ignition_channel=ch.get("ignition", -1),
+        separation_delay_s=rocket.stages[-1].separation_delay,
+        ignition_delay_s=rocket.stages[-2].ignition_delay,
+    )
+    return replace(cfg, **{k: v for k, v in overrides.items() if v is not None})

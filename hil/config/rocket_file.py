@@ -125,7 +125,7 @@ def rocket_from_data(
     control = fs.control(top.table("control"), airframe)
     wind = fs.wind(top.table("wind"))
     env = fs.environment(top.table("environment"), launch.altitude)
-    hil = hs.hil_spec(top, airframe)
+    hil = hs.hil_spec(top, airframe, staged=bool(stages))
     can = can_config(top.table("can"), airframe)
     top.finish()
     return RocketFile(

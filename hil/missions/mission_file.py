@@ -35,8 +35,11 @@ ACTIONS = (
     "gust",
     "wind",
     "command",
+    "ignition-fails",
+    "separation-late",
     "end",
 )
+STAGE_ACTIONS = ("ignition-fails", "separation-late")  # a staged rocket's faults
 SENSORS = ("imu", "baro", "mag", "gps", "pitot")
 # per-tick quantities for conditions and continuous expectations
 QUANTITIES = (
@@ -79,6 +82,18 @@ FLIGHT_KEYS = (
     "static_margin_preflight_cal",
     "energy_audit",  # e.g. key = "energy_audit.max_rise_j_per_kg"
     "warnings",
+    # a staged rocket's: stage_events.ignition.by (the first entry of that event),
+    # stage_fired_by.separation, the sustainer's ignition figures
+    "stage_events",
+    "dropped_stages",
+    "booster",
+    "stage_fired_by",
+    "separation_t_s",
+    "separation_altitude_m",
+    "ignition_t_s",
+    "sustainer_ignition_tilt_deg",
+    "sustainer_ignition_altitude_m",
+    "sustainer_lit",
 )
 SESSION_KEYS = (
     "ended",
@@ -106,6 +121,7 @@ SESSION_KEYS = (
     "final_attitude_deg",
     "can",
     "fc_rejected",
+    "fc_statustexts",
     "events_log",
 )
 MISSION_KEYS = (
@@ -204,6 +220,8 @@ TABLE_ENTRIES = {
         "slow_ticks",
     ),  # fmt: skip
     "actuator_map": ("nan", "inf", "clamped", "nonfinite_by_channel"),
+    "stage_fired_by": ("separation", "ignition"),
+    "stage_events": ("separation", "ignition"),
     "sensor_dropped": SENSORS,
     "sensor_biased": SENSORS,
     "servo_health_counts": HEALTH_KINDS,
@@ -283,8 +301,9 @@ class MissionEvent:
 
 @dataclass(frozen=True)
 class Expectation:
-    """A bound on a summary key (``min``/``max``/``equals``), checked at the end, or on a
-    per-tick quantity when ``continuous`` (the worst value seen is reported)."""
+    """A bound on a summary key (``min``/``max``/``equals``; ``contains``: a text the
+    value, or one of a list's texts, holds), checked at the end, or on a per-tick
+    quantity when ``continuous`` (the worst value seen is reported)."""
 
     name: str
     key: str
@@ -292,6 +311,7 @@ class Expectation:
     max: float | None = None
     equals: Any = None
     continuous: bool = False
+    contains: str | None = None
 
 
 @dataclass(frozen=True)
@@ -321,6 +341,12 @@ class FcSpec:
     instance: int = 0
     startup_timeout_s: float = 30.0  # it must connect within this long (else "refused")
     answer_timeout_s: float = 10.0  # no answer for this long in flight: "hung"
+    # the loopback FC stages a staged rocket (None: if the rocket is staged), on the
+    # rocket's [events.separation]/[events.ignition] channels and stage delays unless set
+    stage: bool | None = None
+    max_tilt_deg: float | None = None
+    separation_delay_s: float | None = None
+    ignition_delay_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -441,6 +467,7 @@ def _event(t: Table, i: int) -> MissionEvent:
         "speed",
         "direction_deg",
         "down",
+        "late_s",
     ):
         if k in params and (isinstance(params[k], bool) or not isinstance(params[k], int | float)):
             raise t.error(k, "wrong type", params[k], "a number")
@@ -462,9 +489,10 @@ def _expect(t: Table) -> Expectation:
         max=t.get("max", float, None),
         equals=t.raw("equals", None),
         continuous=t.get("continuous", bool, False),
+        contains=t.get("contains", str, None),
     )
-    if e.min is None and e.max is None and e.equals is None:
-        raise t.error("key", "an expectation needs min, max or equals", e.key)
+    if e.min is None and e.max is None and e.equals is None and e.contains is None:
+        raise t.error("key", "an expectation needs min, max, equals or contains", e.key)
     if e.continuous and e.key not in QUANTITIES:
         raise t.error(
             "key",
@@ -476,6 +504,8 @@ def _expect(t: Table) -> Expectation:
         check_summary_key(t, e.key)
     if e.continuous and e.equals is not None:
         raise t.error("equals", "a continuous expectation takes min and/or max", e.equals)
+    if e.continuous and e.contains is not None:
+        raise t.error("contains", "a continuous expectation takes min and/or max", e.contains)
     t.finish()
     return e
 
@@ -555,6 +585,10 @@ def load_mission(path: str | Path) -> Mission:
         instance=ft.get("instance", int, 0, lo=0, hi=1000),
         startup_timeout_s=ft.get("startup_timeout_s", float, d.startup_timeout_s, positive=True),
         answer_timeout_s=ft.get("answer_timeout_s", float, d.answer_timeout_s, positive=True),
+        stage=ft.get("stage", bool, None),
+        max_tilt_deg=ft.get("max_tilt_deg", float, None, lo=0.0, hi=180.0),
+        separation_delay_s=ft.get("separation_delay_s", float, None, lo=0.0, hi=60.0),
+        ignition_delay_s=ft.get("ignition_delay_s", float, None, lo=0.0, hi=60.0),
     )
     if (fc.url == "command") != bool(fc.command):
         raise ft.error(
@@ -655,6 +689,18 @@ def check_against_rocket(mission: Mission, rocket) -> None:
                 f'{where}: [mission] clock = "{mission.clock}" with CAN servos on '
                 f"{can.url or bus_cfg.url}: servos on a real bus (anything but virtual:, "
                 'udp_multicast included) run in real time only; expected clock = "realtime"'
+            )
+    for ev in mission.events:
+        if ev.action in STAGE_ACTIONS and not rocket.stages:
+            raise UserError(
+                f"{where}: event[{ev.index}] (do = {ev.action!r}): a staging fault needs a "
+                f"staged rocket; {mission.rocket} has no [[stages]]"
+            )
+        late = ev.params.get("late_s", 1.0)
+        if ev.action == "separation-late" and not 0.0 < late <= 60.0:
+            raise UserError(
+                f"{where}: event[{ev.index}] (do = 'separation-late'): late_s = {late!r}; "
+                "expected 0 < late_s <= 60 s"
             )
     names = [s.name for s in bus_cfg.servos] if bus_cfg is not None else []
     for ev in mission.events:

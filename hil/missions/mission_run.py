@@ -17,6 +17,7 @@ from pathlib import Path
 from dynamics import state as sv
 from dynamics.summary import ALPHA_MIN_AIRSPEED
 from dynamics.wind_overlay import OverlaidWind, Overlay
+from hil.config.motor_refs import resolve_motor_files
 from hil.config.toml_write import dumps
 from hil.errors import UserError, WriteFailed
 from hil.missions.mission_file import MAV_CMDS, Mission, MissionEvent, check_against_rocket
@@ -54,9 +55,7 @@ def effective_rocket(mission: Mission, folder: Path) -> Path:
 
     data = rocket_data(mission.rocket)
     merged = _merge(copy.deepcopy(data), mission.overrides)
-    motor = merged.get("motor", {})
-    if "thrust_curve" in motor:
-        motor["thrust_curve"] = str((mission.rocket.parent / motor["thrust_curve"]).resolve())
+    resolve_motor_files(merged, mission.rocket.parent)  # every stage's too
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "effective-rocket.toml"
     path.write_text(
@@ -303,7 +302,7 @@ class MissionRunner:
                     )
                     session.attach(m, self)
                     if m.fc.url == "mock":
-                        mock, thread = self._start_mock(link, stop)
+                        mock, thread = self._start_mock(link, stop, rocket)
                         # the loopback FC is a thread of this process: handed the
                         # interpreter only every 5 ms (CPython's default) it answers a
                         # reconnect or a fault later, in sim time, the faster the
@@ -467,8 +466,8 @@ class MissionRunner:
         except OSError as exc:
             raise NoPeer(f"mission {self.mission.name}: cannot start {command!r}: {exc}") from None
 
-    def _start_mock(self, link, stop: threading.Event):
-        from hil.config.mock_fc_setup import mock_fc_config
+    def _start_mock(self, link, stop: threading.Event, rocket):
+        from hil.config.mock_fc_setup import mock_fc_config, staging_for_rocket
         from links.mocks.fc_mixer import FinChannel
         from links.mocks.fc_telemetry import TelemetryConfig
         from links.mocks.mock_fc import MockFlightController
@@ -486,6 +485,13 @@ class MissionRunner:
             telemetry=TelemetryConfig(rate_hz=f.telemetry_hz),
             announce_lockstep=f.announce_lockstep,
         )
+        if f.stage is not False:  # on by default for a staged rocket
+            cfg.staging = staging_for_rocket(
+                rocket,
+                max_tilt_deg=f.max_tilt_deg,
+                separation_delay_s=f.separation_delay_s,
+                ignition_delay_s=f.ignition_delay_s,
+            )
         mock = MockFlightController(f"tcp:127.0.0.1:{port}", cfg)
         thread = threading.Thread(
             target=mock.run, kwargs={"stop": stop}, daemon=True, name="mock-fc"
@@ -544,8 +550,21 @@ class MissionRunner:
                 raise UserError(f"mission event {ev.index}: unknown command {cmd!r}")
             params = tuple(float(x) for x in p.get("params", []))
             session.fc.send_command_long(cid, params)
+        elif a in ("ignition-fails", "separation-late"):
+            self._stage_fault(session, a, p)
         elif a == "end":
             raise Stop("mission end event")
+
+    def _stage_fault(self, session, kind: str, p: dict) -> None:
+        """A staging fault from now on (the next air start does not light; the next
+        separation happens ``late_s`` after it fires), logged for the replay."""
+        staging = session.sim.staging
+        if kind == "ignition-fails":
+            staging.ignition_fails = True
+            session.event("stage_fault", fault=kind)
+        else:
+            staging.separation_late = float(p.get("late_s", 1.0))
+            session.event("stage_fault", fault=kind, late_s=staging.separation_late)
 
     def _mock_servos(self, session):
         mock = getattr(session.servos, "mock", None) if session.servos is not None else None
@@ -633,9 +652,13 @@ class MissionRunner:
         else:
             value = summary
             for part in e.key.split("."):
-                value = value.get(part) if isinstance(value, dict) else None
+                value = _entry(value, part)
         ok = value is not None
         detail = []
+        if e.contains is not None:
+            texts = value if isinstance(value, list) else [value]
+            ok = any(isinstance(x, str) and e.contains in x for x in texts)
+            detail.append(f"contains {e.contains!r}")
         if e.equals is not None:
             ok = value == e.equals
             detail.append(f"== {e.equals!r}")
@@ -646,6 +669,18 @@ class MissionRunner:
             ok = ok and isinstance(value, int | float) and value <= e.max
             detail.append(f"<= {e.max:g}")
         return Outcome(e.name, bool(ok), value, " and ".join(detail))
+
+
+def _entry(value, part: str):
+    """``part`` of a summary value: a table's entry, a list's item by its index, or the
+    first of a list of records whose ``event`` is ``part`` (``stage_events.ignition``)."""
+    if isinstance(value, dict):
+        return value.get(part)
+    if isinstance(value, list):
+        if part.isdigit():
+            return value[int(part)] if int(part) < len(value) else None
+        return next((x for x in value if isinstance(x, dict) and x.get("event") == part), None)
+    return None
 
 
 def _scorecard(mission: Mission, run_dir: Path):

@@ -2,8 +2,10 @@
 
 A run folder holds everything the physics saw: the rocket file (and motor) snapshot, the
 seed, the per-fin commands (or measured servo positions) and TVC angles of every tick,
-the flight-computer chute fires and mission wind overlays with their ticks. Replaying
-those through a fresh ``Simulation`` must give the recorded states bit for bit.
+the flight-computer chute fires, a staged rocket's stage commands (``stage_command``)
+and staging faults (``stage_fault``), and mission wind overlays with their ticks.
+Replaying those through a fresh ``Simulation`` must give the recorded states bit for
+bit (the simulator's own triggers and fallbacks fire again by themselves).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ class ReplayResult:
     final_position_error_m: float = 0.0
     inputs: str = "commands"
     chute_fires: int = 0
+    stage_commands: int = 0
     wind_overlays: int = 0
     extra_steps: int = 0  # open loop: steps flown past the end of the record
     summary: dict = field(default_factory=dict)
@@ -78,30 +81,53 @@ class ReplayResult:
             "final_position_error_m": self.final_position_error_m,
             "inputs": self.inputs,
             "chute_fires": self.chute_fires,
+            "stage_commands": self.stage_commands,
             "wind_overlays": self.wind_overlays,
         }
 
 
 def new_simulation(
-    rocket: RocketFile, seed: int, fallback_hold: dict[str, float] | None = None
+    rocket: RocketFile,
+    seed: int,
+    fallback_hold: dict[str, float] | None = None,
+    stage_hold: dict[str, float] | None = None,
 ) -> Simulation:
     """The simulation exactly as a session builds it (wind wrapped for overlays);
-    ``fallback_hold`` as the run held its chute fallbacks (run.json)."""
-    sim = build_simulation(rocket, seed=seed, fallback_hold=fallback_hold)
+    ``fallback_hold`` as the run held its chute fallbacks, ``stage_hold`` a staged
+    rocket's stage-event fallbacks (run.json; a staged rocket is staged as in a
+    session, its flight computer's commands replayed)."""
+    if rocket.stages and stage_hold is None:
+        stage_hold = {}
+    sim = build_simulation(rocket, seed=seed, fallback_hold=fallback_hold, stage_hold=stage_hold)
     sim.set_wind(OverlaidWind(sim.wind))
     return sim
 
 
-def _inputs_by_tick(rec: RunRecord) -> tuple[dict[int, list[str]], list[tuple[int, Overlay]]]:
-    chutes: dict[int, list[str]] = {}
+STAGE_EVENTS = ("separation", "ignition")
+
+
+def _inputs_by_tick(
+    rec: RunRecord, staged: bool
+) -> tuple[dict[int, list[tuple]], list[tuple[int, Overlay]]]:
+    """Per tick, in the order the run took them: ("chute", name), ("stage", event) and
+    ("fault", kind, late_s); and the wind overlays with their ticks."""
+    acts: dict[int, list[tuple]] = {}
     overlays: list[tuple[int, Overlay]] = []
     for e in rec.events:
         kind = e.get("event")
         try:
             if kind == "fc_event":
                 name = e.get("what") or e.get("name")
-                if name and name != "ignition":
-                    chutes.setdefault(int(e["tick"]), []).append(str(name))
+                if name and name != "ignition" and not (staged and name in STAGE_EVENTS):
+                    acts.setdefault(int(e["tick"]), []).append(("chute", str(name)))
+            elif kind == "stage_command" and staged:
+                name = str(e["what"])
+                if name not in STAGE_EVENTS:
+                    raise ValueError(f"not a stage event: {name!r}")
+                acts.setdefault(int(e["tick"]), []).append(("stage", name))
+            elif kind == "stage_fault" and staged:
+                late = float(e.get("late_s") or 0.0)
+                acts.setdefault(int(e["tick"]), []).append(("fault", str(e["fault"]), late))
             elif kind == "wind_overlay":
                 o = Overlay(
                     float(e["t0"]),
@@ -117,7 +143,21 @@ def _inputs_by_tick(rec: RunRecord) -> tuple[dict[int, list[str]], list[tuple[in
                 f"{rec.dir}/events.jsonl: a {kind} event the replay needs is corrupt "
                 f"({type(exc).__name__}: {exc}): {json.dumps(e, default=str)[:200]}"
             ) from None
-    return chutes, overlays
+    return acts, overlays
+
+
+def _apply(res: ReplayResult, sim: Simulation, act: tuple) -> None:
+    """One recorded input of a tick, as the run took it."""
+    if act[0] == "chute":
+        sim.fire_chute(act[1], "flight computer (replayed)")
+        res.chute_fires += 1
+    elif act[0] == "stage":
+        sim.staging.command(sim, act[1])
+        res.stage_commands += 1
+    elif act[1] == "ignition-fails":
+        sim.staging.ignition_fails = True
+    else:
+        sim.staging.separation_late = act[2]
 
 
 def replay(
@@ -136,9 +176,10 @@ def replay(
             f"{rec.n_fins}; the recorded inputs cannot drive it"
         )
     holds = rec.meta.get("chute_fallback_delay_s") or {}
-    sim = new_simulation(rocket, int(rec.meta.get("seed", 1)), holds)
+    stage_holds = rec.meta.get("stage_fallback_delay_s") if rocket.stages else None
+    sim = new_simulation(rocket, int(rec.meta.get("seed", 1)), holds, stage_holds)
     stats = FlightStats(sim)
-    chutes, overlays = _inputs_by_tick(rec)
+    acts, overlays = _inputs_by_tick(rec, bool(rocket.stages))
     c = rec.col
     i_tick, i_launched, i_measured = c("tick"), c("launched"), c("measured")
     i_s, i_cmd, i_defl, i_tvc = (
@@ -160,9 +201,8 @@ def replay(
             sim.wind.add(overlays[next_overlay][1])
             next_overlay += 1
             res.wind_overlays += 1
-        for name in chutes.get(tick, ()):
-            sim.fire_chute(name, "flight computer (replayed)")
-            res.chute_fires += 1
+        for act in acts.get(tick, ()):
+            _apply(res, sim, act)
         commands = tuple(row[i_cmd : i_cmd + n])
         measured = tuple(row[i_defl : i_defl + n]) if row[i_measured] == 1.0 else None
         kinds.add(measured is not None)

@@ -9,6 +9,7 @@ import tomllib
 from pathlib import Path
 
 from hil.config import RocketFile, load_rocket
+from hil.config.motor_refs import motor_files
 from hil.errors import UserError
 from hil.runs.run_folder import RunRecord
 
@@ -38,15 +39,16 @@ def load_snapshot(path: Path, config_dir: Path) -> RocketFile:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not a valid rocket file: {exc}") from None
-    rel = raw.get("motor", {}).get("thrust_curve")
-    if not rel or (path.parent / rel).is_file():
+    moved = [rel for rel in motor_files(raw) if not (path.parent / rel).is_file()]
+    if not moved:
         return load_rocket(path)
-    motor = config_dir / Path(rel).name
-    if not motor.is_file():
-        raise UserError(f"{path}: its motor file {rel} was not copied into {config_dir}")
     text = path.read_text()
-    for literal in (json.dumps(rel), f"'{rel}'"):
-        text = text.replace(literal, json.dumps(str(motor.resolve())))
+    for rel in moved:  # a staged rocket names one per stage (or per cluster)
+        motor = config_dir / Path(rel).name
+        if not motor.is_file():
+            raise UserError(f"{path}: its motor file {rel} was not copied into {config_dir}")
+        for literal in (json.dumps(rel), f"'{rel}'"):
+            text = text.replace(literal, json.dumps(str(motor.resolve())))
     tmp = Path(tempfile.mkdtemp(prefix="rocket-hil-replay-"))
     try:
         fixed = tmp / path.name

@@ -24,7 +24,8 @@ from dynamics.samples import GroundTruth
 from dynamics.simulation import Observation, Simulation
 from dynamics.summary import FlightStats
 from hil.config import RocketFile
-from hil.config.flight_setup import build_simulation, fallback_holds
+from hil.config.flight_setup import build_simulation, fallback_holds, stage_holds
+from hil.config.motor_refs import motor_files
 from hil.errors import UserError, WriteFailed
 from hil.process.stop_signals import Stop, stop_on_signals
 from hil.runs.run_folder import STATE_NAMES, RunLog, state_columns  # noqa: F401 (re-exported)
@@ -60,6 +61,7 @@ if TYPE_CHECKING:  # pymavlink is loaded by the commands that open a link, not b
     from links.mavlink.link import FlightControllerLink, LinkEvent
 
 CLOCKS = ("realtime", "lockstep", "fast")
+MAX_STATUSTEXTS = 100  # the summary's fc_statustexts: the first ones (the log has them all)
 PHASE_CODE = {"pad": -1.0, RAIL: 0.0, FREE: 1.0, DESCENT: 2.0, LANDED: 3.0}
 
 
@@ -97,8 +99,7 @@ def parse_launch(text: str) -> tuple[str, float]:
 def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] = ()) -> RunLog:
     """The run's folder, with a snapshot of the rocket file and its motor file."""
     configs = [Path(rocket.path), *extra]
-    motor_rel = rocket.raw.get("motor", {}).get("thrust_curve")
-    if motor_rel:
+    for motor_rel in motor_files(rocket.raw):  # a staged rocket's every stage's
         configs.append(Path(rocket.path).parent / motor_rel)
     n_fins = sum(f.count for f in rocket.airframe.fins)
     meta = {
@@ -112,6 +113,9 @@ def open_run_log(rocket: RocketFile, options: SessionOptions, extra: list[Path] 
         # replays hold the chute fallbacks as the run did (absent in older runs: none)
         "chute_fallback_delay_s": fallback_holds(rocket),
     }
+    holds = stage_holds(rocket)
+    if holds is not None:  # a staged rocket: the stage events' fallbacks, for its replay
+        meta["stage_fallback_delay_s"] = holds
     return RunLog(options.log_dir, rocket.airframe.name, state_columns(n_fins), meta, configs)
 
 
@@ -192,7 +196,10 @@ class Session:
         self.dt_us = round(1e6 / options.rate_hz)
         self.dt = self.dt_us / 1e6
         self.sim: Simulation = build_simulation(
-            rocket, seed=options.seed, fallback_hold=fallback_holds(rocket)
+            rocket,
+            seed=options.seed,
+            fallback_hold=fallback_holds(rocket),
+            stage_hold=stage_holds(rocket),
         )
         x_cg0 = self.sim.model.mass.state(0.0)[1]
         self.map = ActuatorMap(rocket.hil, rocket.airframe, x_cg0)
@@ -201,7 +208,9 @@ class Session:
         self.sensors.bind(self.sim)
         self.stats = FlightStats(self.sim)
         # the fixed step against the rocket's fastest motion, from its offline flight
-        self.step_warning = fixed_step_check(build_simulation(rocket, seed=options.seed), self.dt)
+        self.step_warning = fixed_step_check(
+            build_simulation(rocket, seed=options.seed, staged=True), self.dt
+        )
         self._observation: Observation | None = None  # of the current state (``observed``)
         self._alt0 = self.sim.altitude()  # the pad: the FC's origin, the scorecard's
         self.controls: tuple[float, ...] = (0.0,) * 16
@@ -248,6 +257,8 @@ class Session:
         self._status_prev = (0.0, 0)  # (t, FC messages) at the last status line
         self.wall0 = time.perf_counter()
         self._sim_events_logged = 0
+        self._stage_events_logged = 0
+        self.statustexts: list[str] = []  # the FC's first STATUSTEXTs, for the summary
         fc.set_event_handler(self._link_event)
         self.inbound = InboundCheck()  # what the flight computer sent that was refused
         self.stages = session_stages(self)  # the tick, in running order
@@ -346,6 +357,7 @@ class Session:
         """Stop the flight (servos and link closed), write the summary; never raises a
         write failure: the first one is named in the summary's ``write_failed``."""
         self._ending = True
+        self._fly_dropped()
         summary = self.summary(ended)
         if stop_signal is not None:
             summary["signal"] = stop_signal
@@ -365,6 +377,22 @@ class Session:
                 summary["ended"] = "write failed"
         self.log.close(summary)  # names a failure of its last flushes the same way
         return summary
+
+    def _fly_dropped(self) -> None:
+        """Each stage that dropped away flown on to the ground, offline (its landing in
+        the summary's ``dropped_stages``); none flies the session's own body."""
+        from dynamics.offline import fly
+
+        staging = self.sim.staging
+        for body in staging.dropped if staging is not None else ():
+            wind = body.sim.wind
+            if hasattr(wind, "base"):  # a mission's overlays: the rocket's own wind offline
+                body.sim.set_wind(wind.base)
+            if body.sim.phase != LANDED:
+                try:
+                    fly(body.sim, "ground", record=False)
+                except FlightDiverged:
+                    pass  # its landing stays unknown (None)
 
     def _clock_rebased(self, k: int, gap_s: float) -> None:
         """Real time: a stall of ``gap_s`` before tick ``k`` re-based the clock."""
@@ -479,12 +507,19 @@ class Session:
         for st in self.fc.take_statustexts():
             severity, text = self.inbound.statustext(st.severity, st.text)
             logged = self.event("statustext", severity=severity, text=text)
+            if len(self.statustexts) < MAX_STATUSTEXTS:
+                self.statustexts.append(text)
             if self.opt.status and logged:  # a flood is not echoed to the terminal either
                 print(f"rocket-hil run: FC says: {text}", file=self.out, flush=True)
 
     def fc_event(self, name: str, how: str) -> None:
-        """A flight-computer event (ignition launches, a chute name fires that chute)."""
+        """A flight-computer event (ignition launches, a chute name fires that chute; on
+        a staged rocket separation and ignition stage it, ``stage_command``)."""
         self.event("fc_event", what=name, how=how)
+        if self.sim.staging is not None and name in ("separation", "ignition"):
+            if self.launched:
+                self.stage_command(name)
+            return
         if name == "ignition":
             if not self.launched:
                 self.launched = True
@@ -518,6 +553,16 @@ class Session:
         """The physics stage has run: the next ``observed()`` evaluates the new state."""
         self._observation = None
 
+    def stage_command(self, name: str) -> None:
+        """The flight computer stages the rocket now (its separation or ignition): logged
+        as ``stage_command`` with its tick (what a replay fires again), and why nothing
+        happened if it did not."""
+        why = self.sim.staging.command(self.sim, name)
+        self.event("stage_command", what=name, refused=why)
+        if why is not None:
+            self.say(f"the flight computer's {name} command did nothing: {why}")
+        self.log_stage_events()
+
     def log_sim_events(self) -> None:
         """Log the simulation's new events (liftoff, rail exit, chutes, landing)."""
         evs = self.sim.events
@@ -525,6 +570,18 @@ class Session:
             e = evs[self._sim_events_logged]
             self.event(e.name, t_flight_s=e.t, detail=e.detail)
             self._sim_events_logged += 1
+        if self.sim.staging is not None:
+            self.log_stage_events()
+
+    def log_stage_events(self) -> None:
+        """Log each new separation and ignition (``stage_event``: who fired it, the flight
+        time, and the truth then: altitude, speed, tilt from vertical)."""
+        evs = self.sim.staging.events
+        while self._stage_events_logged < len(evs):
+            e = evs[self._stage_events_logged]
+            self._stage_events_logged += 1
+            names = {"event": "what", "t_s": "t_flight_s"}
+            self.event("stage_event", **{names.get(k, k): v for k, v in e.items()})
 
     def send_truth(self) -> None:
         """HIL_STATE_QUATERNION: the true state, for a flight computer that wants it."""
@@ -569,6 +626,9 @@ class Session:
                 last.fz,
             )
         phase = PHASE_CODE[sim.phase] if self.launched else PHASE_CODE["pad"]
+        deflections = sim.deflections
+        if len(deflections) < len(commands):  # a stage dropped away with its fins
+            deflections = deflections + (0.0,) * (len(commands) - len(deflections))
         self.log.row(
             (
                 float(self.ticks),
@@ -577,7 +637,7 @@ class Session:
                 phase,
                 *sim.s,
                 *commands,
-                *sim.deflections,
+                *deflections,
                 *sim.tvc,
                 *extra,
                 float(self.launched),
@@ -697,6 +757,7 @@ class Session:
             "actuator_map": self.map.stats.as_dict(),
             "fc_rejected": self._fc_rejected(),
             "fc_events": dict(self.events.fired),
+            "fc_statustexts": list(self.statustexts),
             "fc_drogue_minus_apogee_s": self._drogue_vs_apogee(),
             "final_attitude_deg": [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)],
             "tick_work": self.tick_times.as_dict(),

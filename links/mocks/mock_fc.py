@@ -6,7 +6,9 @@ HIL_ACTUATOR_CONTROLS before it), answers every HIL_SENSOR (id 0) with one
 HIL_ACTUATOR_CONTROLS carrying the sensor's time_usec (lockstep, flags bit 0) or
 streams them at its own rate, and flies a small autopilot on what HIL_SENSOR tells it:
 an attitude estimate, roll/pitch/yaw-rate damping through a per-fin mixer, baro apogee
-detection driving a drogue channel and a main channel. It never reads ground truth.
+detection driving a drogue channel and a main channel, and (``staging``) a staged
+rocket's separation and air start (``links.mocks.fc_staging``). It never reads ground
+truth.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from links.mavlink.wire import (
 from links.mocks.fc_apogee import ApogeeDetector, MainDeployDetector
 from links.mocks.fc_estimator import AttitudeEstimator
 from links.mocks.fc_mixer import FinChannel, FinMixer, cruciform, rate_damping
+from links.mocks.fc_staging import StagingConfig, StagingLogic
 from links.mocks.fc_telemetry import NavEstimate, TelemetryConfig, TelemetryStreamer
 
 N_CONTROLS = 16
@@ -104,6 +107,9 @@ class MockFcConfig:
     # time_usec 0 is not an FC clock reading (tlog replay and the scorecard's clock
     # pairing would take it as one)
     announce_lockstep: bool = False
+    # a staged rocket: burnout from the accelerometer, separation, the tilt check and
+    # the air start on these channels (None: it stages nothing)
+    staging: StagingConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -139,6 +145,7 @@ class MockFlightController:
         self.telemetry = TelemetryStreamer(self.cfg.telemetry)
         self.apogee = ApogeeDetector(self.cfg.min_climb_m, self.cfg.apogee_hysteresis_m)
         self.main = MainDeployDetector(self.cfg.main_alt_m) if self.cfg.main_alt_m else None
+        self.staging = StagingLogic(self.cfg.staging) if self.cfg.staging is not None else None
         self.armed = False
         self.events: list[FcEvent] = []
         self.controls = [0.0] * N_CONTROLS
@@ -305,6 +312,12 @@ class MockFlightController:
             if 0.0 <= dt < 0.5:
                 self.estimator.update(dt, m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro)
                 self.nav.on_imu(dt, self.estimator, m.xacc, m.yacc, m.zacc)
+            if self.staging is not None and math.isfinite(m.xacc):
+                tilt = math.degrees(self.estimator.body_x_up_angle())
+                for text, severity in self.staging.update(
+                    self.sim_time_s, m.xacc, tilt, self.armed
+                ):
+                    self._event(text, getattr(mavlink, f"MAV_SEVERITY_{severity}"))
         cfg = self.cfg
         if cfg.arm_after_s is not None and not self.armed and not self.apogee.detected:
             if self.sim_time_s >= cfg.arm_after_s:
@@ -344,6 +357,8 @@ class MockFlightController:
             for ch, u in ((mc.roll, u_roll), (mc.pitch, u_pitch), (mc.yaw, u_yaw)):
                 if ch >= 0:
                     self.controls[ch] = 1.0 if u > 1.0 else (-1.0 if u < -1.0 else u)
+        if self.staging is not None:
+            self.staging.drive(self.controls)
         if self.drogue_fired:
             self.controls[cfg.drogue_channel] = 1.0
         if self.main_fired:
