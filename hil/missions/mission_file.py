@@ -492,7 +492,7 @@ def _expect(t: Table) -> Expectation:
         contains=t.get("contains", str, None),
     )
     if e.min is None and e.max is None and e.equals is None and e.contains is None:
-        raise t.error("key", "an expectation needs min, max, equals or contains", e.key)
+        raise t.error("key", "an expectation needs min, max or equals (or contains)", e.key)
     if e.continuous and e.key not in QUANTITIES:
         raise t.error(
             "key",

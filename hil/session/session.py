@@ -22,7 +22,7 @@ from dynamics.offline import FlightDiverged, fixed_step_check
 from dynamics.quaternion import to_euler
 from dynamics.samples import GroundTruth
 from dynamics.simulation import Observation, Simulation
-from dynamics.summary import FlightStats
+from dynamics.summary import FlightStats, stage_figures
 from hil.config import RocketFile
 from hil.config.flight_setup import build_simulation, fallback_holds, stage_holds
 from hil.config.motor_refs import motor_files
@@ -762,6 +762,9 @@ class Session:
             "final_attitude_deg": [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)],
             "tick_work": self.tick_times.as_dict(),
         }
+        if self.sim.staging is None:  # one stage: the staged keys, none of them happened
+            out.update(stage_events=[], dropped_stages=[], booster=None)
+            out.update(stage_figures([], ""))
         if self.servos is not None:
             out["can"] = self.servos.summary()
         return out
