@@ -234,3 +234,37 @@ def test_a_staged_mission_replays_bit_for_bit_and_needs_its_stage_records(tmp_pa
         (other / "events.jsonl").write_text("\n".join(kept) + "\n")
         assert main(["replay", str(other), "--json"]) == 1  # not identical
         assert json.loads(capsys.readouterr().out)["identical"] is False, drop
+
+
+# -- mock-fc's options: staging from --config, the flags over it -----------------------
+
+
+def mock_fc_staging(*argv: str):
+    import argparse
+
+    from hil.commands import mock_fc as cmd
+
+    p = argparse.ArgumentParser()
+    cmd.add_arguments(p)
+    return cmd._mapping(p.parse_args(["tcp:127.0.0.1:4560", *argv]))["staging"]
+
+
+def test_mock_fc_stages_a_staged_config_on_its_channels_and_delays():
+    # two-stage.toml: [events.separation] channel 10, [events.ignition] channel 11, the
+    # booster's separation_delay_s 0.3, the sustainer's ignition_delay_s 1.0
+    want = StagingConfig(10, 11, separation_delay_s=0.3, ignition_delay_s=1.0)
+    assert mock_fc_staging("--config", str(TWO_STAGE)) == want
+    tilted = mock_fc_staging("--config", str(TWO_STAGE), "--max-tilt", "5")
+    assert tilted.max_tilt_deg == 5.0 and tilted.separation_channel == 10
+    assert mock_fc_staging("--config", str(TWO_STAGE), "--no-stage") is None
+
+
+def test_mock_fc_stages_nothing_by_default_and_refuses_bad_values():
+    assert mock_fc_staging() is None
+    assert mock_fc_staging("--config", str(CONFIGS / "canard-controlled.toml")) is None
+    forced = mock_fc_staging("--stage")
+    assert (forced.separation_channel, forced.ignition_channel) == (10, 11)
+    with pytest.raises(UserError, match="--max-tilt"):
+        mock_fc_staging("--stage", "--max-tilt", "500")
+    with pytest.raises(UserError, match="--ignition-channel"):
+        mock_fc_staging("--stage", "--ignition-channel", "16")
