@@ -268,3 +268,17 @@ def test_mock_fc_stages_nothing_by_default_and_refuses_bad_values():
         mock_fc_staging("--stage", "--max-tilt", "500")
     with pytest.raises(UserError, match="--ignition-channel"):
         mock_fc_staging("--stage", "--ignition-channel", "16")
+
+
+def test_a_staging_fault_on_a_one_stage_rocket_is_refused_before_flying(tmp_path, capsys):
+    path = tmp_path / "m.toml"
+    rocket = CONFIGS / "model-subsonic.toml"
+    path.write_text(
+        f'[mission]\nrocket = "{rocket}"\n[[event]]\nwhen = "t = 1"\ndo = "ignition-fails"\n'
+        '[[expect]]\nkey = "flew"\nequals = true\n'
+    )
+    capsys.readouterr()
+    assert main(["mission", str(path), "--out", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert "ignition-fails" in err and "[[stages]]" in err and "Traceback" not in err
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
