@@ -16,7 +16,7 @@ def configs_dir() -> Path:
             return root
     except ModuleNotFoundError:
         pass
-    source = Path(__file__).resolve().parent.parent / "configs"
+    source = Path(__file__).resolve().parents[2] / "configs"  # from hil/config/: the tree
     if source.is_dir():
         return source
     raise UserError("the shipped configs are missing from this installation")
