@@ -249,7 +249,9 @@ def test_mock_servos_of_the_rocket_file_settle_on_their_command_in_stepped_time(
     from hil.commands.mock_servos import servo_set
     from links.mocks.mock_servos import MockServoNodes
 
-    args = argparse.Namespace(config=CANARDS, can="virtual:mock_servos_stepped", servo=None, motor=None)
+    args = argparse.Namespace(
+        config=CANARDS, can="virtual:mock_servos_stepped", servo=None, motor=None
+    )
     args.max_deflection = None
     url, servos, params, _full = servo_set(args)
     assert [(s.node_id, s.actuator_id) for s in servos] == [(21, 0), (22, 1), (23, 2), (24, 3)]

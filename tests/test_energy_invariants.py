@@ -143,7 +143,7 @@ def test_fly_prints_the_audit_warning_and_reports_it_in_json(tmp_path):
 
     audit = json.loads(good.stdout)["energy_audit"]
     assert audit["within_tolerance"] and set(audit) >= {"max_rise_j_per_kg", "t_s", "tolerance"}
-    assert "WARNING" not in good.stderr
+    assert "added energy" not in good.stderr  # (its transonic validity warning stays)
     bad = subprocess.run(
         cmd + ["--fixed-step", "--dt", "0.05"], capture_output=True, text=True, timeout=120
     )
