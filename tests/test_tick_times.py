@@ -57,3 +57,34 @@ def test_parts_are_listed_after_their_stage():
     times = TickTimes(slow_s=1.0)
     times.add(times.layout(stages), [2e-6, 3e-6])
     assert [s["stage"] for s in times.as_dict()["stages"]] == ["servos", "CAN out", "physics"]
+
+
+def test_the_top_ticks_are_those_at_the_p99_and_name_their_largest_stage():
+    from hil.session.tick_times import TOP_EVERY
+
+    stages = [_Stage("physics"), _Stage("servos", [("CAN in", 0.0)])]
+    times = TickTimes(slow_s=1.0)
+    rows = times.layout(stages)
+    # TOP_EVERY ticks of physics 100 + servos 50 us: the p99 is then 150 us, so every
+    # later tick of at least 150 us is a top tick; of the next ten, the odd ones spend
+    # 600 us in the servos stage (the largest there), the even ones are ordinary (150 us,
+    # physics the largest)
+    for _ in range(TOP_EVERY):
+        times.add(rows, [100e-6, 50e-6], cpu=120e-6)
+    for k in range(10):
+        times.add(rows, [100e-6, 600e-6 if k % 2 else 50e-6], cpu=120e-6)
+    d = times.as_dict()
+    assert d["top_threshold_us"] == pytest.approx(150.0)
+    assert d["top_ticks"] == 10
+    by = {s["stage"]: s for s in d["stages"]}
+    assert by["servos"]["top_mean_us"] == pytest.approx((5 * 600 + 5 * 50) / 10)
+    assert by["physics"]["top_mean_us"] == pytest.approx(100.0)
+    assert (by["servos"]["top_largest"], by["physics"]["top_largest"]) == (5, 5)
+    assert d["cpu_mean_us"] == pytest.approx(120.0) and d["cpu_p99_us"] == pytest.approx(120.0)
+
+
+def test_no_cpu_time_given_leaves_it_out():
+    times = TickTimes(slow_s=1.0)
+    times.add(times.layout([_Stage("a")]), [1e-6])
+    d = times.as_dict()
+    assert d["cpu_mean_us"] is None and d["cpu_p99_us"] is None and d["top_ticks"] == 0

@@ -438,13 +438,14 @@ class Session:
         durations = self._durations
         del durations[:]
         clock = time.perf_counter
+        cpu0 = time.thread_time()
         t0 = clock()
         for stage in self.stages:
             stage.run(tick)
             t1 = clock()
             durations.append(t1 - t0)
             t0 = t1
-        times.add(rows, durations)
+        times.add(rows, durations, time.thread_time() - cpu0)
 
     def take_answers(self, msgs, tick: Tick) -> None:
         """Take the flight computer's actuator controls (the last one counts)."""

@@ -10,6 +10,13 @@ total over the *slow* ticks, those whose own work took at least ``slow_s`` (defa
 period): the stages that make a tick late. The whole tick's work goes into a
 ``LogHistogram`` (p50, p99, max in fixed memory).
 
+The *top* ticks are those at or above the p99 of the ticks so far (the threshold is
+refreshed every ``TOP_EVERY`` ticks, from the histogram): what the p99 is made of. For
+them each stage's mean is kept, and how often the stage was the tick's largest
+(``top_largest``: the stage that dominated). ``cpu`` (optional, to ``add``) is the
+tick's CPU time (``time.thread_time``): what the loop's thread itself ran, without the
+time the hypervisor or a higher priority took from it (its mean and p99 in the summary).
+
 This is the tick's wall time between the pacer's deadline and the next wait, not CPU
 time: preemption or the hypervisor's steal during a tick shows here too (the run's
 ``realtime.machine`` says how much of that there was). A lockstep tick's "sensors out"
@@ -22,6 +29,8 @@ from collections.abc import Sequence
 
 from hil.session.quantiles import LogHistogram
 
+TOP_EVERY = 1000  # ticks between refreshes of the top ticks' threshold (the p99)
+
 
 class TickTimes:
     """Per-stage totals of the ticks so far (see the module docstring)."""
@@ -31,11 +40,17 @@ class TickTimes:
         self.ticks = 0
         self.slow_ticks = 0
         self.work = LogHistogram()
+        self.cpu = LogHistogram()
+        self._cpu_sum = 0.0
+        self.top_ticks = 0
+        self._top_s = float("inf")  # no threshold before the first TOP_EVERY ticks
         self._names: list[str] = []
         self._index: dict[str, int] = {}
         self._sum: list[float] = []
         self._max: list[float] = []
         self._slow: list[float] = []
+        self._top: list[float] = []
+        self._top_largest: list[int] = []
         self._layout: tuple = ()
         self._scratch: list[float] = []
 
@@ -47,6 +62,8 @@ class TickTimes:
             self._sum.append(0.0)
             self._max.append(0.0)
             self._slow.append(0.0)
+            self._top.append(0.0)
+            self._top_largest.append(0)
             self._scratch.append(0.0)
         return i
 
@@ -65,8 +82,9 @@ class TickTimes:
         self._layout = (key, tuple(rows))
         return self._layout[1]
 
-    def add(self, rows: tuple, durations: Sequence[float]) -> None:
-        """One tick: each stage's duration (s), in the order of ``layout``'s rows."""
+    def add(self, rows: tuple, durations: Sequence[float], cpu: float | None = None) -> None:
+        """One tick: each stage's duration (s), in the order of ``layout``'s rows; ``cpu``
+        the tick's CPU time (s), if measured."""
         scratch = self._scratch
         total = 0.0
         for (slot, parts), d in zip(rows, durations, strict=True):
@@ -84,6 +102,13 @@ class TickTimes:
             scratch[slot] += d
         self.ticks += 1
         self.work.add(total)
+        if cpu is not None:
+            self.cpu.add(cpu)
+            self._cpu_sum += cpu
+        if total >= self._top_s:
+            self._add_top(scratch)
+        if self.ticks % TOP_EVERY == 0:
+            self._top_s = self.work.quantile(99)
         slow = total >= self.slow_s
         if slow:
             self.slow_ticks += 1
@@ -97,9 +122,22 @@ class TickTimes:
                     slows[i] += v
                 scratch[i] = 0.0
 
+    def _add_top(self, scratch: list[float]) -> None:
+        """A top tick (see the module docstring): its split, and its largest stage."""
+        self.top_ticks += 1
+        top = self._top
+        largest = 0
+        for i, v in enumerate(scratch):
+            top[i] += v
+            if v > scratch[largest]:
+                largest = i
+        self._top_largest[largest] += 1
+
     def as_dict(self) -> dict:
-        """The summary's ``tick_work``: the tick's own work (us: mean, p50, p99, max) and
-        each stage's mean, largest, share and mean over the slow ticks, in running order."""
+        """The summary's ``tick_work``: the tick's own work (us: mean, p50, p99, max; its
+        CPU time's mean and p99 when measured) and each stage's mean, largest, share, mean
+        over the slow ticks and over the top ticks, and the top ticks it dominated, in
+        running order."""
         n = self.ticks
         if not n:
             return {"ticks": 0}
@@ -116,16 +154,25 @@ class TickTimes:
                     "slow_mean_us": (
                         round(1e6 * self._slow[i] / self.slow_ticks, 1) if self.slow_ticks else None
                     ),
+                    "top_mean_us": (
+                        round(1e6 * self._top[i] / self.top_ticks, 1) if self.top_ticks else None
+                    ),
+                    "top_largest": self._top_largest[i],
                 }
             )
+        cpu = self.cpu
         return {
             "ticks": n,
             "mean_us": round(1e6 * sum(self._sum) / n, 2),
             "p50_us": round(1e6 * w.quantile(50), 1),
             "p99_us": round(1e6 * w.quantile(99), 1),
             "max_us": round(1e6 * w.max, 1),
+            "cpu_mean_us": round(1e6 * self._cpu_sum / cpu.n, 2) if cpu.n else None,
+            "cpu_p99_us": round(1e6 * cpu.quantile(99), 1) if cpu.n else None,
             "slow_threshold_us": round(1e6 * self.slow_s, 1),
             "slow_ticks": self.slow_ticks,
+            "top_threshold_us": round(1e6 * self._top_s, 1) if self.top_ticks else None,
+            "top_ticks": self.top_ticks,
             "stages": stages,
         }
 
