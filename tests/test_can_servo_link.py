@@ -398,3 +398,33 @@ def test_our_node_status_published_at_1hz(bench):
     # at 0.001, 1.001, 2.001 s, uptime counted from the first
     assert [d.uptime_sec for d in ours] == [0, 1, 2]
     assert all(d.health == codec.HEALTH_OK and d.mode == codec.MODE_OPERATIONAL for d in ours)
+
+
+def test_deferred_sends_go_out_after_the_tick_with_the_same_bytes(bench):
+    # two links on their own channels, one sending as it commands, one queueing its frames
+    # for after the tick (real time with the servos elsewhere): each tick's frames are the
+    # same, the deferred ones are on the bus only once ``send_deferred`` ran
+    now, later = bench(four_fins()), bench(four_fins())
+    later.link.defer_sends = True
+    spy_now = VirtualBus(channel=now.channel)
+    spy_later = VirtualBus(channel=later.channel)
+    try:
+        for k in range(1, 25):
+            t = k * DT
+            defl = [0.01 * k, -0.02, 0.0, 0.03]
+            now.link.command(t, defl)
+            later.link.command(t, defl)
+            sent = [(m.arbitration_id, bytes(m.data)) for m in iter(lambda: spy_now.recv(0), None)]
+            assert spy_later.recv(0) is None  # nothing on the bus inside the tick
+            later.link.send_deferred()
+            got = [(m.arbitration_id, bytes(m.data)) for m in iter(lambda: spy_later.recv(0), None)]
+            assert got == sent
+        assert later.link.frames_sent == now.link.frames_sent > 0
+        # what is queued when the link closes goes out before its neutral
+        later.link.command(0.5, [0.1, 0.1, 0.1, 0.1])
+        later.link.close()
+        frames = list(iter(lambda: spy_later.recv(0), None))
+        assert len(frames) == 2 * 3  # the queued ArrayCommand, then neutral: 3 frames each
+    finally:
+        spy_now.shutdown()
+        spy_later.shutdown()

@@ -6,6 +6,13 @@ read the servos' Status and return the deflection of every fin to fly on. Faulte
 follow the configured policy: ``hold-last`` (the link holds the last measurement),
 ``model`` (the simulator's own servo model flies the commanded value), ``abort``.
 Fins with no CAN servo (and fixed fins) use the simulator's servo model or 0.
+
+On a real bus (anything but ``virtual:``, so real time only) the frames a tick makes
+are put on the bus after the tick, before the next deadline (``send_deferred``, called
+by the session's loop), not inside it: a frame that wakes a servo process on another
+CPU of a virtual machine costs some 65 us in ``sendto`` (the wake-up), 100 to 200 us
+on the tick that sends the ArrayCommand. The frames keep the tick's time stamp; what
+the sends took is in the summary (``can.sent_after_tick``).
 """
 
 from __future__ import annotations
@@ -81,6 +88,11 @@ class CanServos:
             if self.mock_bus is not None:
                 self.mock_bus.shutdown()
             raise
+        # a real bus: the tick's frames go out after it (see the module docstring)
+        self.link.defer_sends = self.real_time_only and self.mock is None
+        self._after_n = 0  # sends after a tick: how many, their total and longest time
+        self._after_s = 0.0
+        self._after_max_s = 0.0
         self._events_seen = 0
         # the last exchange's time (s): CAN out, loopback servos, CAN in, servo health
         self.parts_s = [0.0, 0.0, 0.0, 0.0]
@@ -130,6 +142,8 @@ class CanServos:
         self._t_prev = t
         self._wall_prev = self._wall()
         link = self.link
+        if link._deferred:  # the last tick's frames, if nobody sent them after it
+            link.send_deferred()
         if self.config.mode == "sim-drives":
             link.command(t, [commands[i] for i in self.slots])
         c1 = clock()
@@ -166,6 +180,19 @@ class CanServos:
                 self.on_event(e)
         parts[3] = clock() - c3
         return tuple(out)
+
+    def send_deferred(self) -> None:
+        """After a tick: put the frames it made on the bus (a real bus; else nothing)."""
+        link = self.link
+        if not link._deferred:
+            return
+        c0 = time.perf_counter()
+        link.send_deferred()
+        d = time.perf_counter() - c0
+        self._after_n += 1
+        self._after_s += d
+        if d > self._after_max_s:
+            self._after_max_s = d
 
     def health_events(self) -> list:
         """Health events not yet handed out (each has t, servo, kind, detail)."""
@@ -212,6 +239,11 @@ class CanServos:
                 for e in link.events
             ],
             "faulted": list(link.faulted),
+            "sent_after_tick": {
+                "ticks": self._after_n,
+                "mean_us": round(1e6 * self._after_s / self._after_n, 1) if self._after_n else None,
+                "max_us": round(1e6 * self._after_max_s, 1),
+            },
         }
 
     def close(self) -> None:

@@ -382,6 +382,8 @@ class Session:
         old_slack = None
         landed_at = None
         rebase = realtime  # the schedule starts once the loop's first tick is done
+        # a real CAN bus: the frames a tick made go out after it (hil.session.can_servos)
+        after_tick = getattr(self.servos, "send_deferred", None) if realtime else None
         try:
             # inside the try: whatever fails from here on, the thread gets its scheduling,
             # affinity and memory back (a test process or a caller's thread runs on after)
@@ -405,6 +407,8 @@ class Session:
                 if realtime:
                     self.pacer.wait(self.ticks, self._slack)
                 self.tick()
+                if after_tick is not None:
+                    after_tick()
                 if rebase:
                     rebase = False
                     self.pacer.rebase(self.ticks)

@@ -147,6 +147,10 @@ class CanServoLink:
         self.frames_sent = 0
         self._sent = SentFrames()
         self.frames_received = 0
+        # real time with the servos elsewhere: a tick's frames are queued and put on the
+        # bus after the tick (``send_deferred``), not inside it (see ``CanServos``)
+        self.defer_sends = False
+        self._deferred: list[tuple[float, list[can.Message]]] = []
         self._closed = False
 
     # ---- commands -------------------------------------------------------------------
@@ -244,12 +248,28 @@ class CanServoLink:
                 self.config.node_id,
                 tid,
                 self.config.priority,
-                pool=self._pool,
+                pool=None if self.defer_sends else self._pool,  # queued frames stay
             )
             ok = self._send(t, msgs) and ok
         return ok
 
     def _send(self, t: float, msgs: list[can.Message]) -> bool:
+        if self.defer_sends:
+            self._deferred.append((t, msgs))
+            return True
+        return self._put(t, msgs)
+
+    def send_deferred(self) -> int:
+        """Put the queued frames on the bus, in the order they were made; how many
+        transfers went (``defer_sends``)."""
+        queued = self._deferred
+        n = len(queued)
+        for t, msgs in queued:
+            self._put(t, msgs)
+        del queued[:]
+        return n
+
+    def _put(self, t: float, msgs: list[can.Message]) -> bool:
         for m in msgs:
             m.timestamp = t
             try:
@@ -498,7 +518,9 @@ class CanServoLink:
         """Send neutral, then flush the bus and the capture (idempotent; never raises)."""
         if self._closed:
             return
+        self.defer_sends = False
         try:
+            self.send_deferred()
             self.neutral()
         except Exception:  # noqa: BLE001 - close runs on every exit path and must finish
             pass
