@@ -107,7 +107,12 @@ def open_bus(
     detail = None
     with _half_built_bus_quiet():
         try:
-            bus = can.Bus(interface=interface, channel=channel, **kwargs)
+            if interface == "udp_multicast":  # python-can's wire, our reading of it
+                from links.can.udp_bus import UdpMulticastBus
+
+                bus = UdpMulticastBus(channel, **kwargs)
+            else:
+                bus = can.Bus(interface=interface, channel=channel, **kwargs)
         except (can.CanError, OSError, ImportError, ValueError, TypeError) as exc:
             detail = str(exc) or type(exc).__name__
         if detail is not None:
@@ -151,9 +156,13 @@ def drain(bus: can.BusABC, limit: int) -> list[can.Message]:
     """Every frame waiting on ``bus`` (at most ``limit``), without waiting: in one batch.
 
     A ``virtual`` bus with no filters hands over its queue directly (python-can's
-    ``recv`` reads the clock twice and checks the filters for every frame); any other
-    bus is read with ``recv(timeout=0)`` until it has nothing more.
+    ``recv`` reads the clock twice and checks the filters for every frame), a bus with
+    a ``recv_batch`` (``links.can.udp_bus``) and no filters reads its own batch; any
+    other bus is read with ``recv(timeout=0)`` until it has nothing more.
     """
+    batch = getattr(bus, "recv_batch", None)
+    if batch is not None and not bus.filters:
+        return batch(limit)
     q = getattr(bus, "queue", None)
     out: list[can.Message] = []
     if isinstance(q, queue.Queue) and not bus.filters and isinstance(bus, VirtualBus):
