@@ -99,3 +99,28 @@ def test_each_record_keeps_its_own_frame_kind(tmp_path, suffix):
         (0x123, False, False, b"\x01\x02"), (0, None, True, b""),
         (0x1ABCDE01, True, False, bytes(range(8))),
     ]  # fmt: skip
+
+
+@pytest.mark.parametrize("suffix", [".log", ".csv"])
+def test_a_deferred_capture_writes_the_same_file(tmp_path, suffix):
+    # the same records, one capture writing each at once, one keeping them for
+    # write_pending (after a real-time tick): the files are byte for byte the same, and
+    # the frames handed over may change after record (a reused frame) without showing
+    frames = _frames() + [can.Message(is_error_frame=True, arbitration_id=0, dlc=0)]
+    t = [3.0]
+    paths = (tmp_path / f"now{suffix}", tmp_path / f"later{suffix}")
+    now, later = BusCapture(paths[0], lambda: t[0]), BusCapture(paths[1], lambda: t[0])
+    later.defer = True
+    for k, m in enumerate(frames):
+        t[0] = 3.0 + 0.0007 * k
+        now.record(m, is_rx=k % 2 == 0)
+        later.record(m, is_rx=k % 2 == 0)
+        if k == 3:
+            later.write_pending()
+    frames[-2].data = bytearray(8)  # after record: not what was captured
+    later.record(frames[0], is_rx=False, t=9.5)
+    now.record(frames[0], is_rx=False, t=9.5)
+    now.close()
+    later.close()  # writes what is still kept
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    assert len(read_capture(paths[1])) == len(frames) + 1

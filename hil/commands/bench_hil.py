@@ -174,6 +174,7 @@ def hil_loop(
             "frames_received": can.get("frames_received"),
             "health_events": len(can.get("health_events") or ()),
             "faulted": can.get("faulted"),
+            "sent_after_tick": can.get("sent_after_tick"),
         }
     if clock == "realtime":
         out["realtime"] = s["realtime"]

@@ -46,12 +46,51 @@ class BusCapture:
             can.Message(check=False) if isinstance(self._writer, _FORMAT_AT_ONCE) else None
         )
         self.count = 0
+        # True: ``record`` keeps the frame's fields and stamp, ``write_pending`` (or a flush)
+        # formats them, in the same order with the same stamps (a real-time loop does
+        # that after its tick)
+        self.defer = False
+        self._pending: list[tuple] = []
         self._closed = False
 
     def record(self, msg: can.Message, is_rx: bool = True, t: float | None = None) -> None:
         """Log ``msg`` stamped at ``t`` (default: the clock now); the caller's copy is untouched."""
         if self._closed:
             return
+        stamp = self.epoch + (self._clock() if t is None else t)
+        if self.defer:
+            self._pending.append(
+                (
+                    msg.arbitration_id,
+                    msg.is_extended_id,
+                    msg.is_remote_frame,
+                    msg.is_error_frame,
+                    msg.is_fd,
+                    msg.bitrate_switch,
+                    msg.error_state_indicator,
+                    msg.dlc,
+                    bytes(msg.data),
+                    stamp,
+                    is_rx,
+                )
+            )
+            return
+        self._write(msg, stamp, is_rx)
+
+    def write_pending(self) -> None:
+        """Format and write the frames ``record`` kept (``defer``), oldest first."""
+        pending = self._pending
+        if not pending:
+            return
+        m = can.Message(check=False)
+        for aid, ext, rtr, err, fd, brs, esi, dlc, data, stamp, is_rx in pending:
+            m.arbitration_id, m.is_extended_id, m.is_remote_frame = aid, ext, rtr
+            m.is_error_frame, m.is_fd, m.bitrate_switch = err, fd, brs
+            m.error_state_indicator, m.dlc, m.data = esi, dlc, data
+            self._write(m, stamp, is_rx)
+        del pending[:]
+
+    def _write(self, msg: can.Message, stamp: float, is_rx: bool) -> None:
         m = self._scratch
         if m is None:
             m = copy.copy(msg)
@@ -65,7 +104,7 @@ class BusCapture:
             m.error_state_indicator = msg.error_state_indicator
             m.dlc = msg.dlc
             m.data = msg.data
-        m.timestamp = self.epoch + (self._clock() if t is None else t)
+        m.timestamp = stamp
         m.is_rx = is_rx
         m.channel = self._channel
         self._writer.on_message_received(m)
@@ -74,6 +113,7 @@ class BusCapture:
     def flush(self) -> None:
         """Push the capture to its file."""
         if not self._closed:
+            self.write_pending()
             flush = getattr(self._writer, "flush", None) or getattr(
                 getattr(self._writer, "file", None), "flush", None
             )
@@ -83,6 +123,7 @@ class BusCapture:
     def close(self) -> None:
         """Flush and close the file (idempotent)."""
         if not self._closed:
+            self.write_pending()
             self._closed = True
             self._writer.stop()
 
