@@ -11,9 +11,10 @@ On a real bus (anything but ``virtual:``, so real time only) the frames a tick m
 are put on the bus after the tick, before the next deadline (``send_deferred``, called
 by the session's loop), not inside it: a frame that wakes a servo process on another
 CPU of a virtual machine costs some 65 us in ``sendto`` (the wake-up), 100 to 200 us
-on the tick that sends the ArrayCommand. The frames keep the tick's time stamp; the
-capture's lines are formatted then too (same stamps, same order); what the sends and
-the capture took is in the summary (``can.sent_after_tick``).
+on the tick that sends the ArrayCommand. The frames keep the tick's time stamp. In
+real time on any bus the capture's lines are formatted after the tick too (same
+stamps, same order: ``after_ticks``); what the sends and the capture took there is in
+the summary (``can.sent_after_tick``).
 """
 
 from __future__ import annotations
@@ -91,8 +92,6 @@ class CanServos:
             raise
         # a real bus: the tick's frames go out after it (see the module docstring)
         self.link.defer_sends = self.real_time_only and self.mock is None
-        if self.capture is not None:
-            self.capture.defer = self.link.defer_sends  # formatted after the tick too
         self._after_n = 0  # sends after a tick: how many, their total and longest time
         self._after_s = 0.0
         self._after_max_s = 0.0
@@ -183,6 +182,12 @@ class CanServos:
                 self.on_event(e)
         parts[3] = clock() - c3
         return tuple(out)
+
+    def after_ticks(self) -> None:
+        """Real time: the session calls ``send_deferred`` after every tick from now on, so
+        the capture's lines wait for it (any bus)."""
+        if self.capture is not None:
+            self.capture.defer = True
 
     def send_deferred(self) -> None:
         """After a tick: put the frames it made on the bus (a real bus; else nothing)."""

@@ -382,8 +382,11 @@ class Session:
         old_slack = None
         landed_at = None
         rebase = realtime  # the schedule starts once the loop's first tick is done
-        # a real CAN bus: the frames a tick made go out after it (hil.session.can_servos)
+        # real time with CAN servos: what a tick left for after it (the frames on a real
+        # bus, the capture's lines) is done then (hil.session.can_servos)
         after_tick = getattr(self.servos, "send_deferred", None) if realtime else None
+        if after_tick is not None:
+            self.servos.after_ticks()
         try:
             # inside the try: whatever fails from here on, the thread gets its scheduling,
             # affinity and memory back (a test process or a caller's thread runs on after)

@@ -51,6 +51,7 @@ class BusCapture:
         # that after its tick)
         self.defer = False
         self._pending: list[tuple] = []
+        self._carrier = can.Message(check=False)  # hands a kept record to ``_write``
         self._closed = False
 
     def record(self, msg: can.Message, is_rx: bool = True, t: float | None = None) -> None:
@@ -82,7 +83,7 @@ class BusCapture:
         pending = self._pending
         if not pending:
             return
-        m = can.Message(check=False)
+        m = self._carrier
         for aid, ext, rtr, err, fd, brs, esi, dlc, data, stamp, is_rx in pending:
             m.arbitration_id, m.is_extended_id, m.is_remote_frame = aid, ext, rtr
             m.is_error_frame, m.is_fd, m.bitrate_switch = err, fd, brs
