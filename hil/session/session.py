@@ -420,6 +420,11 @@ class Session:
         old_slack = None
         landed_at = None
         rebase = realtime  # the schedule starts once the loop's first tick is done
+        # real time with CAN servos: what a tick left for after it (the frames on a real
+        # bus, the capture's lines) is done then (hil.session.can_servos)
+        after_tick = getattr(self.servos, "send_deferred", None) if realtime else None
+        if after_tick is not None:
+            self.servos.after_ticks()
         try:
             # inside the try: whatever fails from here on, the thread gets its scheduling,
             # affinity and memory back (a test process or a caller's thread runs on after)
@@ -443,6 +448,8 @@ class Session:
                 if realtime:
                     self.pacer.wait(self.ticks, self._slack)
                 self.tick()
+                if after_tick is not None:
+                    after_tick()
                 if rebase:
                     rebase = False
                     self.pacer.rebase(self.ticks)
@@ -476,13 +483,14 @@ class Session:
         durations = self._durations
         del durations[:]
         clock = time.perf_counter
+        cpu0 = time.thread_time()
         t0 = clock()
         for stage in self.stages:
             stage.run(tick)
             t1 = clock()
             durations.append(t1 - t0)
             t0 = t1
-        times.add(rows, durations)
+        times.add(rows, durations, time.thread_time() - cpu0)
 
     def take_answers(self, msgs, tick: Tick) -> None:
         """Take the flight computer's actuator controls (the last one counts)."""
