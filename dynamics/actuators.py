@@ -14,6 +14,9 @@ deadband to the command error (inside it the motor is not driven and holds); adv
 linear motor dynamics; clip the shaft speed to the rate limit, reduced linearly to zero
 as the load opposing the motion reaches the stall torque; stop at the travel limits with
 the rate zeroed; pass the shaft through the backlash gap to the output (fin).
+
+A failure can be put on the model: ``stick(position)`` holds shaft and output where they
+are (or at ``position``) whatever the command, until ``free()``.
 """
 
 from __future__ import annotations
@@ -92,6 +95,7 @@ class ServoModel:
         "_out_rate",
         "_dt",
         "_phi",
+        "_stuck",
     )
 
     def __init__(self, params: ServoParams | None = None) -> None:
@@ -109,6 +113,7 @@ class ServoModel:
         self._stall = p.stall_torque_nm
         self._dt = -1.0
         self._phi = (1.0, 0.0, 0.0, 1.0)
+        self._stuck: float | None = None
         self.reset(0.0)
 
     def reset(self, position: float = 0.0) -> None:
@@ -118,6 +123,23 @@ class ServoModel:
         self._shaft_rate = 0.0
         self._out = pos
         self._out_rate = 0.0
+
+    def stick(self, position: float | None = None) -> None:
+        """Fail stuck: shaft and output held at ``position`` (rad, within the travel
+        limits; default where the output is now), at rest, whatever the command."""
+        pos = self._out if position is None else min(max(position, self._lo), self._hi)
+        self._stuck = pos
+        self._shaft = self._out = pos
+        self._shaft_rate = self._out_rate = 0.0
+
+    def free(self) -> None:
+        """End a ``stick``: the servo moves again from where it was held."""
+        self._stuck = None
+
+    @property
+    def stuck(self) -> bool:
+        """Whether the servo is held by ``stick``."""
+        return self._stuck is not None
 
     def state(self) -> tuple[float, float, float, float]:
         """The servo's state (shaft and output, positions and rates), for ``restore``."""
@@ -176,6 +198,9 @@ class ServoModel:
 
     def step(self, command_rad: float, dt: float, hinge_moment: float = 0.0) -> float:
         """Advance by ``dt`` seconds holding ``command_rad``; return the output angle (rad)."""
+        if self._stuck is not None:
+            self._out_rate = 0.0
+            return self._out
         lo, hi = self._lo, self._hi
         cmd = min(max(command_rad, lo), hi)
         x0 = self._shaft

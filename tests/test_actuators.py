@@ -182,6 +182,24 @@ def test_deterministic_and_reset():
     assert a.position == 5 * DEG and a.rate == 0.0
 
 
+def test_stuck_servo_holds_whatever_the_command_and_moves_again_when_freed():
+    # first order, linear: from rest at 2 deg, freed, a 10 deg command is followed as
+    # x = 10 - 8 exp(-t/tau) deg (the closed form of the first test, shifted)
+    tau = 0.03
+    s = ServoModel(ServoParams(order=1, time_constant_s=tau, **LINEAR))
+    run(s, 2.0 * DEG, 1.0, 1e-3)  # settled at 2 deg (1 s = 33 tau)
+    s.stick()
+    held = s.position
+    assert held == pytest.approx(2.0 * DEG, rel=1e-9)
+    assert run(s, 10.0 * DEG, 0.5, 1e-3)[-1] == held and s.rate == 0.0 and s.stuck
+    s.stick(120.0 * DEG)  # told a position past the stop (90 deg): held at the stop
+    assert s.step(0.0, 1e-3) == 90.0 * DEG and s.shaft_position == 90.0 * DEG
+    s.stick(held)
+    s.free()
+    ys = run(s, 10.0 * DEG, 0.1, 1e-3)
+    assert ys[49] == pytest.approx(DEG * (10.0 - 8.0 * math.exp(-0.05 / tau)), rel=1e-9)
+
+
 def test_bad_params_rejected():
     with pytest.raises(ValueError, match="order"):
         ServoParams(order=3)

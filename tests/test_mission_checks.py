@@ -73,10 +73,18 @@ def test_a_bad_servo_name_is_refused_before_the_flight(tmp_path, capsys):
     assert "canards[0], canards[1], canards[2], canards[3]" in err
 
 
-def test_a_servo_fault_without_loopback_servos_is_refused(tmp_path, capsys):
-    body = '[[event]]\nwhen = "t = 3"\ndo = "servo-stuck"\nservo = "canards[0]"\n' + FLY
+def test_a_servo_fault_the_servo_model_cannot_take_needs_loopback_servos(tmp_path, capsys):
+    # without CAN the simulated servo model takes servo-stuck and servo-clear only
+    body = '[[event]]\nwhen = "t = 3"\ndo = "servo-slow"\nservo = "canards[0]"\n' + FLY
     err = _refused(tmp_path, capsys, body, can=False)
     assert "loopback servos" in err and "mock_servos" in err
+    assert "servo-stuck and servo-clear only" in err
+
+
+def test_a_stuck_model_servo_names_a_movable_fin(tmp_path, capsys):
+    body = '[[event]]\nwhen = "t = 3"\ndo = "servo-stuck"\nservo = "tail[4]"\n' + FLY
+    err = _refused(tmp_path, capsys, body, can=False)
+    assert "'tail[4]' is not a movable fin" in err and "canards[0]" in err
 
 
 def test_an_unknown_command_is_refused_with_the_nearest_name(tmp_path, capsys):

@@ -4,6 +4,7 @@ reports, exit codes, bad mission files, and exact replays of mission runs."""
 import contextlib
 import io
 import json
+import math
 import xml.etree.ElementTree as ET
 from itertools import count
 from pathlib import Path
@@ -348,3 +349,29 @@ def test_missing_rocket_is_exit_2(tmp_path, capsys):
     assert main(["mission", str(path)]) == 2
     err = capsys.readouterr().err
     assert "rocket" in err and "missing" in err and "Traceback" not in err
+
+
+def test_a_servo_stuck_without_can_holds_the_simulated_servo(tmp_path, capsys):
+    # no [can]: servo-stuck is put on the servo model of fin canards[1] (flat index 1);
+    # from the event on, that fin's flown deflection is the stuck 4 deg whatever the
+    # loopback FC commands, while canards[0] (not stuck) follows its commands
+    body = (
+        '[fc]\nurl = "mock"\nplacement = "canard"\nfins = "0:0,1:90,2:180,3:270"\n'
+        "kp = 0.02\narm_after = 0.0\n"
+        '[[event]]\nwhen = "t = 0.5"\ndo = "servo-stuck"\nservo = "canards[1]"\n'
+        "position_deg = 4.0\n"
+        '[[event]]\nwhen = "t = 1.5"\ndo = "end"\n'
+    )
+    path = write_mission(tmp_path, body, can=False)
+    path.write_text(path.read_text().replace('launch_on = "arm"', 'launch_on = "now"'))
+    rc, out = run_json(capsys, path, tmp_path)
+    assert rc == 0 and out["summary"]["ended"] == "completed (mission end event)"
+    cols, data = read_state(out["run_dir"])
+    t = data[:, cols.index("t_s")]
+    d1 = data[:, cols.index("defl_1")]
+    after = t > 0.51
+    assert after.sum() > 100
+    assert (d1[after] == math.radians(4.0)).all()
+    assert data[after, cols.index("measured")].max() == 0.0  # the model, not CAN
+    d0 = data[after, cols.index("defl_0")]
+    assert d0.max() - d0.min() > math.radians(0.5)  # the free canard moves

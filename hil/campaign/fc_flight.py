@@ -95,6 +95,19 @@ def _expect_entry(e: DistExpect) -> dict:
     return entry
 
 
+def needs_can(campaign: Campaign) -> bool:
+    """Whether the campaign's faults need loopback CAN servos: a bus fault, or a servo
+    fault the simulated servo model cannot take (it takes ``stuck``: the flights stay
+    off the bus, and as fast as the physics, unless a fault needs one)."""
+    from hil.missions.mission_file import MODEL_SERVO_ACTIONS
+
+    return any(
+        f.action.startswith("can-")
+        or (f.action.startswith("servo-") and f.action not in MODEL_SERVO_ACTIONS)
+        for f in campaign.faults
+    )
+
+
 def mission_data(campaign: Campaign, i: int, inputs: dict, slot: int = 0) -> dict:
     """The mission that flies flight ``i`` (in slot ``slot``)."""
     fc = campaign.fc
@@ -130,7 +143,7 @@ def mission_data(campaign: Campaign, i: int, inputs: dict, slot: int = 0) -> dic
             answer_timeout_s=fc.answer_timeout_s,
         )
     data: dict = {"mission": mission, "fc": fc_table}
-    if any(f.action.startswith(("servo-", "can-")) for f in campaign.faults):
+    if needs_can(campaign):
         # every flight on the same loopback servos, whether its own faults need them or not
         data["can"] = {"url": f"virtual:campaign-flight-{i}", "mode": "sim-drives"}
         data["can"]["mock_servos"] = True
@@ -139,9 +152,9 @@ def mission_data(campaign: Campaign, i: int, inputs: dict, slot: int = 0) -> dic
     ]
     if campaign.until.endswith(" s"):  # seconds of flight
         events.append({"when": f"t = {campaign.until_after_s!r}", "do": "end"})
-    elif campaign.until.startswith("apogee"):
-        after = campaign.until_after_s
-        events.append({"when": f"after apogee + {after!r}" if after else "apogee", "do": "end"})
+    elif campaign.until.startswith(("apogee", "main")):
+        ref = campaign.until.split()[0]
+        events.append({"when": f"after {ref} + {campaign.until_after_s!r}", "do": "end"})
     if events:
         data["event"] = events
     if campaign.expect:

@@ -51,7 +51,7 @@ RULES = (
     "min",
 )
 FAULT_GROUPS = {"servo": "servo", "sensor": "sensor", "gps": "gps", "link": "link"}
-_UNTIL = re.compile(r"^(ground|apogee)(?:\s*\+\s*([0-9.]+)\s*(?:s)?)?$")
+_UNTIL = re.compile(r"^(ground|apogee|main)(?:\s*\+\s*([0-9.]+)\s*(?:s)?)?$")
 
 
 @dataclass(frozen=True)
@@ -136,15 +136,20 @@ def _is_number(v: object) -> bool:
 
 
 def parse_until(t: Table, text: object) -> tuple[str, float]:
-    """``until`` of a flight-computer campaign: ("ground" | "apogee", seconds after), or
-    ("time", seconds of flight) for a number."""
+    """``until`` of a flight-computer campaign: ("ground" | "apogee" | "main", seconds
+    after; main: the main chute's deployment), or ("time", seconds of flight) for a
+    number."""
     if _is_number(text) and text > 0:
         return "time", float(text)
     if not isinstance(text, str):
-        raise t.error("until", "not an end", text, '"ground", "apogee", "apogee + 5" or seconds')
+        raise t.error(
+            "until", "not an end", text, '"ground", "apogee", "apogee + 5", "main + 5" or seconds'
+        )
     m = _UNTIL.match(" ".join(text.strip().lower().split()))
     if not m or (m.group(1) == "ground" and m.group(2)):
-        raise t.error("until", "not an end", text, '"ground", "apogee" or "apogee + 5"')
+        raise t.error(
+            "until", "not an end", text, '"ground", "apogee", "apogee + 5", "main" or "main + 5"'
+        )
     return m.group(1), float(m.group(2) or 0.0)
 
 

@@ -160,7 +160,7 @@ def load_campaign(
         if until == "time":
             until = f"{until_after:g} s"
         elif until_after:
-            until = f"apogee + {until_after:g}"
+            until = f"{until} + {until_after:g}"
     elif until is None:
         until = c.get("until", str, "ground", choices=UNTIL)
     alpha_limit = c.get("suspect_alpha_deg", float, SUSPECT_ALPHA_DEG, positive=True, hi=180.0)

@@ -242,7 +242,7 @@ def check_summary_key(t: Table, key: str) -> None:
 # "after start + 0.5" (session time, before launch too)
 _T = re.compile(r"^t\s*=\s*([0-9.eE+-]+)$")
 _AFTER = re.compile(
-    r"^after\s+(start|launch|burnout|apogee|rail exit|arm)\s*(?:\+\s*([0-9.eE+-]+))?$"
+    r"^after\s+(start|launch|burnout|apogee|main|rail exit|arm)\s*(?:\+\s*([0-9.eE+-]+))?$"
 )
 _CMP = re.compile(r"^(altitude|mach|speed|alpha|roll_rate|t)\s*(>|<|>=|<=)\s*([0-9.eE+-]+)$")
 
@@ -616,6 +616,21 @@ def load_mission(path: str | Path) -> Mission:
 
 
 SERVO_ACTIONS = tuple(a for a in ACTIONS if a.startswith("servo-") or a.startswith("can-"))
+# what the simulated servo model (no CAN bus) can be made to do
+MODEL_SERVO_ACTIONS = ("servo-stuck", "servo-clear")
+
+
+def model_servo_names(rocket) -> dict[str, int]:
+    """The simulated servos, ``fins[index]`` (as CAN servos are named) -> the fin's place
+    in the flat deflection tuple (every fin of a movable set)."""
+    out: dict[str, int] = {}
+    i = 0
+    for fins in rocket.airframe.fins:
+        for k in range(fins.count):
+            if fins.movable:
+                out[f"{fins.name}[{k}]"] = i
+            i += 1
+    return out
 
 
 def check_against_rocket(mission: Mission, rocket) -> None:
@@ -651,11 +666,21 @@ def check_against_rocket(mission: Mission, rocket) -> None:
         if ev.action not in SERVO_ACTIONS:
             continue
         label = f"{where}: event[{ev.index}] (do = {ev.action!r})"
+        if interface is None and ev.action in MODEL_SERVO_ACTIONS:
+            # no CAN bus: the fault is put on the simulated servo model
+            models = model_servo_names(rocket)
+            if ev.params.get("servo") not in models:
+                raise UserError(
+                    f"{label}: servo = {ev.params.get('servo')!r} is not a movable fin of "
+                    f"{mission.rocket}; expected one of {', '.join(models) or '(none)'}"
+                )
+            continue
         if interface is None or not can.mock_servos:
             raise UserError(
                 f"{label}: servo and CAN faults are injected into loopback servos; expected "
                 "a [can] table with a virtual: url, mode sim-drives or fc-drives and "
-                "mock_servos = true"
+                "mock_servos = true (without CAN, the simulated servo model takes "
+                f"{' and '.join(MODEL_SERVO_ACTIONS)} only)"
             )
         name = ev.params.get("servo")
         if ev.action.startswith("servo-") and name not in names:

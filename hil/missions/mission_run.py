@@ -12,6 +12,7 @@ import tempfile
 import threading
 from contextlib import suppress
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 from dynamics import state as sv
@@ -148,6 +149,7 @@ class MissionSession(Session):
             "launch": 0.0 if tl is not None else None,
             "burnout": rec.t_burnout,
             "apogee": rec.t_apogee,
+            "main": rec.chute_fired.get("main"),  # the main chute's deployment
             "rail_exit": rec.t_rail_exit,
         }.get(ref)
 
@@ -302,12 +304,21 @@ class MissionRunner:
                         rocket, link, options, servos=servos, out=self.out, log=log
                     )
                     session.attach(m, self)
-                    if m.fc.url == "mock":
-                        mock, thread = self._start_mock(link, stop)
+                    if m.fc.url == "mock" and m.clock != "realtime":
+                        # lockstep: the loopback FC stepped by the link whenever it reads
+                        # (FaultyLink.peer), the same exchange without a second thread
+                        mock = self._start_mock(link)
+                        link.peer = partial(mock.step, 0.0)
+                    elif m.fc.url == "mock":
+                        mock = self._start_mock(link)
+                        thread = threading.Thread(
+                            target=mock.run, kwargs={"stop": stop}, daemon=True, name="mock-fc"
+                        )
+                        thread.start()
                         # the loopback FC is a thread of this process: handed the
                         # interpreter only every 5 ms (CPython's default) it answers a
-                        # reconnect or a fault later, in sim time, the faster the
-                        # simulator runs; every 0.1 ms, about as a process of its own would
+                        # reconnect or a fault later, the faster the simulator runs;
+                        # every 0.1 ms, about as a process of its own would
                         sys.setswitchinterval(MOCK_SWITCH_INTERVAL_S)
                     if m.fc.url == "command":
                         fc_proc = self._start_command(link, log.dir)
@@ -467,7 +478,7 @@ class MissionRunner:
         except OSError as exc:
             raise NoPeer(f"mission {self.mission.name}: cannot start {command!r}: {exc}") from None
 
-    def _start_mock(self, link, stop: threading.Event):
+    def _start_mock(self, link):
         from hil.config.mock_fc_setup import mock_fc_config
         from links.mocks.fc_mixer import FinChannel
         from links.mocks.fc_telemetry import TelemetryConfig
@@ -486,12 +497,7 @@ class MissionRunner:
             telemetry=TelemetryConfig(rate_hz=f.telemetry_hz),
             announce_lockstep=f.announce_lockstep,
         )
-        mock = MockFlightController(f"tcp:127.0.0.1:{port}", cfg)
-        thread = threading.Thread(
-            target=mock.run, kwargs={"stop": stop}, daemon=True, name="mock-fc"
-        )
-        thread.start()
-        return mock, thread
+        return MockFlightController(f"tcp:127.0.0.1:{port}", cfg)
 
     # -- events ------------------------------------------------------------------------------
     def fire(self, session: MissionSession, ev: MissionEvent) -> None:
@@ -556,7 +562,26 @@ class MissionRunner:
             )
         return mock
 
+    def _model_fault(self, session, kind: str, p: dict) -> None:
+        """A servo fault on the simulated servo model (no CAN bus): stuck, or cleared."""
+        from hil.missions.mission_file import model_servo_names
+
+        name = p["servo"]
+        model = session.sim.servo_models[model_servo_names(session.rocket)[name]]
+        if kind == "clear":
+            model.free()
+            return
+        if "duration" in p:
+            session.add_timer(
+                session.session_time() + float(p["duration"]), f"servo-{kind} {name}", model.free
+            )
+        pos = p.get("position_deg")
+        model.stick(None if pos is None else math.radians(float(pos)))
+
     def _servo_fault(self, session, kind: str, p: dict) -> None:
+        if session.servos is None:
+            self._model_fault(session, kind, p)
+            return
         mock = self._mock_servos(session)
         name = p["servo"]
         servo = next((s for s in session.servos.config.servos if s.name == name), None)

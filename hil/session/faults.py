@@ -111,6 +111,9 @@ class FaultySensors:
         return self.suite.mask(frame)
 
 
+PEER_IDLE_READS = 20  # an in-process peer with nothing new steps every this many reads
+
+
 class FaultyLink(MavlinkLink):
     """The FC link with drops (nothing passes either way, heartbeats included) and added
     latency (everything to the FC is held back by ``latency_s`` of session time).
@@ -120,6 +123,11 @@ class FaultyLink(MavlinkLink):
     fast clocks), a delayed HIL_SENSOR is answered when it is released: ``tick`` waits
     for the FC's answer then, and the next ``poll`` hands it over, so the latency is exact
     in session time and the session never blocks on an answer the FC cannot give yet.
+
+    ``peer``: a flight computer in this process stepped by the link itself (before its
+    reads), instead of a thread of its own: in lockstep its answers depend on the sensor
+    stream alone, so stepping it when the simulator waits flies the same flight without a
+    thread handing the interpreter back and forth on every exchange.
     """
 
     def __init__(
@@ -139,9 +147,24 @@ class FaultyLink(MavlinkLink):
         self._queue: collections.deque = collections.deque()
         self._held: list = []
         self._sensor_withheld = False  # the last HIL_SENSOR did not go out (yet)
+        self.peer: Callable[[], object] | None = None
+        self._peer_seen_bytes = -1  # bytes_sent when the peer last stepped
+        self._peer_idle = 0  # reads since then
 
     def _epoch(self) -> int:
         return super()._epoch() + self._drops
+
+    def _step_peer(self) -> None:
+        """Step the in-process peer when the link has sent it something since its last
+        step (and every PEER_IDLE_READS reads regardless: its heartbeats, its own ports)."""
+        if self.peer is None:
+            return
+        sent = self.counters.bytes_sent
+        self._peer_idle += 1
+        if sent != self._peer_seen_bytes or self._peer_idle >= PEER_IDLE_READS:
+            self._peer_seen_bytes = sent
+            self._peer_idle = 0
+            self.peer()
 
     def drop(self, until: float) -> None:
         """Drop everything to and from the FC until session time ``until``."""
@@ -173,6 +196,7 @@ class FaultyLink(MavlinkLink):
             self.max_delay_s = max(self.max_delay_s, self.now - sent)
             getattr(MavlinkLink, name)(self, *args)
             if name == "send_sensors" and self.lockstep and self.fc_lockstep_seen:
+                self._step_peer()
                 self._held.extend(MavlinkLink.poll(self, self.answer_timeout_s))
 
     def tick(self, now: float) -> None:
@@ -210,10 +234,12 @@ class FaultyLink(MavlinkLink):
         """The lockstep wait; nothing to await when the sensors were withheld."""
         if self._sensor_withheld:
             return self.poll(0.0)  # nothing went out to answer (dropped, or held back)
+        self._step_peer()
         return super().await_answer(policy, fast)
 
     def poll(self, timeout_s: float = 0.0):
         """What the flight computer sent: dropped while down, held ones released first."""
+        self._step_peer()
         if self.down():
             msgs = super().poll(0.0)
             self.dropped += len(msgs)

@@ -4,6 +4,12 @@ Vertical channel: a complementary filter. The accelerometer's specific force, ro
 NED by the attitude estimate and with gravity added, predicts height and vertical speed;
 the barometer (pressure altitude minus the ground level averaged over the first
 ``calib_s`` seconds of samples) corrects them with gains ``k_h`` (1/s) and ``k_v`` (1/s^2).
+The ground level is taken on the pad: a specific force above ``liftoff_g`` (the motor
+burning) ends its averaging at once, with the samples so far (or the next one), and the
+estimate starts there at rest. A rocket launched before ``calib_s`` had passed would
+otherwise average its own climb into the ground level and start its estimate at zero
+speed in the boost (the height off by the mean height climbed for the rest of the
+flight: 21 m for the canard rocket launched at once).
 Horizontal: the last HIL_GPS fix relative to the first one (flat earth) and its velocity.
 
 The telemetry: ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ALTITUDE, GLOBAL_POSITION_INT at
@@ -39,6 +45,7 @@ class TelemetryConfig:
     calib_s: float = 1.0
     k_h: float = 2.0
     k_v: float = 1.0
+    liftoff_g: float = 2.0
 
 
 class NavEstimate:
@@ -58,6 +65,7 @@ class NavEstimate:
         self.lat_deg = self.lon_deg = 0.0
         self.alt_amsl = 0.0
         self._baro_h = 0.0
+        self._lifted_off = False  # the pad's calibration ended by the motor's thrust
 
     @property
     def vertical_valid(self) -> bool:
@@ -70,16 +78,26 @@ class NavEstimate:
             if self._calib_t0 is None:
                 self._calib_t0 = t
             self._calib.append(alt)
-            if t - self._calib_t0 >= self.cfg.calib_s:
-                self.ground_alt = sum(self._calib) / len(self._calib)
-                self.h = self._baro_h = alt - self.ground_alt
+            if self._lifted_off or t - self._calib_t0 >= self.cfg.calib_s:
+                self._set_ground()
             return
         self._baro_h = alt - self.ground_alt
         self.alt_amsl = alt
 
+    def _set_ground(self) -> None:
+        """The ground level from the pad's samples; the estimate at rest on it."""
+        self.ground_alt = sum(self._calib) / len(self._calib)
+        self.h = self._baro_h = self._calib[-1] - self.ground_alt
+        self.vz_up = 0.0
+
     def on_imu(self, dt: float, att: AttitudeEstimator, ax: float, ay: float, az: float) -> None:
         """Predict with the specific force in NED (up component) plus gravity, correct
         with the latest baro height."""
+        if self.ground_alt is None and not self._lifted_off:
+            if ax * ax + ay * ay + az * az > (self.cfg.liftoff_g * G0) ** 2:
+                self._lifted_off = True
+                if self._calib:
+                    self._set_ground()
         if self.ground_alt is None or not att.initialised or not 0.0 < dt < 0.5:
             return
         ux, uy, uz = att.up_in_body()
