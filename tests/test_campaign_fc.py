@@ -123,6 +123,27 @@ def test_until_apogee_and_the_outcomes_table(tmp_path, capsys):
     assert float(row["deployment_altitude_m.drogue"]) > 0.0
 
 
+def test_until_main_ends_its_seconds_after_the_main_chute(tmp_path, capsys):
+    # the model rocket with a main chute 1 s after burnout (C6: 1.9 s), flown to main +
+    # 0.5: the flight ends on the first tick at or after the main's deployment + 0.5 s
+    text = (CONFIGS / "model-subsonic.toml").read_text()
+    text = text.replace('"motors/rh-c6.eng"', f'"{CONFIGS / "motors" / "rh-c6.eng"}"')
+    rocket = tmp_path / "r.toml"
+    rocket.write_text(text + '\n[recovery.main]\ncd_area = 0.3\ntrigger = "burnout"\ndelay = 1.0\n')
+    path = tmp_path / "c.toml"
+    path.write_text(f'[campaign]\nrocket = "{rocket}"\nflights = 1\nuntil = "main + 0.5"\n' + MOCK)
+    out = tmp_path / "out"
+    assert main(["campaign", str(path), "--workers", "1", "--json", "--out", str(out)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["failed"] == [] and s["fc"]["fates"] == {"ok": 1}
+    with (out / "outcomes.csv").open(newline="") as fh:
+        row = next(csv.DictReader(fh))
+    t_end, t_main = float(row["t_end_s"]), float(row["chutes_deployed_s.main"])
+    assert 0.5 <= t_end - t_main <= 0.5 + 0.02  # 250 Hz ticks: within 4 ms, 20 allowed
+    mission = (out / "flights" / "flight-00000" / "mission.toml").read_text()
+    assert 'when = "after main + 0.5"' in mission
+
+
 def test_refused_configurations(tmp_path, capsys):
     rocket = CONFIGS / "model-subsonic.toml"
     path = tmp_path / "c.toml"
@@ -141,6 +162,18 @@ def test_refused_configurations(tmp_path, capsys):
     )
     assert main(["campaign", str(path), "--fc", "mock"]) == 2
     assert "stuck" in capsys.readouterr().err
+    # a flight computer kept between flights: refused, with why
+    path.write_text(f'[campaign]\nrocket = "{rocket}"\n[campaign.fc]\nreuse = true\n')
+    assert main(["campaign", str(path), "--fc", "mock"]) == 2
+    err = capsys.readouterr().err
+    assert "reuse" in err and "not supported" in err and "reuse = false" in err
+    assert len(err.strip().splitlines()) == 1
+    # Dask workers with a flight computer: refused in one line before anything flies
+    path.write_text(f'[campaign]\nrocket = "{rocket}"\nflights = 2\n')
+    args = ["campaign", str(path), "--fc", "mock", "--scheduler", "tcp://127.0.0.1:1"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler with a flight computer" in err and "not supported yet" in err
 
 
 # -- flight computers that are programs --------------------------------------------------

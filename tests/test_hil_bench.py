@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from tests.hil_helpers import cli
 
 OLD_KEYS = (
@@ -29,6 +31,7 @@ def test_bench_reports_hil_figures():
         "0.5",
         "--examples",
         "none",
+        "--no-fc-campaign",
     )
     out, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
@@ -45,7 +48,10 @@ def test_bench_reports_hil_figures():
 def test_bench_text_puts_each_figure_once_beside_its_aim_with_progress_on_stderr(capsys):
     from hil.cli import main
 
-    rc = main(["bench", "--no-hil", "--no-can", "--steps", "200", "--quick", "--examples", "model"])
+    rc = main(
+        ["bench", "--no-hil", "--no-can", "--no-fc-campaign", "--steps", "200", "--quick"]
+        + ["--examples", "model"]
+    )
     assert rc == 0
     cap = capsys.readouterr()
     lines = cap.out.splitlines()
@@ -66,8 +72,9 @@ def test_bench_text_puts_each_figure_once_beside_its_aim_with_progress_on_stderr
 
 def test_bench_json_has_each_figure_once():
     p = cli(
-        "bench", "--json", "--no-hil", "--no-can", "--steps", "200", "--quick", "--examples", "none"
-    )
+        "bench", "--json", "--no-hil", "--no-can", "--no-fc-campaign", "--steps", "200", "--quick",
+        "--examples", "none",
+    )  # fmt: skip
     out, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     d = json.loads(out)
@@ -83,3 +90,20 @@ def test_bench_json_has_each_figure_once():
     # no figure under two names: the nested tables hold only what the top level does not
     names = [k for k in leaves({k: v for k, v in d.items() if k not in ("aims", "machine")})]
     assert len(names) == len(set(names))
+
+
+@pytest.mark.soak
+def test_bench_flies_the_fc_campaign_and_reports_flights_per_minute_per_core():
+    # two canard flights of configs/campaigns/canard-fc.toml against the loopback FC
+    p = cli(
+        "bench", "--json", "--no-hil", "--no-can", "--steps", "200", "--quick",
+        "--examples", "none",
+    )  # fmt: skip
+    out, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err
+    d = json.loads(out)
+    fc = d["fc_campaign"]
+    assert fc["flights"] == 2 and fc["slots"] == 2 and fc["ok"] == 2
+    assert d["fc_campaign_flights_per_min_per_core"] > 0.0
+    assert d["aims"]["fc_campaign_flights_per_min_per_core"]["aim"] == ">= 10 /min/core"
+    assert fc["flight_s_mean"] > 20.0  # to apogee (about 22 s) + 5 s

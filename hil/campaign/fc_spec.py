@@ -153,6 +153,23 @@ def parse_until(t: Table, text: object) -> tuple[str, float]:
     return m.group(1), float(m.group(2) or 0.0)
 
 
+def _no_reuse(t: Table) -> bool:
+    """``reuse``: only false. A flight computer kept between flights carries the last
+    flight's state (its estimate, arming, parameters, a lockstep clock that cannot run
+    backwards), so a flight would depend on those its slot flew before, the flights
+    would differ with the slots, and a repro (a fresh FC) would not re-fly its flight."""
+    if t.get("reuse", bool, False):
+        raise t.error(
+            "reuse",
+            "not supported: a reused flight computer carries the previous flight's state "
+            "(estimate, arming, its lockstep clock), so a flight would depend on the "
+            "flights before it in its slot and its repro would not re-fly it",
+            True,
+            "reuse = false (a fresh flight computer per flight, the default)",
+        )
+    return False
+
+
 def parse_fc(t: Table, kind: str | None, command: str | None) -> FcCampaign:
     """``[campaign.fc]`` (``t``), with --fc / --fc-command in place of kind and command."""
     from hil.missions.mission_file import FcSpec
@@ -184,7 +201,7 @@ def parse_fc(t: Table, kind: str | None, command: str | None) -> FcCampaign:
         startup_timeout_s=t.get("startup_timeout_s", float, d.startup_timeout_s, positive=True),
         answer_timeout_s=t.get("answer_timeout_s", float, d.answer_timeout_s, positive=True),
         slots=t.get("slots", int, None, lo=1, hi=1024),
-        reuse=t.get("reuse", bool, False),
+        reuse=_no_reuse(t),
         launch_on=t.get("launch_on", str, "now"),
         rate_hz=t.get("rate_hz", float, None, positive=True),
     )

@@ -56,6 +56,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-hil", action="store_true", help="skip the HIL loop measurements")
     p.add_argument("--no-can", action="store_true", help="skip the CAN servo path measurement")
     p.add_argument(
+        "--no-fc-campaign",
+        action="store_true",
+        help="skip the flight-computer campaign measurement (flights per minute per core)",
+    )
+    p.add_argument(
+        "--fc-flights",
+        type=int,
+        default=None,
+        metavar="N",
+        help="flights of the FC campaign measurement (default 4 on 2 slots, 2 with --quick)",
+    )
+    p.add_argument(
         "--no-rt-priority",
         action="store_true",
         help="the real-time HIL measurement without SCHED_FIFO, locked memory, pinned core",
@@ -334,6 +346,7 @@ AIMS = (
     ("hil_realtime_lateness_us", "p99 <= 50 us", lambda v: v["p99"] <= 50.0),
     ("hil_round_trip_ms", "p99 < 2 ms", lambda v: v["p99"] < 2.0),
     ("hil_lockstep_steps_per_s", ">= 5000 steps/s", lambda v: v >= 5000.0),
+    ("fc_campaign_flights_per_min_per_core", ">= 10 /min/core", lambda v: v >= 10.0),
 )
 
 
@@ -446,6 +459,16 @@ def run(args: argparse.Namespace) -> int:
         out["can_command_to_status_us"] = can.pop("can_command_to_status_us")
         out["can_frames_per_s"] = can.pop("frames_per_s")
         out["can_path"] = can
+    if not args.no_fc_campaign:
+        from hil.commands.bench_campaign import fc_campaign
+
+        n = args.fc_flights or (2 if args.quick else 4)
+        if not 1 <= n <= 1000:
+            raise UserError(f"--fc-flights {n}: expected 1 to 1000 flights")
+        _progress(f"FC campaign: {n} canard flights to apogee + 5 s against the loopback FC ...")
+        fc = fc_campaign(n, 2)
+        out["fc_campaign_flights_per_min_per_core"] = fc.pop("flights_per_min_per_core")
+        out["fc_campaign"] = fc
     out["aims"] = aims(out)
     if args.json:
         json.dump(out, sys.stdout, indent=2)
@@ -543,6 +566,19 @@ def format_report(out: dict) -> str:
                     + ("?" if fc is None else f"{fc:.0f} us"),
                 )
             load_row(ls)
+    if "fc_campaign" in out:
+        fc = out["fc_campaign"]
+        row(
+            f"FC campaign, canard to apogee + 5 s ({fc['flights']} flights, {fc['slots']} slots)",
+            f"{out['fc_campaign_flights_per_min_per_core']:.1f} flights/min/core "
+            f"({fc['cpu_s_per_flight']:.1f} s CPU a flight)",
+            "fc_campaign_flights_per_min_per_core",
+        )
+        row(
+            "  wall clock",
+            f"{fc['wall_s']:.1f} s, {fc['flights_per_min_wall_per_slot']:.1f} flights/min/slot",
+        )
+        load_row(fc)
     if "can_command_to_status_us" in out:
         c = out["can_command_to_status_us"]
         if c.get("p50") is not None:

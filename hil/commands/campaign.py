@@ -104,6 +104,11 @@ def run(args: argparse.Namespace) -> int:
         )
     for i in indices:  # every flight's rocket is valid before anything flies
         flight_rocket(campaign, i, inputs[i])
+    if fc_mode and args.scheduler:
+        raise UserError(
+            f"--scheduler with a flight computer ({campaign.path}: [campaign.fc], --fc or "
+            "--fc-command): not supported yet; fly it on this machine's slots (no --scheduler)"
+        )
     if args.scheduler:  # a peer that is no scheduler is refused before anything is written
         from hil.campaign.cluster import probe
 

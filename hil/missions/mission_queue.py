@@ -16,7 +16,7 @@ from collections.abc import Callable
 from hil.missions.mission_file import MissionEvent
 
 # the flight events an "after <ref> + x" waits for before its time is known
-FLIGHT_REFS = ("burnout", "apogee", "rail_exit")
+FLIGHT_REFS = ("burnout", "apogee", "main", "rail_exit")
 
 
 class EventQueue:
