@@ -11,6 +11,7 @@ import pytest
 
 from hil.cli import main
 from hil.errors import UserError
+from hil.scorecard.fc_track import TELEMETRY_TYPES
 from hil.scorecard.score import error_stats, quat_angle_deg, score_run
 from hil.scorecard.truth import PHASES
 from links.mocks.fc_telemetry import TelemetryConfig
@@ -632,3 +633,32 @@ def test_realtime_ulog_without_fc_answers_is_a_clear_error(biased_run, tmp_path,
     assert main(["scorecard", str(copy), "--ulog", str(ulg)]) == 2
     err = capsys.readouterr().err
     assert "too few to pair" in err and "Traceback" not in err
+
+
+def test_the_estimate_picked_from_the_tlog_scores_as_the_whole_tlog_does(biased_run, monkeypatch):
+    # in lockstep only the estimate's records (and the first HIL_SENSOR of each sender)
+    # are decoded; the same scorecard as decoding every record, and the pick is a
+    # small part of the tlog (the exchange is most of it)
+    from pymavlink import mavutil
+
+    import hil.scorecard.tlog_filter as tlog_filter
+
+    picked = score_run(biased_run).report
+    ids = {getattr(mavutil.mavlink, f"MAVLINK_MSG_ID_{k}") for k in TELEMETRY_TYPES}
+    kept = tlog_filter.pick(
+        biased_run / "telemetry.tlog", ids, {mavutil.mavlink.MAVLINK_MSG_ID_HIL_SENSOR}
+    )
+    assert kept is not None and 0 < len(kept) < (biased_run / "telemetry.tlog").stat().st_size / 2
+    monkeypatch.setattr(tlog_filter, "pick", lambda *a, **k: None)
+    whole = score_run(biased_run).report
+    assert json.dumps(picked, sort_keys=True, default=str) == json.dumps(
+        whole, sort_keys=True, default=str
+    )
+
+
+def test_a_tlog_with_junk_is_not_picked(tmp_path):
+    from hil.scorecard.tlog_filter import pick
+
+    path = tmp_path / "t.tlog"
+    path.write_bytes(b"\x00" * 8 + b"not a frame at all")
+    assert pick(path, {31}, {107}) is None

@@ -114,10 +114,29 @@ def read_tlog_track(
 ) -> FcTrack:
     """The FC's estimate from a run's tlog (see the module docstring for the time base);
     ``round_trip``: the run summary's ``round_trip_ms`` (its percentiles, ms)."""
+    import tempfile
+
     from pymavlink import mavutil
 
+    source = tlog
+    picked = None
+    if lockstep and time_base_us is not None:
+        # the answers' times are not needed: decode the estimate (and the first
+        # HIL_SENSOR of each sender, for whose the run's own messages are) only
+        from hil.scorecard.tlog_filter import pick
+
+        ids = {getattr(mavutil.mavlink, f"MAVLINK_MSG_ID_{k}") for k in TELEMETRY_TYPES}
+        try:
+            kept = pick(tlog, ids, {mavutil.mavlink.MAVLINK_MSG_ID_HIL_SENSOR})
+        except OSError as exc:
+            raise UserError(f"{tlog}: unreadable: {exc.strerror}") from None
+        if kept is not None:
+            picked = tempfile.NamedTemporaryFile(prefix="rocket-hil-tlog-", suffix=".tlog")
+            picked.write(kept)
+            picked.flush()
+            source = Path(picked.name)
     try:
-        mlog = mavutil.mavlink_connection(str(tlog), robust_parsing=True)
+        mlog = mavutil.mavlink_connection(str(source), robust_parsing=True)
     except OSError as exc:
         raise UserError(f"{tlog}: unreadable: {exc.strerror}") from None
     sim_sys: set[tuple[int, int]] = set()
@@ -138,6 +157,8 @@ def read_tlog_track(
             raw[mtype].append(m)
     finally:
         mlog.close()
+        if picked is not None:
+            picked.close()
     counts = {k: len(v) for k, v in raw.items()}
     for k in raw:  # what the run itself sent is not the FC's estimate
         raw[k] = [m for m in raw[k] if (m.get_srcSystem(), m.get_srcComponent()) not in sim_sys]
