@@ -569,7 +569,7 @@ def format_report(out: dict) -> str:
     if "fc_campaign" in out:
         fc = out["fc_campaign"]
         row(
-            f"FC campaign, canard to apogee + 5 s ({fc['flights']} flights, {fc['slots']} slots)",
+            f"FC campaign, canard ({fc['flights']} flights, {fc['slots']} slots)",
             f"{out['fc_campaign_flights_per_min_per_core']:.1f} flights/min/core "
             f"({fc['cpu_s_per_flight']:.1f} s CPU a flight)",
             "fc_campaign_flights_per_min_per_core",
