@@ -51,7 +51,7 @@ RULES = (
     "min",
 )
 FAULT_GROUPS = {"servo": "servo", "sensor": "sensor", "gps": "gps", "link": "link"}
-_UNTIL = re.compile(r"^(ground|apogee)(?:\s*\+\s*([0-9.]+)\s*(?:s)?)?$")
+_UNTIL = re.compile(r"^(ground|apogee|main)(?:\s*\+\s*([0-9.]+)\s*(?:s)?)?$")
 
 
 @dataclass(frozen=True)
@@ -136,16 +136,38 @@ def _is_number(v: object) -> bool:
 
 
 def parse_until(t: Table, text: object) -> tuple[str, float]:
-    """``until`` of a flight-computer campaign: ("ground" | "apogee", seconds after), or
-    ("time", seconds of flight) for a number."""
+    """``until`` of a flight-computer campaign: ("ground" | "apogee" | "main", seconds
+    after; main: the main chute's deployment), or ("time", seconds of flight) for a
+    number."""
     if _is_number(text) and text > 0:
         return "time", float(text)
     if not isinstance(text, str):
-        raise t.error("until", "not an end", text, '"ground", "apogee", "apogee + 5" or seconds')
+        raise t.error(
+            "until", "not an end", text, '"ground", "apogee", "apogee + 5", "main + 5" or seconds'
+        )
     m = _UNTIL.match(" ".join(text.strip().lower().split()))
     if not m or (m.group(1) == "ground" and m.group(2)):
-        raise t.error("until", "not an end", text, '"ground", "apogee" or "apogee + 5"')
+        raise t.error(
+            "until", "not an end", text, '"ground", "apogee", "apogee + 5", "main" or "main + 5"'
+        )
     return m.group(1), float(m.group(2) or 0.0)
+
+
+def _no_reuse(t: Table) -> bool:
+    """``reuse``: only false. A flight computer kept between flights carries the last
+    flight's state (its estimate, arming, parameters, a lockstep clock that cannot run
+    backwards), so a flight would depend on those its slot flew before, the flights
+    would differ with the slots, and a repro (a fresh FC) would not re-fly its flight."""
+    if t.get("reuse", bool, False):
+        raise t.error(
+            "reuse",
+            "not supported: a reused flight computer carries the previous flight's state "
+            "(estimate, arming, its lockstep clock), so a flight would depend on the "
+            "flights before it in its slot and its repro would not re-fly it",
+            True,
+            "reuse = false (a fresh flight computer per flight, the default)",
+        )
+    return False
 
 
 def parse_fc(t: Table, kind: str | None, command: str | None) -> FcCampaign:
@@ -179,7 +201,7 @@ def parse_fc(t: Table, kind: str | None, command: str | None) -> FcCampaign:
         startup_timeout_s=t.get("startup_timeout_s", float, d.startup_timeout_s, positive=True),
         answer_timeout_s=t.get("answer_timeout_s", float, d.answer_timeout_s, positive=True),
         slots=t.get("slots", int, None, lo=1, hi=1024),
-        reuse=t.get("reuse", bool, False),
+        reuse=_no_reuse(t),
         launch_on=t.get("launch_on", str, "now"),
         rate_hz=t.get("rate_hz", float, None, positive=True),
     )

@@ -68,6 +68,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "processes (the bench case)",
     )
     p.add_argument(
+        "--no-fc-campaign",
+        action="store_true",
+        help="skip the flight-computer campaign measurement (flights per minute per core)",
+    )
+    p.add_argument(
+        "--fc-flights",
+        type=int,
+        default=None,
+        metavar="N",
+        help="flights of the FC campaign measurement (default 4 on 2 slots, 2 with --quick)",
+    )
+    p.add_argument(
         "--no-rt-priority",
         action="store_true",
         help="the real-time HIL measurement without SCHED_FIFO, locked memory, pinned core",
@@ -217,6 +229,7 @@ AIMS = (
     ("hil_can_tick_work_p99_us", "<= 350 us", lambda v: v <= 350.0),
     ("hil_can_overrun_pct", "<= 0.3 %", lambda v: v <= 0.3),
     ("hil_can_lateness_p99_us", "<= 100 us", lambda v: v <= 100.0),
+    ("fc_campaign_flights_per_min_per_core", ">= 10 /min/core", lambda v: v >= 10.0),
 )
 
 
@@ -340,6 +353,16 @@ def run(args: argparse.Namespace) -> int:
         out["can_command_to_status_us"] = can.pop("can_command_to_status_us")
         out["can_frames_per_s"] = can.pop("frames_per_s")
         out["can_path"] = can
+    if not args.no_fc_campaign:
+        from hil.commands.bench_campaign import fc_campaign
+
+        n = args.fc_flights or (2 if args.quick else 4)
+        if not 1 <= n <= 1000:
+            raise UserError(f"--fc-flights {n}: expected 1 to 1000 flights")
+        _progress(f"FC campaign: {n} canard flights to apogee + 5 s against the loopback FC ...")
+        fc = fc_campaign(n, 2)
+        out["fc_campaign_flights_per_min_per_core"] = fc.pop("flights_per_min_per_core")
+        out["fc_campaign"] = fc
     out["aims"] = aims(out)
     if args.json:
         json.dump(out, sys.stdout, indent=2)
@@ -451,6 +474,19 @@ def format_report(out: dict) -> str:
             load_row(ls)
     if out.get("hil_realtime_can"):
         _can_rows(out["hil_realtime_can"], row)
+    if "fc_campaign" in out:
+        fc = out["fc_campaign"]
+        row(
+            f"FC campaign, canard ({fc['flights']} flights, {fc['slots']} slots)",
+            f"{out['fc_campaign_flights_per_min_per_core']:.1f} flights/min/core "
+            f"({fc['cpu_s_per_flight']:.1f} s CPU a flight)",
+            "fc_campaign_flights_per_min_per_core",
+        )
+        row(
+            "  wall clock",
+            f"{fc['wall_s']:.1f} s, {fc['flights_per_min_wall_per_slot']:.1f} flights/min/slot",
+        )
+        load_row(fc)
     if "can_command_to_status_us" in out:
         c = out["can_command_to_status_us"]
         if c.get("p50") is not None:
