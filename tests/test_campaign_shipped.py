@@ -17,6 +17,8 @@ from hil.missions.mission_file import load_mission
 
 CAMPAIGNS = Path(__file__).resolve().parent.parent / "configs" / "campaigns"
 SHIPPED = sorted(CAMPAIGNS.glob("*.toml"))
+# the campaigns with a flight computer in the loop (the offline ones: test_campaign_examples)
+SHIPPED_FC = [p for p in SHIPPED if "[campaign.fc]" in p.read_text()]
 
 
 def test_there_are_shipped_campaigns():
@@ -24,7 +26,7 @@ def test_there_are_shipped_campaigns():
     assert {"canard-fc.toml", "model-fc.toml", "px4-canard.toml"} <= names
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", SHIPPED_FC, ids=lambda p: p.name)
 def test_a_shipped_campaign_loads_and_writes_its_flights_missions(path, tmp_path):
     c = load_campaign(path)
     assert c.flights >= 2 and c.fc is not None
