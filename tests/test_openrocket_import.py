@@ -428,7 +428,7 @@ def test_unsupported_components_are_named(tmp_path, capsys):
     assert "clusters (3-ring) are not supported" in _error(capsys, rc)
     stages = [comp("stage", comp("nosecone", length=0.1, aftradius=0.01)), comp("stage")]
     rc, _ = _import(tmp_path, document([], stages=stages))
-    assert "multi-stage designs are not supported (2 stages" in _error(capsys, rc)
+    assert "the stage 'stage' has no body components" in _error(capsys, rc)
 
 
 def test_a_missing_motor_names_the_designation_and_both_ways(tmp_path, capsys):

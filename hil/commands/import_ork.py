@@ -69,7 +69,7 @@ def fly_to_apogee(path: Path) -> dict:
     from hil.config.flight_setup import build_simulation
     from hil.openrocket.rocket_source import load_rocket
 
-    sim = build_simulation(load_rocket(path))
+    sim = build_simulation(load_rocket(path), staged=True)  # a staged rocket flies its stages
     stats = FlightStats(sim)
     fly(sim, until="apogee", dt=0.02, on_step=stats.update)
     return stats.result()

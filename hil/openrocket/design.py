@@ -14,7 +14,7 @@ from hil.openrocket.archive import read_ork
 from hil.openrocket.mass import body_shape, dry_mass, fin_count, polygon
 from hil.openrocket.motor import find_motor, motor_choice
 from hil.openrocket.protuberances import launch_lugs, no_drag, rail_buttons
-from hil.openrocket.tree import Component, Tree, fin_points, read_tree
+from hil.openrocket.tree import Component, Tree, fin_points, read_stages
 
 # OpenRocket's surface finishes -> roughness in m
 FINISH_ROUGHNESS = {
@@ -63,7 +63,12 @@ def _import_design(
     ork: str | Path, out: str | Path, motor: str | Path | None, simulation: int
 ) -> Imported:
     doc = read_ork(ork)
-    tree = read_tree(doc)
+    trees = read_stages(doc)
+    if len(trees) > 1:
+        from hil.openrocket.staged import import_staged
+
+        return import_staged(doc, trees, ork, out, motor, simulation)
+    tree = trees[0]
     w = tree.warnings
     data: dict = {}
     d_max = 2.0 * max(max(b.r_fore, b.r_aft) for b in tree.bodies)
@@ -193,7 +198,8 @@ def _bodies(tree: Tree, w: list[str]) -> list[dict]:
     return out
 
 
-def _fins(tree: Tree, w: list[str]) -> list[dict]:
+def _fins(tree: Tree, w: list[str], x0: float = 0.0) -> list[dict]:
+    """The fin sets, their stations measured from ``x0`` (a stage's fore end)."""
     out = []
     names: set[str] = set()
     suffix: dict[str, int] = {}  # the next number to try after a base name
@@ -233,7 +239,7 @@ def _fins(tree: Tree, w: list[str]) -> list[dict]:
             "sweep_length": _r(sweep),
             "thickness": _r(max(thickness, 1e-4)),
             "profile": profile,
-            "position": _r(x_le),
+            "position": _r(x_le - x0),
             "roll_offset_deg": _r(rot),
             "cant_deg": _r(v.number(el, "cant", 0.0)),
         }
@@ -434,14 +440,19 @@ def _recovery(tree: Tree, choice, w: list[str]) -> dict:
             area = v.number(el, "striplength") * v.number(el, "stripwidth")
             if cd_raw.startswith("auto"):
                 w.append(f"streamer {c.name!r}: automatic CD taken as {STREAMER_CD}")
-        event = (v.text(el, "deployevent", "ejection") or "ejection").lower()
-        delay = v.number(el, "deploydelay", 0.0)
+        dep = el  # the flight configuration's own deployment (1.10), else the default one
+        for dc in el.findall("deploymentconfiguration"):
+            if choice.config_id and dc.get("configid") == choice.config_id:
+                if dc.find("deployevent") is not None:
+                    dep = dc
+        event = (v.text(dep, "deployevent", "ejection") or "ejection").lower()
+        delay = v.number(dep, "deploydelay", 0.0)
         chute: dict = {"cd_area": _r(max(cd * area, 1e-4)), "delay": _r(max(delay, 0.0))}
         if event == "apogee":
             chute["trigger"] = "apogee"
         elif event == "altitude":
             chute["trigger"] = "altitude"
-            chute["altitude"] = _r(v.number(el, "deployaltitude", 0.0))
+            chute["altitude"] = _r(v.number(dep, "deployaltitude", 0.0))
         elif event == "ejection":
             if choice.delay is None:
                 w.append(f"{c.kind} {c.name!r}: deploys at ejection but the motor is plugged")

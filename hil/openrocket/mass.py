@@ -233,7 +233,17 @@ def pieces(c: Component, tree: Tree) -> list[Piece]:
     """A component with its subcomponents, OpenRocket's mass and CG overrides applied."""
     own = own_pieces(c, tree)
     subs = [p for child in c.children for p in pieces(child, tree)]
-    return apply_overrides(c.el, c.x, own, subs, tree.doc.minor)
+    out = apply_overrides(c.el, c.x, own, subs, tree.doc.minor)
+    if c.kind == "innertube" and c.el.find("motormount") is not None:
+        from hil.openrocket.cluster import layout
+
+        lay = layout(c.el, c.name)  # each tube of a cluster with its contents, off the axis
+        if lay.count > 1:
+            k, r2 = lay.count, lay.radial_position**2
+            out = [
+                Piece(k * p.m, p.x, k * (p.ixx + p.m * r2), k * (p.iyy + p.m * r2 / 2)) for p in out
+            ]
+    return out
 
 
 def apply_overrides(el, x_fore: float, own: list[Piece], subs: list[Piece], minor: int):
@@ -266,7 +276,7 @@ def dry_mass(tree: Tree) -> MassResult:
     """The whole stage's dry mass, CG and inertia [Ixx, Iyy, Izz] about the CG."""
     ps = [p for b in tree.bodies for p in pieces(b, tree)]
     if _stage_override(tree):  # a stage's override is on everything in it
-        ps = apply_overrides(tree.stage, 0.0, ps, [], tree.doc.minor)
+        ps = apply_overrides(tree.stage, tree.x0, ps, [], tree.doc.minor)
     m = sum(p.m for p in ps)
     if m <= 0:
         return MassResult(0.0, tree.length / 2.0, (0.0, 0.0, 0.0))

@@ -30,6 +30,10 @@ class MotorChoice:
     overhang: float
     ignition_delay: float
     config_id: str
+    ignition_event: str = "automatic"  # OpenRocket's: automatic, launch, ejection, burnout...
+    count: int = 1  # the mount's cluster: motors, centres' distance from the axis, roll
+    radial_position: float = 0.0
+    roll_deg: float = 0.0
 
 
 def _mounts(tree: Tree) -> list[tuple[Component, ET.Element]]:
@@ -41,19 +45,67 @@ def _mounts(tree: Tree) -> list[tuple[Component, ET.Element]]:
     return out
 
 
-def motor_choice(tree: Tree, sim: ET.Element | None) -> MotorChoice:
-    """The motor of the simulation's flight configuration (else the default one)."""
+def configuration(tree: Tree, sim: ET.Element | None) -> str:
+    """The id of the simulation's flight configuration (else the default one; "" for none)."""
     config = (v.text(sim.find("conditions"), "configid", "") or "") if sim is not None else ""
     if not config:
         rocket = tree.doc.root.find("rocket")
         defaults = [m for m in rocket.findall("motorconfiguration") if m.get("default") == "true"]
         if defaults:
             config = defaults[0].get("configid", "")
-    found = []
+    return config
+
+
+def _per_config(el: ET.Element, tag: str, config: str) -> ET.Element:
+    """The ``<tag configid=config>`` child holding this configuration's values, else ``el``
+    itself (the component's defaults)."""
+    for c in el.findall(tag):
+        if config and c.get("configid") == config:
+            return c
+    return el
+
+
+def stage_motors(tree: Tree, config: str) -> list[MotorChoice]:
+    """Every motor mount of the stage with a motor in configuration ``config``: one
+    ``MotorChoice`` (with its cluster layout and ignition event) each."""
+    from hil.openrocket.cluster import layout
+
+    out = []
     for c, mm in _mounts(tree):
         for m in mm.findall("motor"):
-            if not config or m.get("configid") == config:
-                found.append((c, mm, m))
+            if config and m.get("configid") != config:
+                continue
+            ign = _per_config(mm, "ignitionconfiguration", config)
+            if ign is mm or ign.find("ignitionevent") is None:
+                ign = mm
+            delay_raw = (v.text(m, "delay", "none") or "none").lower()
+            delay = None if delay_raw in ("none", "nan", "") else v.number(m, "delay")
+            lay = layout(c.el, c.name) if c.kind == "innertube" else None
+            out.append(
+                MotorChoice(
+                    designation=v.text(m, "designation", "") or "",
+                    manufacturer=v.text(m, "manufacturer", "") or "",
+                    delay=delay,
+                    mount=c,
+                    overhang=v.number(mm, "overhang", 0.0),
+                    ignition_delay=max(v.number(ign, "ignitiondelay", 0.0), 0.0),
+                    config_id=config,
+                    ignition_event=(v.text(ign, "ignitionevent", "automatic") or "").lower(),
+                    count=lay.count if lay else 1,
+                    radial_position=lay.radial_position if lay else 0.0,
+                    roll_deg=lay.roll_deg if lay else 0.0,
+                )
+            )
+            if not config:
+                break  # a design with no configurations: the mount's first motor
+    return out
+
+
+def motor_choice(tree: Tree, sim: ET.Element | None) -> MotorChoice:
+    """The motor of a one-stage design's simulation's flight configuration (else the
+    default one)."""
+    config = configuration(tree, sim)
+    found = stage_motors(tree, config)
     if not found:
         raise UserError(
             f"{tree.doc.path}: no motor in the flight configuration {config or '(default)'}: "
@@ -61,21 +113,16 @@ def motor_choice(tree: Tree, sim: ET.Element | None) -> MotorChoice:
         )
     if len(found) > 1:
         raise UserError(
-            f"{tree.doc.path}: {len(found)} motors in one flight configuration (clusters and "
-            "multiple motor mounts are not supported)"
+            f"{tree.doc.path}: {len(found)} motor mounts with motors in one flight "
+            "configuration of a one-stage design (several mounts are flown in staged "
+            "designs only)"
         )
-    c, mm, m = found[0]
-    delay_raw = (v.text(m, "delay", "none") or "none").lower()
-    delay = None if delay_raw in ("none", "nan", "") else v.number(m, "delay")
-    return MotorChoice(
-        designation=v.text(m, "designation", "") or "",
-        manufacturer=v.text(m, "manufacturer", "") or "",
-        delay=delay,
-        mount=c,
-        overhang=v.number(mm, "overhang", 0.0),
-        ignition_delay=max(v.number(mm, "ignitiondelay", 0.0), 0.0),
-        config_id=config,
-    )
+    if found[0].count > 1:
+        raise UserError(
+            f"<innertube> {found[0].mount.name!r}: a cluster of {found[0].count} motors in a "
+            "one-stage design is not supported (clusters are flown in staged designs only)"
+        )
+    return found[0]
 
 
 def _norm(s: str) -> str:
@@ -114,8 +161,11 @@ def _pick(designation: str, files: list[Path]):
     return best
 
 
-def find_motor(choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: list[str]) -> dict:
-    """The ``[motor]`` table: curve file, motor name, position and nozzle."""
+def find_motor(
+    choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: list[str], x0: float = 0.0
+) -> dict:
+    """The ``[motor]`` table: curve file, motor name, position and nozzle (stations from
+    ``x0``, a stage's fore end)."""
     from hil.config.motor_file import load_eng
 
     des = choice.designation
@@ -167,8 +217,8 @@ def find_motor(choice: MotorChoice, tree: Tree, ork: Path, out: Path, given, w: 
             f"the motor {eng.name!r} ({eng.length_m:g} m, aft end at {aft:g} m) does not fit: "
             f"its fore end must lie in the body (0..{length:g} m)"
         )
-    table["position"] = float(f"{centre:.9g}")
-    table["nozzle_position"] = float(f"{aft:.9g}")
+    table["position"] = float(f"{centre - x0:.9g}")
+    table["nozzle_position"] = float(f"{aft - x0:.9g}")
     if choice.ignition_delay > 0:
         table["ignition_delay"] = choice.ignition_delay
     return table

@@ -39,8 +39,9 @@ REFUSED = {
     "podset": "pods",
     "boosterset": "boosters (parallel stages)",
     "parallelstage": "parallel stages (boosters)",
-    "stage": "multi-stage designs",
+    "stage": "stages nested in a component",
 }
+MAX_STAGES = 4  # as the rocket file's [[stages]]
 # OpenRocket's nose and transition shapes -> ours
 SHAPES = {
     "conical": "cone",
@@ -71,13 +72,15 @@ class Component:
 
 @dataclass
 class Tree:
-    """The design's one stage: its body sections in order and every component, placed."""
+    """One stage of the design: its body sections in order and every component, placed on
+    the stack's stations; ``x0`` is the stage's fore end (0 for the top stage)."""
 
     doc: OrkDocument
     stage: ET.Element
     bodies: list[Component]
     all: list[Component]
     warnings: list[str]
+    x0: float = 0.0
 
     @property
     def length(self) -> float:
@@ -100,8 +103,19 @@ def _subs(el: ET.Element) -> list[ET.Element]:
 
 
 def read_tree(doc: OrkDocument) -> Tree:
-    """The design's components with their stations (m from the nose tip); refuses what is not
-    supported."""
+    """The one-stage design's components with their stations (m from the nose tip);
+    refuses a multi-stage design and what is not supported."""
+    trees = read_stages(doc)
+    if len(trees) > 1:
+        raise UserError(
+            f"{doc.path}: multi-stage designs are read by read_stages ({len(trees)} stages)"
+        )
+    return trees[0]
+
+
+def read_stages(doc: OrkDocument) -> list[Tree]:
+    """Every stage of the design, top first, with its components placed on the stack's
+    stations (m from the nose tip); refuses what is not supported."""
     rocket = doc.root.find("rocket")
     if rocket is None:
         raise UserError(f"{doc.path}: no <rocket> in the design")
@@ -111,45 +125,50 @@ def read_tree(doc: OrkDocument) -> Tree:
             raise refuse(c, REFUSED.get(c.tag, f"<{c.tag}> components at the rocket level"))
     if not stages:
         raise UserError(f"{doc.path}: the design has no stage (an empty rocket)")
-    if len(stages) > 1:
+    if len(stages) > MAX_STAGES:
         raise UserError(
-            f"{doc.path}: multi-stage designs are not supported ({len(stages)} stages: "
-            + ", ".join(repr(_name(s)) for s in stages)
-            + ")"
+            f"{doc.path}: {len(stages)} stages; at most {MAX_STAGES} are flown "
+            "(the rocket file's [[stages]])"
         )
-    stage = stages[0]
-    n = sum(len(sub) for sub in stage.iter("subcomponents"))
+    n = sum(len(sub) for st in stages for sub in st.iter("subcomponents"))
     if n > MAX_COMPONENTS:
         raise UserError(
             f"{doc.path}: {n} components, more than the {MAX_COMPONENTS} a design may have "
             "(a rocket has tens)"
         )
     warnings: list[str] = []
-    bodies: list[Component] = []
+    per_stage: list[list[Component]] = []
     x = 0.0
-    for el in _subs(stage):
-        if el.tag not in BODY_KINDS:
-            raise refuse(el, REFUSED.get(el.tag, f"<{el.tag}> components"))
-        length = v.number(el, "length")
-        if length <= 0:
-            raise UserError(f"{v.where(el, 'length')}: a body component needs a length > 0")
-        bodies.append(Component(el, el.tag, _name(el), x, length))
-        x += length
-    if not bodies:
-        raise UserError(f"{doc.path}: the stage {_name(stage)!r} has no body components")
-    if bodies[0].kind != "nosecone":
+    for stage in stages:
+        bodies: list[Component] = []
+        for el in _subs(stage):
+            if el.tag not in BODY_KINDS:
+                raise refuse(el, REFUSED.get(el.tag, f"<{el.tag}> components"))
+            length = v.number(el, "length")
+            if length <= 0:
+                raise UserError(f"{v.where(el, 'length')}: a body component needs a length > 0")
+            bodies.append(Component(el, el.tag, _name(el), x, length))
+            x += length
+        if not bodies:
+            raise UserError(f"{doc.path}: the stage {_name(stage)!r} has no body components")
+        per_stage.append(bodies)
+    every = [b for bodies in per_stage for b in bodies]
+    if every[0].kind != "nosecone":
         raise UserError(
-            f"<{bodies[0].kind}> {bodies[0].name!r}: the design must begin with a nose cone"
+            f"<{every[0].kind}> {every[0].name!r}: the design must begin with a nose cone"
         )
-    for b in bodies[1:]:
+    for b in every[1:]:
         if b.kind == "nosecone":
             raise UserError(f"<nosecone> {b.name!r}: only the first body component can be a nose")
-    _resolve_radii(bodies)
-    tree = Tree(doc, stage, bodies, list(bodies), warnings)
-    for b in bodies:
-        for el in _subs(b.el):
-            _place(tree, el, b, 1)
-    return tree
+    _resolve_radii(every)  # across stages: an interstage tube takes the stage above's radius
+    trees = []
+    for stage, bodies in zip(stages, per_stage, strict=True):
+        tree = Tree(doc, stage, bodies, list(bodies), warnings, bodies[0].x)
+        for b in bodies:
+            for el in _subs(b.el):
+                _place(tree, el, b, 1)
+        trees.append(tree)
+    return trees
 
 
 def _radius_slots(b: Component) -> tuple[float | v.Auto, float | v.Auto]:
@@ -259,10 +278,10 @@ def _place(tree: Tree, el: ET.Element, parent: Component, depth: int) -> None:
         return
     if tag in REFUSED or tag not in FIN_KINDS + INNER_KINDS:
         raise refuse(el, REFUSED.get(tag, f"<{tag}> components"))
-    if tag == "innertube":
+    if tag == "innertube" and el.find("motormount") is None:
         cluster = (v.text(el, "clusterconfiguration", "single") or "single").lower()
         if cluster != "single":
-            raise refuse(el, f"clusters ({cluster})")
+            raise refuse(el, f"clusters ({cluster})")  # a cluster holds motors
     length = component_length(el)
     method, value = _axial(el)
     if method == "absolute":
