@@ -11,24 +11,20 @@ from hil.commands.campaign import format_summary
 from hil.config.configs_path import configs_dir
 
 CAMPAIGNS = sorted((configs_dir() / "campaigns").glob("*.toml"))
-FC = {"canard-fc.toml"}  # flies the loopback FC in lockstep: about 30 s a flight
-
-
-def _params():
-    for p in CAMPAIGNS:
-        marks = [pytest.mark.soak] if p.name in FC else []
-        yield pytest.param(p, id=p.name, marks=marks)
+# with a flight computer in the loop: flown by tests/test_campaign_shipped.py (the model
+# one) and test_campaign_px4.py; the offline examples here
+OFFLINE = [p for p in CAMPAIGNS if "[campaign.fc]" not in p.read_text()]
 
 
 def test_examples_ship():
     assert {"highpower-dispersion.toml", "model-wind.toml"} <= {p.name for p in CAMPAIGNS}
 
 
-@pytest.mark.parametrize("path", list(_params()))
+@pytest.mark.parametrize("path", OFFLINE, ids=lambda p: p.name)
 def test_each_example_campaign_runs(path, capsys, tmp_path):
     n = 1
     argv = ["campaign", str(path), "--flights", str(n), "--workers", "1", "--json"]
-    rc = main(argv + (["--out", str(tmp_path / "c")] if path.name in FC else []))
+    rc = main(argv)
     out = json.loads(capsys.readouterr().out)
     assert rc == 0, out.get("failed")
     assert out["flights"] == n and out["ok"] == n and out["failed"] == []
