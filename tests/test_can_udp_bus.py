@@ -30,6 +30,23 @@ def _frames(bus, n_max=100, timeout=0.3):
     return out
 
 
+MARK = 0x1FFFFFFF  # a frame sent last as a barrier: when a bus has it, it has the rest
+
+
+def _until_mark(bus, timeout=10.0) -> list:
+    """The frames ``bus`` reads up to the marker (left out); the deadline is a timeout only."""
+    import time
+
+    out, end = [], time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = bus.recv(timeout=0.05)
+        if m is not None and m.arbitration_id == MARK:
+            return out
+        if m is not None:
+            out.append(m)
+    raise TimeoutError("the marker frame never came")
+
+
 def _fields(m) -> list:
     return [
         m.arbitration_id, m.is_extended_id, m.is_remote_frame, m.is_error_frame, m.dlc,
@@ -55,13 +72,16 @@ def _peer() -> dict:
             can.Message(arbitration_id=0x060A0A0A + k, data=bytes([k, 1, 2, 0xC0 | k]))
             for k in range(3)
         ]
+        mark = can.Message(arbitration_id=MARK, data=b"")
         for m in sent:
             ours.send(m)
+        ours.send(mark)
         out["sent"] = [_fields(m) for m in sent]
-        out["theirs_got"] = [_fields(m) for m in _frames(theirs)]
-        time.sleep(0.05)
+        out["theirs_got"] = [_fields(m) for m in _until_mark(theirs)]
+        out["no_fd_got"] = [_fields(m) for m in _until_mark(no_fd)]  # ours, another bus
+        # the marker reached both other buses, so whatever reached ours is waiting on it:
+        # our own frames, the marker among them, are not handed back
         out["ours_got_own"] = [_fields(m) for m in drain(ours, 100)]
-        out["no_fd_got"] = [_fields(m) for m in drain(no_fd, 100)]  # ours, another bus
         burst = [
             can.Message(arbitration_id=0x0103F315, data=bytes([k % 256] * 8)) for k in range(50)
         ]
@@ -69,12 +89,14 @@ def _peer() -> dict:
         burst.append(can.Message(arbitration_id=0x55, is_fd=True, data=bytes(range(12))))
         for m in burst:
             theirs.send(m)
+        theirs.send(mark)
         out["burst"] = [_fields(m) for m in burst]
-        time.sleep(0.05)
-        got = drain(ours, 5000)
+        out["no_fd_got_burst"] = [_fields(m) for m in _until_mark(no_fd)]
+        got = drain(ours, 5000)  # all waiting on it by now (the barrier above): one batch
+        assert got and got[-1].arbitration_id == MARK, "the burst was not all waiting"
+        got = got[:-1]
         out["ours_got"] = [_fields(m) for m in got]
         out["stamps_ok"] = all(abs(m.timestamp - time.time()) < 5.0 for m in got)
-        out["no_fd_got_burst"] = [_fields(m) for m in drain(no_fd, 5000)]
         t0 = time.monotonic()
         out["recv_empty"] = ours.recv(timeout=0.1) is None
         out["recv_waited_s"] = time.monotonic() - t0

@@ -3,7 +3,7 @@ ring clusters, and OpenRocket's ignition and separation events as our delays.
 
 The synthetic designs are written by tests/ork_writer.py. OpenRocket's own two- and
 three-stage examples are read from a local copy of OpenRocket's repository when one is
-there (OPENROCKET_GIT, default the mirror below; skipped otherwise): they are not
+there (OPENROCKET_GIT: a bare clone of it; skipped otherwise): they are not
 committed here. Their apogee is checked against the one OpenRocket stored in the design
 (its <flightdata>, read by the import), not against our own flight code.
 """
@@ -25,7 +25,7 @@ from hil.openrocket.design import import_design
 from tests.ork_writer import comp, document, motor_mount, simulation, write
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-OR_GIT = Path(os.environ.get("OPENROCKET_GIT", "/work/.mirror/openrocket+openrocket/repo"))
+OR_GIT = Path(os.environ.get("OPENROCKET_GIT", "/nonexistent"))  # a bare clone of OpenRocket
 EXAMPLES = "core/src/main/resources/datafiles/examples/"
 RASAERO = "core/src/main/resources/datafiles/thrustcurves/RASAero/RASAero_Motors.eng"
 

@@ -62,6 +62,12 @@ ALLOW = {
     ),
     "test_pacing.py::test_timer_slack_round_trip": "no prctl timer slack on this platform",
     "test_px4_lockstep.py::<module>": "PX4 SITL not built on the machine (ROCKET_HIL_PX4_BUILD)",
+    "test_campaign_px4.py::<module>": "PX4 SITL not built on the machine (ROCKET_HIL_PX4)",
+    "test_can_udp_bus.py::peer": "no network namespace here (ip netns refused)",
+    "test_openrocket_staged.py::_example": (
+        "no clone of OpenRocket's repository (OPENROCKET_GIT): its example designs and "
+        "motor curves are read from it, not shipped"
+    ),
     "test_run_lifecycle.py::test_a_refusal_after_the_folder_is_made_says_so_in_its_summary": (
         "the refusal for a machine without a socketcan can0: skipped where it has one"
     ),
