@@ -300,7 +300,10 @@ def test_bench_reports_the_can_path():
 def test_bench_cli_has_the_can_keys(capsys):
     import json
 
-    rc = main(["bench", "--json", "--no-hil", "--steps", "200", "--quick", "--can-duration", "0.3"])
+    rc = main(
+        ["bench", "--json", "--no-hil", "--no-fc-campaign", "--no-can-realtime", "--steps",
+         "200", "--quick", "--can-duration", "0.3"]
+    )  # fmt: skip
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     status = out["can_command_to_status_us"]

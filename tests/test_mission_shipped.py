@@ -29,9 +29,20 @@ def test_the_set_exercises_every_action_and_condition():
 
 
 FAULT_MISSIONS = [p for p in SHIPPED if p.name != "demo.toml"]
+# flown under -m soak only (11 to 18 s each on 2 cores, the suite's budget): the canard
+# rocket on the loopback CAN servos to apogee and beyond, machinery the default run
+# flies in the demo (a stuck servo handled on the CAN bus), arm-command, link-faults and
+# sensor-faults, and tests/test_can_*.py; every mission is still loaded and checked above
+SOAK = {"can-bus", "servo-feedback", "servo-slow-wrong-sign", "servo-stuck", "wind"}
 
 
-@pytest.mark.parametrize("path", FAULT_MISSIONS, ids=[p.stem for p in FAULT_MISSIONS])
+def _mission_params():
+    for p in FAULT_MISSIONS:
+        marks = [pytest.mark.soak] if p.stem in SOAK else []
+        yield pytest.param(p, id=p.stem, marks=marks)
+
+
+@pytest.mark.parametrize("path", list(_mission_params()))
 def test_shipped_mission_passes(path, tmp_path):
     out = io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
