@@ -95,16 +95,7 @@ def _import_design(
     choice = motor_choice(tree, sim)
     data["motor"] = find_motor(choice, tree, Path(ork), Path(out), motor, w)
     data["aero"] = _aero(tree, w)
-    if sim is not None:
-        launch, wind, env = _launch(sim.find("conditions"), tree, w)
-        data["launch"] = launch
-        if wind:
-            data["wind"] = wind
-        if env:
-            data["environment"] = env
-    else:
-        w.append("the design has no simulation: launch and wind left at our defaults")
-        data["launch"] = {}
+    launch_tables(data, sim, tree, w)
     buttons, button_drag = rail_buttons(tree, w)
     if buttons:
         data["launch"]["rail_buttons"] = buttons
@@ -480,3 +471,18 @@ def _recovery(tree: Tree, choice, w: list[str]) -> dict:
         if id(chute) not in kept:
             w.append(f"recovery device {name!r} not carried over (we fly a drogue and a main)")
     return out
+
+
+def launch_tables(data: dict, sim, tree, w: list[str]) -> None:
+    """``[launch]``, ``[wind]`` and ``[environment]`` into ``data`` from the chosen
+    simulation's conditions (an empty ``[launch]`` and a warning without one)."""
+    if sim is not None:
+        launch, wind, env = _launch(sim.find("conditions"), tree, w)
+        data["launch"] = launch
+        if wind:
+            data["wind"] = wind
+        if env:
+            data["environment"] = env
+    else:
+        w.append("the design has no simulation: launch and wind left at our defaults")
+        data["launch"] = {}

@@ -62,16 +62,7 @@ def import_staged(doc: OrkDocument, trees: list[Tree], ork, out, motor, simulati
         "inertia estimated"
     )
     data["aero"] = d._aero(whole, w)
-    if sim is not None:
-        launch, wind, env = d._launch(sim.find("conditions"), whole, w)
-        data["launch"] = launch
-        if wind:
-            data["wind"] = wind
-        if env:
-            data["environment"] = env
-    else:
-        w.append("the design has no simulation: launch and wind left at our defaults")
-        data["launch"] = {}
+    d.launch_tables(data, sim, whole, w)
     buttons, drag = rail_buttons(whole, w)
     if buttons:
         data["launch"]["rail_buttons"] = buttons
