@@ -151,3 +151,20 @@ def wait_for_state_rows(log: Path, proc: subprocess.Popen, rows: int = 200) -> N
             return
         time.sleep(0.05)
     raise AssertionError(proc.stderr.read() if proc.poll() is not None else "no rows logged")
+
+
+def make_multicast_netns() -> tuple[str | None, str]:
+    """A network namespace of loopback alone with multicast routed to it: (its name, "");
+    (None, why) where none can be made. The caller deletes it (``ip netns del NAME``)."""
+    import uuid
+
+    name = f"rh{uuid.uuid4().hex[:8]}"
+    made = subprocess.run(["ip", "netns", "add", name], capture_output=True, text=True)
+    if made.returncode != 0:
+        return None, made.stderr.strip()
+    for cmd in (
+        ("ip", "link", "set", "lo", "up"),
+        ("ip", "route", "add", "224.0.0.0/4", "dev", "lo"),
+    ):
+        subprocess.run(["ip", "netns", "exec", name, *cmd], check=True)
+    return name, ""

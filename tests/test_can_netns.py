@@ -9,11 +9,10 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import uuid
 
 import pytest
 
-from tests.hil_helpers import CONFIGS, ROOT
+from tests.hil_helpers import CONFIGS, ROOT, make_multicast_netns
 
 CANARDS = str(CONFIGS / "canard-controlled.toml")
 GROUP = "udp_multicast:239.74.163.2"
@@ -21,16 +20,10 @@ GROUP = "udp_multicast:239.74.163.2"
 
 @pytest.fixture
 def netns():
-    name = f"rh{uuid.uuid4().hex[:8]}"
-    made = subprocess.run(["ip", "netns", "add", name], capture_output=True, text=True)
-    if made.returncode != 0:
-        pytest.skip(f"cannot make a network namespace here: {made.stderr.strip()}")
+    name, why = make_multicast_netns()
+    if name is None:
+        pytest.skip(f"cannot make a network namespace here: {why}")
     try:
-        for cmd in (
-            ("ip", "link", "set", "lo", "up"),
-            ("ip", "route", "add", "224.0.0.0/4", "dev", "lo"),
-        ):
-            subprocess.run(["ip", "netns", "exec", name, *cmd], check=True)
         yield ("ip", "netns", "exec", name, sys.executable, "-m", "hil")
     finally:
         subprocess.run(["ip", "netns", "del", name], check=False)

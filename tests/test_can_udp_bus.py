@@ -10,10 +10,11 @@ import json
 import os
 import subprocess
 import sys
-import uuid
 from pathlib import Path
 
 import pytest
+
+from tests.hil_helpers import make_multicast_netns
 
 ROOT = Path(__file__).resolve().parent.parent
 GROUP = "239.74.163.9"
@@ -111,16 +112,10 @@ def _peer() -> dict:
 
 @pytest.fixture(scope="module")
 def peer() -> dict:
-    name = f"rh{uuid.uuid4().hex[:8]}"
-    made = subprocess.run(["ip", "netns", "add", name], capture_output=True, text=True)
-    if made.returncode != 0:
-        pytest.skip(f"cannot make a network namespace here: {made.stderr.strip()}")
+    name, why = make_multicast_netns()
+    if name is None:
+        pytest.skip(f"cannot make a network namespace here: {why}")
     try:
-        for cmd in (
-            ("ip", "link", "set", "lo", "up"),
-            ("ip", "route", "add", "224.0.0.0/4", "dev", "lo"),
-        ):
-            subprocess.run(["ip", "netns", "exec", name, *cmd], check=True)
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         done = subprocess.run(
             ["ip", "netns", "exec", name, sys.executable, __file__],
